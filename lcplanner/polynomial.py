@@ -1,0 +1,229 @@
+"""Polynomials of time and a general boundary-value solver.
+
+Coefficients are stored in ascending powers, ``[c0, c1, ..., cn]``. Evaluation of a value or any
+derivative is vectorised over time, and :class:`PolynomialBatch` evaluates many polynomials of the
+same (padded) order at once with one matrix product.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import BoundaryValueError
+
+FloatArray = NDArray[np.float64]
+
+
+@lru_cache(maxsize=64)
+def derivative_matrix(n_coeffs: int, k: int) -> FloatArray:
+    """Matrix ``D`` with ``D @ c`` the coefficients of the k-th derivative (same length, padded)."""
+    d = np.zeros((n_coeffs, n_coeffs))
+    for j in range(k, n_coeffs):
+        d[j - k, j] = math.perm(j, k)
+    d.setflags(write=False)
+    return d
+
+
+def _falling(j: np.ndarray, k: int) -> np.ndarray:
+    """j (j-1) ... (j-k+1), elementwise; 1 for k = 0."""
+    out = np.ones_like(j, dtype=float)
+    for i in range(k):
+        out = out * (j - i)
+    return out
+
+
+class Polynomial:
+    """A polynomial of time, ``p(t) = sum_j coeffs[j] t**j``.
+
+    Parameters
+    ----------
+    coeffs
+        Coefficients in ascending powers. Stored as a read-only float array.
+    """
+
+    __slots__ = ("coeffs",)
+
+    def __init__(self, coeffs: ArrayLike) -> None:
+        c = np.array(coeffs, dtype=float)
+        if c.ndim != 1 or c.size == 0:
+            raise ValueError("coeffs must be a non-empty 1-D sequence")
+        if not np.all(np.isfinite(c)):
+            raise ValueError("coeffs must be finite")
+        c.setflags(write=False)
+        self.coeffs = c
+
+    @property
+    def order(self) -> int:
+        """Degree bound: ``len(coeffs) - 1``."""
+        return self.coeffs.size - 1
+
+    def __call__(self, t: ArrayLike, deriv: int = 0) -> FloatArray | float:
+        """Value (``deriv=0``) or the ``deriv``-th derivative at scalar or array ``t``."""
+        if deriv < 0:
+            raise ValueError(f"deriv = {deriv}: must be a non-negative integer")
+        c = self.coeffs
+        n = c.size
+        if deriv >= n:
+            out = np.zeros_like(np.asarray(t, dtype=float))
+            return float(out) if out.ndim == 0 else out
+        if deriv:
+            j = np.arange(deriv, n)
+            c = c[deriv:] * _falling(j, deriv)
+        tt = np.asarray(t, dtype=float)
+        acc = np.full_like(tt, c[-1])
+        for cj in c[-2::-1]:
+            acc = acc * tt + cj
+        return float(acc) if acc.ndim == 0 else acc
+
+    def derivative(self, k: int = 1) -> Polynomial:
+        """The k-th derivative as a polynomial."""
+        if k < 0:
+            raise ValueError(f"k = {k}: must be a non-negative integer")
+        if k >= self.coeffs.size:
+            return Polynomial([0.0])
+        j = np.arange(k, self.coeffs.size)
+        return Polynomial(self.coeffs[k:] * _falling(j, k))
+
+    def __repr__(self) -> str:
+        return f"Polynomial({np.array2string(self.coeffs, precision=6, separator=', ')})"
+
+
+class PolynomialBatch:
+    """Many polynomials with coefficients padded to one length, evaluated together.
+
+    Parameters
+    ----------
+    coeffs
+        Array of shape ``(n, order + 1)``, ascending powers along the last axis.
+    """
+
+    __slots__ = ("coeffs",)
+
+    def __init__(self, coeffs: ArrayLike) -> None:
+        c = np.array(coeffs, dtype=float)
+        if c.ndim != 2 or c.shape[1] == 0:
+            raise ValueError("coeffs must have shape (n, order + 1)")
+        c.setflags(write=False)
+        self.coeffs = c
+
+    def __len__(self) -> int:
+        return self.coeffs.shape[0]
+
+    def __getitem__(self, i: int) -> Polynomial:
+        return Polynomial(self.coeffs[i])
+
+    def __call__(self, t: ArrayLike, deriv: int = 0) -> FloatArray:
+        """Values at ``t``: shape ``(n, len(t))`` for a 1-D common ``t``, or ``(n, m)`` for a
+        per-polynomial ``t`` of shape ``(n, m)``."""
+        tt = np.asarray(t, dtype=float)
+        n_c = self.coeffs.shape[1]
+        c = self.coeffs @ derivative_matrix(n_c, deriv).T  # derivative coefficients, padded
+        if tt.ndim <= 1:
+            return c @ vandermonde(tt.reshape(-1), n_c).T
+        if tt.shape[0] != len(self):
+            raise ValueError("per-polynomial t must have one row per polynomial")
+        acc = np.repeat(c[:, -1:], tt.shape[1], axis=1)
+        for j in range(n_c - 2, -1, -1):
+            acc = acc * tt + c[:, j : j + 1]
+        return acc
+
+
+def vandermonde(t: FloatArray, n_coeffs: int) -> FloatArray:
+    """``V[i, j] = t[i] ** j`` for ``j < n_coeffs``."""
+    return np.power.outer(t, np.arange(n_coeffs, dtype=float))
+
+
+Condition = Sequence[float | None]
+
+
+def solve_boundary_value(
+    order: int,
+    duration: float,
+    start: Condition,
+    end: Condition,
+    fixed: Mapping[int, float] | None = None,
+) -> Polynomial:
+    """Coefficients of the polynomial of degree ``order`` meeting conditions at 0 and at T.
+
+    Parameters
+    ----------
+    order
+        Degree of the polynomial (``order + 1`` coefficients).
+    duration
+        T [s], the time of the end conditions; must be positive and finite.
+    start, end
+        ``start[k]`` is the required k-th derivative at t = 0 (``end[k]`` at t = T); ``None``
+        leaves that derivative free.
+    fixed
+        Coefficients fixed in advance, ``{power: value}`` (for example the sextic's free a6).
+
+    Returns
+    -------
+    Polynomial
+        The unique polynomial meeting every condition.
+
+    Raises
+    ------
+    BoundaryValueError
+        If the conditions do not determine the polynomial: fewer or more conditions than free
+        coefficients, or a singular system.
+
+    Notes
+    -----
+    The system is solved in normalised time s = t / T, where it is a matrix of small integers
+    (falling factorials), so its conditioning does not depend on T; the coefficients are scaled
+    back by T^-j afterwards.
+    """
+    if not isinstance(order, int) or isinstance(order, bool) or order < 0 or order > 20:
+        raise ValueError(f"order = {order!r}: must be an integer in [0, 20]")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r}: must be a finite number > 0")
+    fixed = dict(fixed or {})
+    n = order + 1
+    for j, value in fixed.items():
+        if not 0 <= j < n:
+            raise BoundaryValueError(f"fixed coefficient of power {j} outside 0..{order}")
+        if not math.isfinite(value):
+            raise BoundaryValueError(f"fixed coefficient of power {j} is not finite")
+    free = [j for j in range(n) if j not in fixed]
+    rows: list[np.ndarray] = []
+    rhs: list[float] = []
+    jj = np.arange(n)
+    for at_end, conds in ((False, start), (True, end)):
+        for k, value in enumerate(conds):
+            if value is None:
+                continue
+            if not math.isfinite(value):
+                raise BoundaryValueError(f"condition on derivative {k} is not finite")
+            # d^k/dt^k of q_j s^j with s = t/T is T^-k q_j j!/(j-k)! s^(j-k)
+            if at_end:
+                row = _falling(jj, k) * (jj >= k)
+            else:
+                row = np.where(jj == k, float(math.factorial(k)), 0.0)
+            rows.append(row)
+            rhs.append(value * duration**k)
+    n_eq, n_free = len(rows), len(free)
+    if n_eq != n_free:
+        what = "under" if n_eq < n_free else "over"
+        raise BoundaryValueError(
+            f"{what}-determined: {n_eq} conditions for {n_free} free coefficients of a "
+            f"degree-{order} polynomial"
+        )
+    if n_free == 0:
+        return Polynomial([fixed[j] for j in range(n)])
+    a = np.array(rows)
+    b = np.array(rhs)
+    scale = duration ** jj.astype(float)
+    q_fixed = np.array([fixed.get(j, 0.0) for j in range(n)]) * scale
+    b = b - a @ q_fixed
+    a_free = a[:, free]
+    if np.linalg.matrix_rank(a_free) < n_free:
+        raise BoundaryValueError("singular system: the conditions are not independent")
+    q = q_fixed.copy()
+    q[free] = np.linalg.solve(a_free, b)
+    return Polynomial(q / scale)
