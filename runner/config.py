@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import re
 import tomllib
 import types
@@ -239,8 +240,15 @@ def _root_tables() -> dict[str, type]:
     }
 
 
-def _walk(cls: type, prefix: tuple[str, ...]) -> Iterator[KeySpec]:
+@functools.cache
+def _hints(cls: type) -> Mapping[str, Any]:
+    """The resolved type hint of each dataclass field of ``cls``, in declaration order."""
     hints = typing.get_type_hints(cls)
+    return types.MappingProxyType({f.name: hints[f.name] for f in dataclasses.fields(cls)})
+
+
+def _walk(cls: type, prefix: tuple[str, ...]) -> Iterator[KeySpec]:
+    hints = _hints(cls)
     for f in dataclasses.fields(cls):
         hint = hints[f.name]
         if isinstance(hint, type) and dataclasses.is_dataclass(hint):
@@ -260,12 +268,17 @@ def _walk(cls: type, prefix: tuple[str, ...]) -> Iterator[KeySpec]:
         )
 
 
-def _all_specs() -> dict[str, KeySpec]:
+def _all_specs() -> Mapping[str, KeySpec]:
+    return _specs_for(_planner_class())
+
+
+@functools.cache
+def _specs_for(planner_class: type) -> Mapping[str, KeySpec]:
     specs: dict[str, KeySpec] = {}
     for table, cls in _root_tables().items():
         for spec in _walk(cls, (table,)):
             specs[spec.key] = spec
-    return specs
+    return types.MappingProxyType(specs)
 
 
 def scenario_keys() -> list[str]:
@@ -423,12 +436,11 @@ def _build_table(
     specs: Mapping[str, KeySpec],
     fail: typing.Callable[[str, str | None], ConfigError],
 ) -> Any:
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
+    hints = _hints(cls)
     kwargs: dict[str, Any] = {}
     for name, value in table.items():
         key = ".".join((*prefix, name))
-        if name not in names:
+        if name not in hints:
             raise fail(f"{key}: unknown key{_suggest(key, specs)}", key)
         hint = hints[name]
         if isinstance(hint, type) and dataclasses.is_dataclass(hint):
