@@ -56,9 +56,7 @@ def _fmt(x: float) -> str:
 
 def param(default: Any, doc: str, **bounds: Any) -> Any:
     """A dataclass field with a default, a one-line documentation and its :class:`Bounds`."""
-    return dataclasses.field(
-        default=default, metadata={"doc": doc, "bounds": Bounds(**bounds)}
-    )
+    return dataclasses.field(default=default, metadata={"doc": doc, "bounds": Bounds(**bounds)})
 
 
 def bounds_of(cls: type, name: str) -> Bounds:

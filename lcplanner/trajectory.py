@@ -1,0 +1,601 @@
+"""Lane-change trajectories: x(t) paired with y(t), their kinematics and constraint checks.
+
+A trajectory lives in the road frame: x along the road, y to the left, both in metres, time from
+the start of the manoeuvre. Past its duration T it continues straight at the final speed, so it
+can be evaluated (and checked for collisions) beyond the manoeuvre.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .closed_forms import (
+    LAT_ORDERS,
+    LAT_WIDTH,
+    LON_ORDERS,
+    LON_WIDTH,
+    check_finite,
+    check_order,
+    check_positive,
+    check_speed,
+    lateral_quintic,
+    lateral_septic,
+    longitudinal_quartic,
+    longitudinal_quintic,
+    longitudinal_sextic,
+)
+from .params import Limits
+from .polynomial import Polynomial, derivative_matrix, solve_boundary_value
+from .timing import lane_change_distance
+
+FloatArray = NDArray[np.float64]
+WIDTH = 8  # both axes are padded to this many coefficients
+
+
+@lru_cache(maxsize=8)
+def _derivatives_stack(n: int) -> FloatArray:
+    """(4, n, n): D_k for k = 0..3, so that D @ c gives value, speed, acceleration, jerk."""
+    out = np.stack([derivative_matrix(n, k) for k in range(4)])
+    out.setflags(write=False)
+    return out
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class TrajectorySamples:
+    """Kinematics of a trajectory at times ``t``; every field is an array of the same shape."""
+
+    t: FloatArray  # [s]
+    x: FloatArray  # [m] along the road
+    y: FloatArray  # [m] to the left
+    vx: FloatArray  # [m/s]
+    vy: FloatArray  # [m/s]
+    ax: FloatArray  # [m/s^2] longitudinal acceleration x''
+    ay: FloatArray  # [m/s^2] lateral acceleration y''
+    jx: FloatArray  # [m/s^3] longitudinal jerk x'''
+    jy: FloatArray  # [m/s^3] lateral jerk y'''
+
+    @property
+    def speed(self) -> FloatArray:
+        """[m/s] magnitude of the velocity."""
+        return np.hypot(self.vx, self.vy)
+
+    @property
+    def heading(self) -> FloatArray:
+        """[rad] direction of motion, counter-clockwise from the road's +x axis."""
+        return np.arctan2(self.vy, self.vx)
+
+    @property
+    def angle_deg(self) -> FloatArray:
+        """[deg] SUMO's navigational angle (0 = north, clockwise) for a road along +x."""
+        return np.mod(90.0 - np.degrees(self.heading), 360.0)
+
+    @property
+    def curvature(self) -> FloatArray:
+        """[1/m] signed curvature of the path, positive to the left."""
+        v2 = self.vx**2 + self.vy**2
+        return (self.vx * self.ay - self.vy * self.ax) / np.maximum(v2, 1e-12) ** 1.5
+
+    @property
+    def fa(self) -> FloatArray:
+        """[m/s^2] combined acceleration, eq. 11 corrected: sqrt(x''^2 + y''^2)."""
+        return np.hypot(self.ax, self.ay)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Violation:
+    """The worst breach of one constraint over a trajectory."""
+
+    constraint: str  # 'a_min', 'f_a', 'forward', 'lat_acc', 'lat_jerk' or 'lon_jerk'
+    time: float  # [s] where the breach is largest
+    value: float  # the offending value there
+    limit: float  # the bound it breaks
+    excess: float  # how far beyond the bound, >= 0, in the value's unit
+
+    def __str__(self) -> str:
+        op = "<" if self.constraint in ("a_min", "forward") else ">"
+        name = _QUANTITY[self.constraint]
+        return (
+            f"{name} = {self.value:.3g} {op} {self.limit:.3g} at t = {self.time:.2f} s "
+            f"(by {self.excess:.3g})"
+        )
+
+
+_QUANTITY = {
+    "a_min": "x'' [m/s^2]",
+    "f_a": "f_a [m/s^2]",
+    "forward": "x' [m/s]",
+    "lat_acc": "|y''| [m/s^2]",
+    "lat_jerk": "|y'''| [m/s^3]",
+    "lon_jerk": "|x'''| [m/s^3]",
+}
+CONSTRAINTS = tuple(_QUANTITY)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ConstraintReport:
+    """Outcome of checking a trajectory against :class:`~lcplanner.params.Limits`."""
+
+    violations: tuple[Violation, ...]
+
+    @property
+    def ok(self) -> bool:
+        """True when no constraint is broken."""
+        return not self.violations
+
+    def __str__(self) -> str:
+        if self.ok:
+            return "all constraints met"
+        return "; ".join(str(v) for v in self.violations)
+
+
+def _violations(s: TrajectorySamples, limits: Limits) -> tuple[Violation, ...]:
+    """Worst excess of each constraint; pure function of samples and limits."""
+    checks: list[tuple[str, FloatArray, float, int]] = [
+        ("a_min", s.ax, limits.a_min, -1),
+        ("f_a", s.fa, limits.a_max, +1),
+        ("forward", s.vx, limits.min_speed, -1),
+    ]
+    if limits.lat_acc_max is not None:
+        checks.append(("lat_acc", np.abs(s.ay), limits.lat_acc_max, +1))
+    if limits.lat_jerk_max is not None:
+        checks.append(("lat_jerk", np.abs(s.jy), limits.lat_jerk_max, +1))
+    if limits.lon_jerk_max is not None:
+        checks.append(("lon_jerk", np.abs(s.jx), limits.lon_jerk_max, +1))
+    out = []
+    for name, values, bound, sign in checks:
+        excess = sign * (values - bound)
+        i = int(np.argmax(excess))
+        # motion must be strictly forward, so x' equal to its bound is a breach as well
+        broken = excess[i] >= 0 if name == "forward" else excess[i] > _TOL
+        if broken:
+            out.append(
+                Violation(name, float(s.t[i]), float(values[i]), bound, max(float(excess[i]), 0.0))
+            )
+    return tuple(out)
+
+
+_TOL = 1e-9  # numerical slack on bounds met with equality at a boundary condition
+
+
+class LaneChangeTrajectory:
+    """x(t) and y(t) of one manoeuvre over ``[0, duration]``.
+
+    Parameters
+    ----------
+    lon, lat
+        Longitudinal and lateral polynomials of time since the start of the manoeuvre [m].
+    duration
+        T [s], the end of the manoeuvre; beyond it the motion continues straight at x'(T).
+    """
+
+    __slots__ = ("lon", "lat", "duration", "_table")
+
+    def __init__(self, lon: Polynomial, lat: Polynomial, duration: float) -> None:
+        if not (isinstance(duration, int | float) and 0 < duration < math.inf):
+            check_positive("duration", duration, "s")
+        if lon.coeffs.size > WIDTH or lat.coeffs.size > WIDTH:
+            raise ValueError(f"polynomial orders above {WIDTH - 1} are not supported")
+        self.lon = lon
+        self.lat = lat
+        self.duration = float(duration)
+        self._table: FloatArray | None = None
+
+    @property
+    def table(self) -> FloatArray:
+        """(WIDTH, 8): coefficients of x, y, x', y', x'', y'', x''', y''' as columns."""
+        if self._table is None:
+            c = np.zeros((WIDTH, 2))
+            c[: self.lon.coeffs.size, 0] = self.lon.coeffs
+            c[: self.lat.coeffs.size, 1] = self.lat.coeffs
+            # (4, W, 2) -> (W, 4, 2) -> (W, 8)
+            self._table = (_derivatives_stack(WIDTH) @ c).transpose(1, 0, 2).reshape(WIDTH, 8)
+        return self._table
+
+    def evaluate(self, t: ArrayLike) -> TrajectorySamples:
+        """Kinematics at times ``t`` [s] (scalar or 1-D array, all >= 0)."""
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        if tt.ndim != 1 or not np.all(np.isfinite(tt) & (tt >= 0)):
+            raise ValueError("t must be finite times >= 0 s")
+        T = self.duration
+        v = np.power.outer(np.minimum(tt, T), _POWERS) @ self.table
+        beyond = tt > T
+        if beyond.any():
+            # straight continuation at the final speed, zero acceleration and jerk
+            end = _POWERS_AT(T) @ self.table
+            dt = tt[beyond] - T
+            v[beyond] = 0.0
+            v[beyond, 0] = end[0] + end[2] * dt
+            v[beyond, 1] = end[1] + end[3] * dt
+            v[beyond, 2] = end[2]
+            v[beyond, 3] = end[3]
+        return _samples(tt, v)
+
+    def sample(self, dt: float) -> TrajectorySamples:
+        """Kinematics at 0, dt, 2 dt, ... and at T itself."""
+        t, powers = _sample_grid(self.duration, dt)
+        v = np.vstack((powers @ self.table, _POWERS_AT(self.duration) @ self.table))
+        return _samples(np.append(t, self.duration), v)
+
+    def check(self, limits: Limits, dt: float = 0.05) -> ConstraintReport:
+        """Check the paper's constraints (a_min <= x'', f_a <= a_max, x' > min_speed) and the
+        comfort limits set in ``limits``, sampled every ``dt`` over [0, T] (T included)."""
+        powers_t = _sample_grid_t(self.duration, dt)
+        c = np.zeros(2 * WIDTH)
+        c[: self.lon.coeffs.size] = self.lon.coeffs
+        c[WIDTH : WIDTH + self.lat.coeffs.size] = self.lat.coeffs
+        rows = (c @ _CHECK_MAP).reshape(len(_CHECK_COLS), WIDTH)
+        v = rows @ powers_t  # one row per checked quantity: contiguous, cheap to reduce
+        end = rows @ _POWERS_AT(self.duration)
+        # one reduction gives every extreme
+        m = np.maximum(v.max(axis=1), end).tolist()
+        neg_vx, ax_hi, ax_lo, ay_hi, ay_lo, jx_hi, jx_lo, jy_hi, jy_lo = m
+        fa_bound_sq = max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2
+        fa_broken = False
+        if fa_bound_sq > (limits.a_max + _TOL) ** 2:
+            # the bound max|x''|^2 + max|y''|^2 is not enough: compute f_a where it peaks
+            fa_sq = max(float((v[1] * v[1] + v[3] * v[3]).max()), end[1] ** 2 + end[3] ** 2)
+            fa_broken = math.sqrt(fa_sq) > limits.a_max + _TOL
+        screen = (
+            -ax_lo < limits.a_min - _TOL
+            or fa_broken
+            or -neg_vx <= limits.min_speed
+            or _over(max(ay_hi, ay_lo), limits.lat_acc_max)
+            or _over(max(jy_hi, jy_lo), limits.lat_jerk_max)
+            or _over(max(jx_hi, jx_lo), limits.lon_jerk_max)
+        )
+        if not screen:
+            return _ALL_MET
+        return ConstraintReport(_violations(self.sample(dt), limits))
+
+    def __repr__(self) -> str:
+        return f"LaneChangeTrajectory(lon={self.lon!r}, lat={self.lat!r}, duration={self.duration})"
+
+
+_POWERS = np.arange(WIDTH, dtype=float)
+_ALL_MET = ConstraintReport(())
+# (axis, derivative, sign) of each quantity the fast check reduces with one max: -vx, +ax, -ax,
+# +ay, -ay, +jx, -jx, +jy, -jy
+_CHECK_COLS = (
+    (0, 1, -1),
+    (0, 2, 1),
+    (0, 2, -1),
+    (1, 2, 1),
+    (1, 2, -1),
+    (0, 3, 1),
+    (0, 3, -1),
+    (1, 3, 1),
+    (1, 3, -1),
+)
+
+
+def _check_map() -> FloatArray:
+    """(2 W, 9 W): stacked [lon, lat] coefficients to the rows of ``_CHECK_COLS`` (flattened)."""
+    d = _derivatives_stack(WIDTH)
+    out = np.zeros((2 * WIDTH, len(_CHECK_COLS), WIDTH))
+    for row, (axis, k, sign) in enumerate(_CHECK_COLS):
+        out[axis * WIDTH : (axis + 1) * WIDTH, row, :] = sign * d[k].T
+    out = out.reshape(2 * WIDTH, len(_CHECK_COLS) * WIDTH)
+    out.setflags(write=False)
+    return out
+
+
+_CHECK_MAP = _check_map()
+
+
+def _POWERS_AT(t: float) -> FloatArray:  # noqa: N802 - reads as the constant it extends
+    return np.array([t**j for j in range(WIDTH)])
+
+
+def _over(value: float, bound: float | None) -> bool:
+    return bound is not None and value > bound + _TOL
+
+
+def _samples(t: FloatArray, v: FloatArray) -> TrajectorySamples:
+    return TrajectorySamples(
+        t, v[:, 0], v[:, 1], v[:, 2], v[:, 3], v[:, 4], v[:, 5], v[:, 6], v[:, 7]
+    )
+
+
+@lru_cache(maxsize=256)
+def _grid_powers(n: int, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Times k dt for k < n, their powers as rows (n, W), and the same transposed (W, n)."""
+    t = np.arange(n) * dt
+    p = np.power.outer(t, _POWERS)
+    p_t = np.ascontiguousarray(p.T)
+    for a in (t, p, p_t):
+        a.setflags(write=False)
+    return t, p, p_t
+
+
+def _sample_grid(T: float, dt: float) -> tuple[FloatArray, FloatArray]:
+    """Times 0, dt, ... strictly before T (T itself is added by the callers), with their
+    powers t**j as rows; cached by the number of samples."""
+    if not (isinstance(dt, int | float) and 0 < dt < math.inf):
+        check_positive("dt", dt, "s")
+    n = max(int(math.ceil(T / dt - 1e-9)), 1)
+    return _grid_powers(n, float(dt))[:2]
+
+
+def _sample_grid_t(T: float, dt: float) -> FloatArray:
+    """The powers of :func:`_sample_grid`, transposed: (W, n)."""
+    if not (isinstance(dt, int | float) and 0 < dt < math.inf):
+        check_positive("dt", dt, "s")
+    return _grid_powers(max(int(math.ceil(T / dt - 1e-9)), 1), float(dt))[2]
+
+
+def sample_times(T: float, dt: float) -> FloatArray:
+    """0, dt, 2 dt, ... < T, then T."""
+    return np.append(_sample_grid(T, dt)[0], T)
+
+
+def plan_lane_change(
+    vi: float,
+    vt: float,
+    T: float,
+    w: float = 3.6,
+    lon_order: int = 6,
+    lat_order: int = 5,
+    a6: float = 0.01,
+    d: float | None = None,
+) -> LaneChangeTrajectory:
+    """The paper's lane change: closed-form x(t) of ``lon_order`` and y(t) of ``lat_order``.
+
+    Parameters
+    ----------
+    vi, vt
+        [m/s] initial and target speed.
+    T
+        [s] duration.
+    w
+        [m] lateral displacement (positive: to the left).
+    lon_order, lat_order
+        4, 5 or 6; 5 or 7.
+    a6
+        [m/s^6] the sextic's free coefficient (ignored for other orders).
+    d
+        [m] distance of the quintic and sextic; default eq. 10.
+    """
+    check_order("lon_order", lon_order, LON_ORDERS)
+    check_order("lat_order", lat_order, LAT_ORDERS)
+    if lon_order == 4:
+        x = longitudinal_quartic(vi, vt, T)
+    elif lon_order == 5:
+        x = longitudinal_quintic(vi, vt, T, lane_change_distance(T, vi, vt) if d is None else d)
+    else:
+        x = longitudinal_sextic(vi, vt, T, a6, d)
+    y = lateral_quintic(w, T) if lat_order == 5 else lateral_septic(w, T)
+    return LaneChangeTrajectory(x, y, T)
+
+
+# --- replanning from an arbitrary state -------------------------------------------------------
+
+
+def replan(
+    vx: float,
+    ax: float,
+    y: float,
+    vy: float,
+    ay: float,
+    y_target: float,
+    vt: float,
+    T: float,
+    lon_order: int = 4,
+    lat_order: int = 5,
+    a6: float = 0.0,
+    jy: float = 0.0,
+    d: float | None = None,
+) -> LaneChangeTrajectory:
+    """A trajectory from the current state to the centre ``y_target`` at speed ``vt`` in T.
+
+    The longitudinal part starts at x = 0 with speed ``vx`` and acceleration ``ax`` and ends at
+    ``vt`` with zero acceleration; the quintic and the sextic also end at ``d`` (default: the
+    quartic's own distance from the same conditions). The lateral part starts at ``y, vy, ay`` (and
+    ``jy`` for the septic) and ends at rest at ``y_target``. This is what an abort needs: a new
+    trajectory from half-way through a change back to the lane it left.
+
+    Parameters
+    ----------
+    vx, ax
+        [m/s], [m/s^2] current longitudinal speed and acceleration.
+    y, vy, ay, jy
+        [m], [m/s], [m/s^2], [m/s^3] current lateral state, in the frame of ``y_target``.
+    y_target
+        [m] lateral position to end at.
+    vt
+        [m/s] final speed.
+    T
+        [s] duration.
+    """
+    check_order("lon_order", lon_order, LON_ORDERS)
+    check_order("lat_order", lat_order, LAT_ORDERS)
+    check_speed("vx", vx)
+    check_speed("vt", vt)
+    check_positive("T", T, "s")
+    for name, value in (
+        ("ax", ax),
+        ("y", y),
+        ("vy", vy),
+        ("ay", ay),
+        ("jy", jy),
+        ("y_target", y_target),
+        ("a6", a6),
+    ):
+        check_finite(name, value, "")
+    start = [0.0, vx, ax]
+    quartic = solve_boundary_value(4, T, start, [None, vt, 0.0])
+    if lon_order == 4:
+        lon = quartic
+    else:
+        dist = quartic(T) if d is None else d
+        check_positive("d", dist, "m")
+        fixed = {6: a6} if lon_order == 6 else None
+        lon = solve_boundary_value(lon_order, T, start, [dist, vt, 0.0], fixed)
+    if lat_order == 5:
+        lat = solve_boundary_value(5, T, [y, vy, ay], [y_target, 0.0, 0.0])
+    else:
+        lat = solve_boundary_value(7, T, [y, vy, ay, jy], [y_target, 0.0, 0.0, 0.0])
+    return LaneChangeTrajectory(lon, lat, T)
+
+
+# --- batches ----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class CandidateBatch:
+    """Constraint checks and peak values of n candidate trajectories (arrays of shape (n,))."""
+
+    T: FloatArray  # [s]
+    feasible: NDArray[np.bool_]
+    excess: FloatArray  # (n, len(CONSTRAINTS)) worst excess per constraint; <= 0 where met
+    max_lon_acc: FloatArray  # [m/s^2]
+    min_lon_acc: FloatArray  # [m/s^2]
+    max_lat_acc: FloatArray  # [m/s^2] of |y''|
+    max_lon_jerk: FloatArray  # [m/s^3] of |x'''|
+    max_lat_jerk: FloatArray  # [m/s^3] of |y'''|
+    max_fa: FloatArray  # [m/s^2]
+    min_speed: FloatArray  # [m/s] smallest x'
+    distance: FloatArray  # [m] x(T)
+
+    def failed(self, i: int) -> tuple[str, ...]:
+        """Names of the constraints candidate ``i`` breaks."""
+        return tuple(c for c, e in zip(CONSTRAINTS, self.excess[i], strict=True) if e > _TOL)
+
+
+def evaluate_candidates(
+    lon: ArrayLike,
+    lat: ArrayLike,
+    T: ArrayLike,
+    limits: Limits,
+    dt: float = 0.05,
+    chunk: int = 2048,
+) -> CandidateBatch:
+    """Sample and check many candidates at once.
+
+    Parameters
+    ----------
+    lon, lat
+        Coefficient arrays ``(n, <= 8)`` in ascending powers (zero-padded), for example from
+        :func:`~lcplanner.closed_forms.longitudinal_coeffs` and
+        :func:`~lcplanner.closed_forms.lateral_coeffs`, so that orders can be mixed.
+    T
+        [s] durations, shape ``(n,)``.
+    limits
+        The constraints to check.
+    dt
+        [s] sampling step; every candidate is sampled at k dt <= T and at T.
+    """
+    check_positive("dt", dt, "s")
+    lon_c = _pad(np.atleast_2d(np.asarray(lon, float)))
+    lat_c = _pad(np.atleast_2d(np.asarray(lat, float)))
+    T_ = np.atleast_1d(np.asarray(T, float))
+    if not (lon_c.shape[0] == lat_c.shape[0] == T_.size):
+        raise ValueError("lon, lat and T must describe the same number of candidates")
+    check_positive("T", T_, "s")
+    parts = [
+        _evaluate_chunk(lon_c[i : i + chunk], lat_c[i : i + chunk], T_[i : i + chunk], limits, dt)
+        for i in range(0, T_.size, chunk)
+    ]
+    fields = {
+        f.name: np.concatenate([getattr(p, f.name) for p in parts])
+        for f in dataclasses.fields(CandidateBatch)
+    }
+    return CandidateBatch(**fields)
+
+
+def _pad(c: FloatArray) -> FloatArray:
+    if c.shape[1] > WIDTH:
+        raise ValueError(f"polynomial orders above {WIDTH - 1} are not supported")
+    if c.shape[1] == WIDTH:
+        return c
+    out = np.zeros((c.shape[0], WIDTH))
+    out[:, : c.shape[1]] = c
+    return out
+
+
+@lru_cache(maxsize=16)
+def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
+    """(4, n_steps, WIDTH): value and first three derivatives' rows of the Vandermonde matrix."""
+    t = np.arange(n_steps) * dt
+    v = np.power.outer(t, np.arange(WIDTH, dtype=float))
+    out = np.einsum("mi,kij->kmj", v, _derivatives_stack(WIDTH))
+    out.setflags(write=False)
+    return out
+
+
+def _evaluate_chunk(
+    lon: FloatArray, lat: FloatArray, T: FloatArray, limits: Limits, dt: float
+) -> CandidateBatch:
+    n_steps = int(math.floor(T.max() / dt + 1e-9)) + 1
+    g = _grid_matrix(n_steps, dt)  # (4, m, W)
+    # the end point T itself, which the grid may miss; rows: value and derivatives 1..3 at T
+    tv = np.power.outer(T, np.arange(WIDTH, dtype=float))  # (n, W)
+    d = _derivatives_stack(WIDTH)
+    m_end = tv @ d  # (4, n, W): row k dotted with c gives the k-th derivative at T
+    x_end = (m_end * lon).sum(axis=-1)  # (4, n)
+    y_end = (m_end * lat).sum(axis=-1)
+    t_grid = np.arange(n_steps) * dt
+    beyond = t_grid[:, None] > T[None, :] + 1e-9  # (m, n) samples past a candidate's T
+
+    def rows(g_k: FloatArray, c: FloatArray, end: FloatArray) -> FloatArray:
+        # past T a candidate takes its end value, which is sampled anyway: peaks are unchanged
+        a = g_k @ c.T
+        np.copyto(a, np.broadcast_to(end, a.shape), where=beyond)
+        return a
+
+    vx = rows(g[1], lon, x_end[1])
+    ax = rows(g[2], lon, x_end[2])
+    jx = rows(g[3], lon, x_end[3])
+    ay = rows(g[2], lat, y_end[2])
+    jy = rows(g[3], lat, y_end[3])
+    max_ax, min_ax = ax.max(axis=0), ax.min(axis=0)
+    max_ay = np.maximum(ay.max(axis=0), -ay.min(axis=0))
+    max_jx = np.maximum(jx.max(axis=0), -jx.min(axis=0))
+    max_jy = np.maximum(jy.max(axis=0), -jy.min(axis=0))
+    max_fa = np.sqrt((ax * ax + ay * ay).max(axis=0))
+    min_vx = vx.min(axis=0)
+    off = np.full_like(T, -np.inf)
+    excess = np.stack(
+        [
+            limits.a_min - min_ax,
+            max_fa - limits.a_max,
+            np.where(min_vx <= limits.min_speed, limits.min_speed - min_vx + 2 * _TOL, -1.0),
+            max_ay - limits.lat_acc_max if limits.lat_acc_max is not None else off,
+            max_jy - limits.lat_jerk_max if limits.lat_jerk_max is not None else off,
+            max_jx - limits.lon_jerk_max if limits.lon_jerk_max is not None else off,
+        ],
+        axis=1,
+    )
+    return CandidateBatch(
+        T=T,
+        feasible=np.all(excess <= _TOL, axis=1),
+        excess=excess,
+        max_lon_acc=max_ax,
+        min_lon_acc=min_ax,
+        max_lat_acc=max_ay,
+        max_lon_jerk=max_jx,
+        max_lat_jerk=max_jy,
+        max_fa=max_fa,
+        min_speed=min_vx,
+        distance=x_end[0],
+    )
+
+
+__all__ = [
+    "CONSTRAINTS",
+    "CandidateBatch",
+    "ConstraintReport",
+    "LAT_WIDTH",
+    "LON_WIDTH",
+    "LaneChangeTrajectory",
+    "TrajectorySamples",
+    "Violation",
+    "evaluate_candidates",
+    "plan_lane_change",
+    "replan",
+    "sample_times",
+]
