@@ -65,6 +65,11 @@ class PlannerParams:
 
     lon_order: int = param(6, "order of x(t): 4, 5 or 6", choices=(4, 5, 6))
     lat_order: int = param(5, "order of y(t): 5 or 7", choices=(5, 7))
+    behaviour: str = param(
+        "overtake",
+        "'overtake': change out, pass B, change back; 'change': one lane change, no return",
+        choices=("overtake", "change"),
+    )
     mode: str = param(
         "paper", "'paper': a6 as given; 'optimal': search T and a6", choices=("paper", "optimal")
     )
