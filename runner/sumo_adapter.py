@@ -1,0 +1,468 @@
+"""The one module that talks to SUMO (libsumo or traci); everything else sees plain values.
+
+Conventions of the values returned (checked in ``tests/runner/test_sumo_adapter.py`` and
+``docs/sumo-probes.md``):
+
+- ``x, y`` is SUMO's vehicle position, the centre of the **front bumper**; the rear bumper
+  centre is ``length`` behind it along the heading.
+- ``heading_deg`` is the direction of travel in degrees from +x, counterclockwise (to the left is
+  positive); SUMO's own angle is navigational (0 = north, clockwise), ``90 - heading_deg``.
+- ``lane`` is the lane SUMO has the vehicle on: the lane that contains the front bumper centre. A
+  vehicle moved with :meth:`SumoAdapter.move_to_xy` belongs to one lane only, even while it
+  straddles the lane line, and SUMO checks collisions only within that lane, so a straddling
+  vehicle's overlap with the other lane goes unreported: the runner needs its own overlap check.
+- Gaps are bumper to bumper (SUMO's ``getLeader`` subtracts the follower's minGap; added back here).
+
+libsumo allows one simulation per process: use one adapter at a time and always :meth:`close`
+it (the adapter is a context manager).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import traci.constants as tc
+
+from .network import EDGE_ID, ROUTE_ID, lane_center_y
+
+BACKENDS = ("libsumo", "traci")
+
+# Speed mode 31 (SUMO's default): safe speed, acceleration and deceleration limits, right of way.
+_DEFAULT_SPEED_MODE = 31
+
+_STATE_VARS = (
+    tc.VAR_POSITION,
+    tc.VAR_SPEED,
+    tc.VAR_ACCELERATION,
+    tc.VAR_ANGLE,
+    tc.VAR_LANE_INDEX,
+    tc.VAR_LANEPOSITION_LAT,
+    tc.VAR_LENGTH,
+    tc.VAR_WIDTH,
+)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class VehicleState:
+    """One vehicle at one instant, as SUMO reports it after a step."""
+
+    veh_id: str
+    x: float  # [m] front bumper centre
+    y: float  # [m] front bumper centre
+    speed: float  # [m/s] along the road
+    acceleration: float  # [m/s^2] along the road
+    heading_deg: float  # [deg] direction of travel from +x, counterclockwise
+    lane: int  # 0 = right lane; the lane holding the front bumper centre
+    lat_offset: float  # [m] front bumper centre from the centre of ``lane``, + = left
+    length: float  # [m]
+    width: float  # [m]
+
+    @property
+    def x_rear(self) -> float:
+        """[m] x of the rear bumper centre."""
+        return self.x - self.length * math.cos(math.radians(self.heading_deg))
+
+    @property
+    def y_rear(self) -> float:
+        """[m] y of the rear bumper centre."""
+        return self.y - self.length * math.sin(math.radians(self.heading_deg))
+
+
+def _sumo_binary(gui: bool) -> str:
+    name = "sumo-gui" if gui else "sumo"
+    try:
+        import sumo
+
+        candidate = Path(sumo.SUMO_HOME) / "bin" / name
+        if candidate.is_file():
+            return str(candidate)
+    except ImportError:
+        pass
+    return name
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+class SumoAdapter:
+    """A running SUMO simulation, driven step by step.
+
+    Typical use::
+
+        with SumoAdapter() as sim:
+            sim.start(NET_FILE, route_file, step_length=0.05, seed=42, ssm_vehicle="ego")
+            while sim.time < warm_up:
+                sim.step()
+            sim.remove_vehicles_between(x0 - 200.0, x0 + 300.0)
+            sim.add_vehicle("ego", "ego", lane=0, pos=x0, speed=27.8, max_speed=36.1)
+            sim.step()
+    """
+
+    def __init__(self) -> None:
+        self._sumo: Any = None
+        self._step_length = 0.0
+        self._min_gap: dict[str, float] = {}
+        self._context: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ life cycle
+    def start(
+        self,
+        net_file: str | os.PathLike[str],
+        route_file: str | os.PathLike[str],
+        *,
+        step_length: float,
+        seed: int,
+        backend: str = "libsumo",
+        gui: bool = False,
+        fcd_file: str | os.PathLike[str] | None = None,
+        ssm_vehicle: str | None = None,
+        ssm_range: float = 100.0,
+        extra_args: Sequence[str] = (),
+    ) -> None:
+        """Start SUMO on the network and route file.
+
+        Parameters
+        ----------
+        net_file, route_file
+            SUMO network and route files.
+        step_length
+            [s] simulation step.
+        seed
+            SUMO's random seed; the same seed gives the same run with either backend.
+        backend
+            ``"libsumo"`` (in-process, fast) or ``"traci"`` (a SUMO subprocess; needed for the GUI).
+        gui
+            Run ``sumo-gui`` (only with ``backend="traci"``).
+        fcd_file
+            If given, write floating car data (x, y, angle, speed, lane, posLat) of every
+            vehicle to this file.
+        ssm_vehicle
+            Id of the vehicle (added later) that carries an SSM device; read with
+            :meth:`ssm_min_ttc`.
+        ssm_range
+            [m] detection range of the SSM device.
+        extra_args
+            Further SUMO command line arguments, appended last.
+        """
+        if self._sumo is not None:
+            raise RuntimeError("this adapter is already running a simulation; close() it first")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if gui and backend != "traci":
+            raise ValueError("gui=True needs backend='traci' (the PyPI libsumo has no GUI)")
+        if step_length <= 0.0:
+            raise ValueError(f"step_length must be > 0 s, got {step_length}")
+        args = [
+            _sumo_binary(gui),
+            "--net-file", str(net_file),
+            "--route-files", str(route_file),
+            "--step-length", _num(step_length),
+            "--seed", str(int(seed)),
+            # contact only, recorded and kept: the default 'teleport' hides the moved ego's crashes
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+            "--time-to-teleport", "-1",
+            "--no-step-log", "true",
+            "--no-warnings", "true",
+            "--duration-log.disable", "true",
+        ]  # fmt: skip
+        if fcd_file is not None:
+            args += [
+                "--fcd-output", str(fcd_file),
+                "--fcd-output.attributes", "x,y,angle,speed,lane,posLat",
+            ]  # fmt: skip
+        if ssm_vehicle is not None:
+            args += [
+                "--device.ssm.explicit", ssm_vehicle,
+                "--device.ssm.measures", "TTC DRAC PET",
+                "--device.ssm.range", _num(ssm_range),
+                "--device.ssm.file", os.devnull,
+            ]  # fmt: skip
+        if gui:
+            args += ["--start", "true", "--quit-on-end", "true"]
+        args += [str(a) for a in extra_args]
+        module: ModuleType
+        if backend == "libsumo":
+            import libsumo as module
+        else:
+            import traci as module
+        module.start(args)
+        self._sumo = module
+        self._step_length = float(step_length)
+        self._min_gap = {}
+        self._context = {}
+
+    def close(self) -> None:
+        """End the simulation (does nothing if none is running)."""
+        if self._sumo is not None:
+            sumo, self._sumo = self._sumo, None
+            sumo.close()
+
+    def __enter__(self) -> SumoAdapter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def _s(self) -> Any:
+        if self._sumo is None:
+            raise RuntimeError("no simulation running: call start() first")
+        return self._sumo
+
+    # ------------------------------------------------------------------ time
+    def step(self) -> None:
+        """Advance by one step; commands given since the last step take effect during it."""
+        self._s.simulationStep()
+
+    @property
+    def time(self) -> float:
+        """[s] current simulation time."""
+        return float(self._s.simulation.getTime())
+
+    @property
+    def step_length(self) -> float:
+        """[s] simulation step."""
+        return self._step_length
+
+    # ------------------------------------------------------------------ vehicles in and out
+    def add_vehicle(
+        self,
+        veh_id: str,
+        type_id: str,
+        lane: int,
+        pos: float,
+        speed: float,
+        *,
+        max_speed: float | None = None,
+        lane_changes: bool = True,
+        force: bool = False,
+    ) -> None:
+        """Insert a vehicle on the next step with its front bumper at ``pos`` in ``lane``.
+
+        After the next :meth:`step` the vehicle stands exactly at ``x = pos`` on the lane centre
+        with speed ``speed`` (insertion does not move it during that step).
+
+        Parameters
+        ----------
+        veh_id
+            New vehicle id.
+        type_id
+            A vType of the route file (``ego``, ``lead``, ``actor``, ``background``).
+        lane
+            0 = right lane, 1 = left lane.
+        pos
+            [m] x of the front bumper.
+        speed
+            [m/s] initial speed.
+        max_speed
+            [m/s] the vehicle's maximum speed, which is its desired speed under car following
+            (the controlled types' speedFactor lifts the lane limit above it).
+        lane_changes
+            False stops SUMO's own lane changes for this vehicle.
+        force
+            Insert even where SUMO's insertion checks (safe gaps to leader and follower) would
+            delay it indefinitely. Without it, an unsafe spot raises after the step in
+            :meth:`check_inserted`.
+        """
+        s = self._s
+        s.vehicle.add(
+            veh_id,
+            ROUTE_ID,
+            typeID=type_id,
+            depart="now",
+            departLane=str(int(lane)),
+            departPos=_num(pos),
+            departSpeed=_num(speed),
+        )
+        if max_speed is not None:
+            s.vehicle.setMaxSpeed(veh_id, float(max_speed))
+        if not lane_changes:
+            s.vehicle.setLaneChangeMode(veh_id, 0)
+        if force:
+            # A position command on a not yet inserted vehicle inserts it without checks.
+            s.vehicle.moveToXY(veh_id, EDGE_ID, int(lane), float(pos), lane_center_y(lane), 90.0, 2)
+
+    def pending(self) -> tuple[str, ...]:
+        """Ids of added vehicles that SUMO has not been able to insert yet."""
+        return tuple(self._s.simulation.getPendingVehicles())
+
+    def check_inserted(self, veh_ids: Iterable[str]) -> None:
+        """Raise ``RuntimeError`` if any of ``veh_ids`` is still waiting for insertion."""
+        waiting = set(self.pending())
+        stuck = [v for v in veh_ids if v in waiting]
+        if stuck:
+            raise RuntimeError(f"SUMO could not insert {stuck}: the spot is blocked or unsafe")
+
+    def remove_vehicles_between(
+        self, x_from: float, x_to: float, *, keep: Iterable[str] = ()
+    ) -> list[str]:
+        """Remove every vehicle whose body overlaps ``x_from <= x <= x_to``, on both lanes.
+
+        Parameters
+        ----------
+        x_from, x_to
+            [m] the window along the road.
+        keep
+            Ids not to remove.
+
+        Returns
+        -------
+        list[str]
+            The removed ids. They are gone at once: the space is free for insertion on the
+            next step.
+        """
+        s = self._s
+        keep_set = set(keep)
+        removed = []
+        for veh_id in s.vehicle.getIDList():
+            if veh_id in keep_set:
+                continue
+            x_front = s.vehicle.getPosition(veh_id)[0]
+            x_back = x_front - s.vehicle.getLength(veh_id)
+            if x_front >= x_from and x_back <= x_to:
+                s.vehicle.remove(veh_id, tc.REMOVE_VAPORIZED)
+                removed.append(veh_id)
+        return removed
+
+    # ------------------------------------------------------------------ reading
+    def vehicle_ids(self) -> tuple[str, ...]:
+        """Ids of the vehicles on the road."""
+        return tuple(self._s.vehicle.getIDList())
+
+    def state(self, veh_id: str) -> VehicleState:
+        """State of one vehicle after the last step.
+
+        Raises ``ValueError`` for a vehicle that is not on the road (libsumo would return
+        placeholder numbers for one still waiting to be inserted).
+        """
+        v = self._s.vehicle
+        lane = v.getLaneIndex(veh_id)
+        if lane < 0:
+            raise ValueError(f"vehicle {veh_id!r} is not on the road (not inserted yet?)")
+        values = {
+            tc.VAR_POSITION: v.getPosition(veh_id),
+            tc.VAR_SPEED: v.getSpeed(veh_id),
+            tc.VAR_ACCELERATION: v.getAcceleration(veh_id),
+            tc.VAR_ANGLE: v.getAngle(veh_id),
+            tc.VAR_LANE_INDEX: lane,
+            tc.VAR_LANEPOSITION_LAT: v.getLateralLanePosition(veh_id),
+            tc.VAR_LENGTH: v.getLength(veh_id),
+            tc.VAR_WIDTH: v.getWidth(veh_id),
+        }
+        return _state_from(veh_id, values)
+
+    def neighbours(self, ego_id: str, radius: float) -> list[VehicleState]:
+        """States of all other vehicles whose front bumper is within ``radius`` of the ego's.
+
+        Uses a SUMO context subscription (cheap with traci too), created on the first call for
+        this ego and radius. Sorted by x.
+        """
+        s = self._s
+        if self._context.get(ego_id) != radius:
+            s.vehicle.subscribeContext(
+                ego_id, tc.CMD_GET_VEHICLE_VARIABLE, float(radius), list(_STATE_VARS)
+            )
+            self._context[ego_id] = radius
+        results = s.vehicle.getContextSubscriptionResults(ego_id) or {}
+        states = [_state_from(vid, vals) for vid, vals in results.items() if vid != ego_id]
+        return sorted(states, key=lambda st: st.x)
+
+    def leader(self, veh_id: str, max_dist: float = 200.0) -> tuple[str, float] | None:
+        """Nearest vehicle ahead in the same lane and the bumper-to-bumper gap [m] to it."""
+        found = self._s.vehicle.getLeader(veh_id, float(max_dist))
+        if not found or not found[0]:
+            return None
+        return found[0], float(found[1]) + self._own_min_gap(veh_id)
+
+    def follower(self, veh_id: str, max_dist: float = 200.0) -> tuple[str, float] | None:
+        """Nearest vehicle behind in the same lane and the bumper-to-bumper gap [m] to it."""
+        found = self._s.vehicle.getFollower(veh_id, float(max_dist))
+        if not found or not found[0]:
+            return None
+        return found[0], float(found[1]) + self._own_min_gap(found[0])
+
+    def _own_min_gap(self, veh_id: str) -> float:
+        if veh_id not in self._min_gap:
+            self._min_gap[veh_id] = float(self._s.vehicle.getMinGap(veh_id))
+        return self._min_gap[veh_id]
+
+    def collisions(self) -> list[tuple[str, str]]:
+        """``(collider, victim)`` pairs SUMO detected during the last step (same lane only)."""
+        return [(c.collider, c.victim) for c in self._s.simulation.getCollisions()]
+
+    def ssm_min_ttc(self, veh_id: str) -> float:
+        """[s] smallest time to collision the vehicle's SSM device has measured so far.
+
+        ``math.inf`` if it has seen no conflict yet. SUMO rounds it to 0.01 s and ignores
+        lateral conflicts with the neighbouring lane. Needs ``start(..., ssm_vehicle=veh_id)``.
+        """
+        text = self._s.vehicle.getParameter(veh_id, "device.ssm.minTTC")
+        try:
+            return float(text)
+        except ValueError:  # "" before the first conflict
+            return math.inf
+
+    # ------------------------------------------------------------------ commands
+    def move_to_xy(self, veh_id: str, x: float, y: float, heading_deg: float = 0.0) -> None:
+        """Place the vehicle's front bumper centre at exactly ``(x, y)``, heading ``heading_deg``.
+
+        The move is applied at the end of the next :meth:`step` (before it, :meth:`state`
+        still returns the old position). SUMO then reports as speed the distance moved along
+        the road divided by the step, and resumes car following from that speed when the
+        moves stop.
+
+        Parameters
+        ----------
+        x, y
+            [m] target of the front bumper centre.
+        heading_deg
+            [deg] direction of travel from +x, counterclockwise.
+        """
+        self._s.vehicle.moveToXY(
+            veh_id, EDGE_ID, -1, float(x), float(y), 90.0 - float(heading_deg), 2
+        )
+
+    def hold_speed(self, veh_id: str, speed: float) -> None:
+        """Keep the vehicle at ``speed`` [m/s] until :meth:`release`.
+
+        SUMO still brakes it if it would otherwise hit its leader, and its own lane-keeping
+        rules (no overtaking on the right) do not slow it.
+        """
+        self._s.vehicle.setSpeed(veh_id, float(speed))
+
+    def release(self, veh_id: str) -> None:
+        """Hand the vehicle back to SUMO's car following, from its current speed."""
+        self._s.vehicle.setSpeed(veh_id, -1.0)
+        self._s.vehicle.setSpeedMode(veh_id, _DEFAULT_SPEED_MODE)
+
+    def set_max_speed(self, veh_id: str, speed: float) -> None:
+        """Set the vehicle's maximum (= desired, under car following) speed [m/s]."""
+        self._s.vehicle.setMaxSpeed(veh_id, float(speed))
+
+    def disable_lane_changes(self, veh_id: str) -> None:
+        """Stop SUMO's own lane changes for the vehicle."""
+        self._s.vehicle.setLaneChangeMode(veh_id, 0)
+
+
+def _state_from(veh_id: str, values: dict[int, Any]) -> VehicleState:
+    x, y = values[tc.VAR_POSITION]
+    return VehicleState(
+        veh_id=veh_id,
+        x=float(x),
+        y=float(y),
+        speed=float(values[tc.VAR_SPEED]),
+        acceleration=float(values[tc.VAR_ACCELERATION]),
+        heading_deg=90.0 - float(values[tc.VAR_ANGLE]),
+        lane=int(values[tc.VAR_LANE_INDEX]),
+        lat_offset=float(values[tc.VAR_LANEPOSITION_LAT]),
+        length=float(values[tc.VAR_LENGTH]),
+        width=float(values[tc.VAR_WIDTH]),
+    )
