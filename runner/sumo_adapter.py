@@ -3,10 +3,11 @@
 Conventions of the values returned (checked in ``tests/runner/test_sumo_adapter.py`` and
 ``docs/sumo-probes.md``):
 
+- States are ``lcplanner.observation.VehicleState``, so they go straight into an observation.
 - ``x, y`` is SUMO's vehicle position, the centre of the **front bumper**; the rear bumper
   centre is ``length`` behind it along the heading.
-- ``heading_deg`` is the direction of travel in degrees from +x, counterclockwise (to the left is
-  positive); SUMO's own angle is navigational (0 = north, clockwise), ``90 - heading_deg``.
+- ``heading`` is the direction of travel in radians from +x, counterclockwise (to the left is
+  positive); SUMO's own angle is navigational degrees (0 = north, clockwise).
 - ``lane`` is the lane SUMO has the vehicle on: the lane that contains the front bumper centre. A
   vehicle moved with :meth:`SumoAdapter.move_to_xy` belongs to one lane only, even while it
   straddles the lane line, and SUMO checks collisions only within that lane, so a straddling
@@ -19,7 +20,6 @@ it (the adapter is a context manager).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 from collections.abc import Iterable, Sequence
@@ -28,6 +28,8 @@ from types import ModuleType
 from typing import Any
 
 import traci.constants as tc
+
+from lcplanner.observation import VehicleState
 
 from .network import EDGE_ID, ROUTE_ID, lane_center_y
 
@@ -42,36 +44,9 @@ _STATE_VARS = (
     tc.VAR_ACCELERATION,
     tc.VAR_ANGLE,
     tc.VAR_LANE_INDEX,
-    tc.VAR_LANEPOSITION_LAT,
     tc.VAR_LENGTH,
     tc.VAR_WIDTH,
 )
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class VehicleState:
-    """One vehicle at one instant, as SUMO reports it after a step."""
-
-    veh_id: str
-    x: float  # [m] front bumper centre
-    y: float  # [m] front bumper centre
-    speed: float  # [m/s] along the road
-    acceleration: float  # [m/s^2] along the road
-    heading_deg: float  # [deg] direction of travel from +x, counterclockwise
-    lane: int  # 0 = right lane; the lane holding the front bumper centre
-    lat_offset: float  # [m] front bumper centre from the centre of ``lane``, + = left
-    length: float  # [m]
-    width: float  # [m]
-
-    @property
-    def x_rear(self) -> float:
-        """[m] x of the rear bumper centre."""
-        return self.x - self.length * math.cos(math.radians(self.heading_deg))
-
-    @property
-    def y_rear(self) -> float:
-        """[m] y of the rear bumper centre."""
-        return self.y - self.length * math.sin(math.radians(self.heading_deg))
 
 
 def _sumo_binary(gui: bool) -> str:
@@ -353,7 +328,6 @@ class SumoAdapter:
             tc.VAR_ACCELERATION: v.getAcceleration(veh_id),
             tc.VAR_ANGLE: v.getAngle(veh_id),
             tc.VAR_LANE_INDEX: lane,
-            tc.VAR_LANEPOSITION_LAT: v.getLateralLanePosition(veh_id),
             tc.VAR_LENGTH: v.getLength(veh_id),
             tc.VAR_WIDTH: v.getWidth(veh_id),
         }
@@ -374,6 +348,10 @@ class SumoAdapter:
         results = s.vehicle.getContextSubscriptionResults(ego_id) or {}
         states = [_state_from(vid, vals) for vid, vals in results.items() if vid != ego_id]
         return sorted(states, key=lambda st: st.x)
+
+    def lat_offset(self, veh_id: str) -> float:
+        """[m] the front bumper centre's offset from the centre of its lane, + = left."""
+        return float(self._s.vehicle.getLateralLanePosition(veh_id))
 
     def leader(self, veh_id: str, max_dist: float = 200.0) -> tuple[str, float] | None:
         """Nearest vehicle ahead in the same lane and the bumper-to-bumper gap [m] to it."""
@@ -411,8 +389,8 @@ class SumoAdapter:
             return math.inf
 
     # ------------------------------------------------------------------ commands
-    def move_to_xy(self, veh_id: str, x: float, y: float, heading_deg: float = 0.0) -> None:
-        """Place the vehicle's front bumper centre at exactly ``(x, y)``, heading ``heading_deg``.
+    def move_to_xy(self, veh_id: str, x: float, y: float, heading: float = 0.0) -> None:
+        """Place the vehicle's front bumper centre at exactly ``(x, y)``, facing ``heading``.
 
         The move is applied at the end of the next :meth:`step` (before it, :meth:`state`
         still returns the old position). SUMO then reports as speed the distance moved along
@@ -423,12 +401,12 @@ class SumoAdapter:
         ----------
         x, y
             [m] target of the front bumper centre.
-        heading_deg
-            [deg] direction of travel from +x, counterclockwise.
+        heading
+            [rad] direction of travel from +x, counterclockwise; SUMO draws the vehicle and
+            checks same-lane collisions with it.
         """
-        self._s.vehicle.moveToXY(
-            veh_id, EDGE_ID, -1, float(x), float(y), 90.0 - float(heading_deg), 2
-        )
+        angle = 90.0 - math.degrees(heading)
+        self._s.vehicle.moveToXY(veh_id, EDGE_ID, -1, float(x), float(y), angle, 2)
 
     def hold_speed(self, veh_id: str, speed: float) -> None:
         """Keep the vehicle at ``speed`` [m/s] until :meth:`release`.
@@ -452,17 +430,24 @@ class SumoAdapter:
         self._s.vehicle.setLaneChangeMode(veh_id, 0)
 
 
+def rear_point(state: VehicleState) -> tuple[float, float]:
+    """[m] ``(x, y)`` of the rear bumper centre, ``length`` behind the front along the heading."""
+    return (
+        state.x - state.length * math.cos(state.heading),
+        state.y - state.length * math.sin(state.heading),
+    )
+
+
 def _state_from(veh_id: str, values: dict[int, Any]) -> VehicleState:
     x, y = values[tc.VAR_POSITION]
     return VehicleState(
-        veh_id=veh_id,
+        id=veh_id,
         x=float(x),
         y=float(y),
         speed=float(values[tc.VAR_SPEED]),
-        acceleration=float(values[tc.VAR_ACCELERATION]),
-        heading_deg=90.0 - float(values[tc.VAR_ANGLE]),
-        lane=int(values[tc.VAR_LANE_INDEX]),
-        lat_offset=float(values[tc.VAR_LANEPOSITION_LAT]),
+        acc=float(values[tc.VAR_ACCELERATION]),
         length=float(values[tc.VAR_LENGTH]),
         width=float(values[tc.VAR_WIDTH]),
+        lane=int(values[tc.VAR_LANE_INDEX]),
+        heading=math.radians(90.0 - float(values[tc.VAR_ANGLE])),
     )

@@ -14,7 +14,7 @@ import pytest
 
 import runner
 from runner.network import SPEED_LIMIT, lane_center_y
-from runner.sumo_adapter import SumoAdapter
+from runner.sumo_adapter import SumoAdapter, rear_point
 from runner.traffic import write_routes
 from sumo_net import NET_FILE
 
@@ -51,8 +51,8 @@ def test_added_vehicle_stands_at_its_front_bumper_position_and_speed(sim, empty_
     st = sim.state("a")
     assert (st.x, st.y) == pytest.approx((100.0, lane_center_y(1)))
     assert st.speed == pytest.approx(25.0)
-    assert (st.lane, st.lat_offset, st.heading_deg) == (1, pytest.approx(0.0), pytest.approx(0.0))
-    assert (st.x_rear, st.y_rear) == pytest.approx((100.0 - st.length, lane_center_y(1)))
+    assert (st.id, st.lane, st.heading, sim.lat_offset("a")) == ("a", 1, 0.0, pytest.approx(0.0))
+    assert rear_point(st) == pytest.approx((100.0 - st.length, lane_center_y(1)))
     sim.step()
     assert sim.state("a").x == pytest.approx(100.0 + 25.0 * DT)
 
@@ -73,11 +73,11 @@ def test_move_to_xy_lands_exactly_at_the_end_of_the_next_step(sim, empty_routes)
     sim.add_vehicle("e", "ego", lane=0, pos=100.0, speed=30.0)
     sim.disable_lane_changes("e")
     sim.step()
-    sim.move_to_xy("e", 101.5, -1.1, heading_deg=5.0)
+    sim.move_to_xy("e", 101.5, -1.1, heading=0.1)
     assert sim.state("e").y == pytest.approx(-1.8)  # not applied before the step
     sim.step()
     st = sim.state("e")
-    assert (st.x, st.y, st.heading_deg) == pytest.approx((101.5, -1.1, 5.0))
+    assert (st.x, st.y, st.heading) == pytest.approx((101.5, -1.1, 0.1))
     assert st.speed == pytest.approx(1.5 / DT)  # distance along the road / step
 
 
@@ -86,10 +86,9 @@ def test_straddling_vehicle_belongs_to_the_lane_of_its_front_bumper_centre(sim, 
     sim.add_vehicle("e", "ego", lane=0, pos=100.0, speed=30.0)
     sim.step()
     for k, (y, lane, offset) in enumerate([(-0.2, 0, 1.6), (0.2, 1, -1.6), (1.0, 1, -0.8)]):
-        sim.move_to_xy("e", 101.5 + 1.5 * k, y, heading_deg=3.0)
+        sim.move_to_xy("e", 101.5 + 1.5 * k, y, heading=0.05)
         sim.step()
-        st = sim.state("e")
-        assert (st.lane, st.lat_offset) == (lane, pytest.approx(offset))
+        assert (sim.state("e").lane, sim.lat_offset("e")) == (lane, pytest.approx(offset))
 
 
 def test_overlap_across_the_lane_line_is_not_a_sumo_collision(sim, empty_routes):
@@ -110,12 +109,12 @@ def test_overlap_across_the_lane_line_is_not_a_sumo_collision(sim, empty_routes)
         dx = 1.5 * k
         sim.move_to_xy("e1", 100.0 + dx, -0.3)
         sim.move_to_xy("t", 102.0 + dx, 1.2)
-        sim.move_to_xy("e2", 300.0 + dx, 0.3, heading_deg=12.0)
+        sim.move_to_xy("e2", 300.0 + dx, 0.3, heading=math.radians(12.0))
         sim.move_to_xy("c2", 497.0 + dx, lane_center_y(0))
         sim.step()
         seen.update(sim.collisions())
         e2 = sim.state("e2")
-        corner_y = e2.y_rear - 0.5 * e2.width * math.cos(math.radians(e2.heading_deg))
+        corner_y = rear_point(e2)[1] - 0.5 * e2.width * math.cos(e2.heading)
         assert (sim.state("e1").lane, sim.state("t").lane, e2.lane) == (0, 1, 1)
         assert corner_y < lane_center_y(0) + 0.5 * sim.state("q").width  # inside q
     assert ("c2", "c1") in seen
@@ -187,10 +186,10 @@ def test_neighbours_are_the_others_within_the_radius(sim, empty_routes):
         sim.add_vehicle(veh_id, "actor", lane=lane, pos=pos, speed=0.0)
     sim.step()
     near = sim.neighbours("e", 100.0)
-    assert [n.veh_id for n in near] == ["n2", "n1"]
+    assert [n.id for n in near] == ["n2", "n1"]
     assert near[1].y == pytest.approx(lane_center_y(1))
     sim.step()
-    assert [n.veh_id for n in sim.neighbours("e", 250.0)] == ["n2", "n1", "far"]
+    assert [n.id for n in sim.neighbours("e", 250.0)] == ["n2", "n1", "far"]
 
 
 def test_actors_land_exactly_in_a_cleared_window_of_warm_traffic(sim, busy_routes):
