@@ -60,4 +60,4 @@ def test_sumo_places_vehicles_on_the_lane_centres(tmp_path):
             st = sim.state(f"v{lane}")
             assert st.lane == lane
             assert st.y == pytest.approx(lane_center_y(lane))
-            assert st.lat_offset == pytest.approx(0.0)
+            assert sim.lat_offset(f"v{lane}") == pytest.approx(0.0)
