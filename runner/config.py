@@ -119,6 +119,15 @@ class TargetSection:
     lead_speed: float | None = param(None, "[m/s] speed of the target-lane lead", **_HELD_SPEED)
     lag_gap: float | None = param(None, "[m] behind the ego's rear, bumper to bumper", **_GAP)
     lag_speed: float | None = param(None, "[m/s] speed of the target-lane lag", **_HELD_SPEED)
+    lead_accel: float = param(
+        0.0,
+        "[m/s^2] the lead's acceleration from the ego's first lane change on (< 0: brakes)",
+        lo=-10.0,
+        hi=5.0,
+    )
+    lag_accel: float = param(
+        0.0, "[m/s^2] the lag's acceleration from the ego's first lane change on", lo=-10.0, hi=5.0
+    )
 
     def __post_init__(self) -> None:
         for gap, speed in (("lead_gap", "lead_speed"), ("lag_gap", "lag_speed")):

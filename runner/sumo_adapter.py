@@ -277,9 +277,14 @@ class SumoAdapter:
             raise RuntimeError(f"SUMO could not insert {stuck}: the spot is blocked or unsafe")
 
     def remove_vehicles_between(
-        self, x_from: float, x_to: float, *, keep: Iterable[str] = ()
+        self,
+        x_from: float,
+        x_to: float,
+        *,
+        keep: Iterable[str] = (),
+        lanes: Iterable[int] | None = None,
     ) -> list[str]:
-        """Remove every vehicle whose body overlaps ``x_from <= x <= x_to``, on both lanes.
+        """Remove every vehicle whose body overlaps ``x_from <= x <= x_to``.
 
         Parameters
         ----------
@@ -287,6 +292,8 @@ class SumoAdapter:
             [m] the window along the road.
         keep
             Ids not to remove.
+        lanes
+            Only these lane indices (default: every lane).
 
         Returns
         -------
@@ -297,8 +304,11 @@ class SumoAdapter:
         s = self._s
         keep_set = set(keep)
         removed = []
+        lane_set = None if lanes is None else {int(lane) for lane in lanes}
         for veh_id in s.vehicle.getIDList():
             if veh_id in keep_set:
+                continue
+            if lane_set is not None and s.vehicle.getLaneIndex(veh_id) not in lane_set:
                 continue
             x_front = s.vehicle.getPosition(veh_id)[0]
             x_back = x_front - s.vehicle.getLength(veh_id)

@@ -81,6 +81,9 @@ def write_routes(
     end_time: float,
     begin_time: float = 0.0,
     sigma: float = 0.5,
+    ego_accel: float = 2.6,
+    ego_decel: float = 4.5,
+    ego_lc_model: str = "LC2013",
 ) -> Path:
     """Write the route file of one run.
 
@@ -101,6 +104,12 @@ def write_routes(
         [s] the flows start departing at this simulation time.
     sigma
         [-] Krauss driver imperfection of the background (0 = perfect driver).
+    ego_accel, ego_decel
+        [m/s^2] the ego's acceleration and comfortable deceleration when SUMO drives it (the
+        planner's a_max and -a_min, so that car following keeps the same limits).
+    ego_lc_model
+        SUMO's lane-change model of the ego: ``"LC2013"`` or ``"SL2015"`` (the latter needs
+        SUMO's sublane model, ``--lateral-resolution``).
 
     Returns
     -------
@@ -119,6 +128,10 @@ def write_routes(
         raise ValueError(f"end_time ({end_time}) must be after begin_time ({begin_time})")
     if not 0.0 <= sigma <= 1.0:
         raise ValueError(f"sigma must be in [0, 1], got {sigma}")
+    if ego_lc_model not in ("LC2013", "SL2015"):
+        raise ValueError(f"ego_lc_model must be 'LC2013' or 'SL2015', got {ego_lc_model!r}")
+    if ego_accel <= 0.0 or ego_decel <= 0.0:
+        raise ValueError(f"ego_accel and ego_decel must be > 0, got {ego_accel}, {ego_decel}")
 
     size = {"length": _num(VEHICLE_LENGTH), "width": _num(VEHICLE_WIDTH)}
     controlled = {
@@ -133,7 +146,16 @@ def write_routes(
         "<!-- written by runner.traffic.write_routes -->",
         '<routes xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
         'xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/routes_file.xsd">',
-        _vtype(EGO_TYPE, **controlled),
+        # IDM: its acceleration is continuous in the state, so the hand-over from a trajectory
+        # back to car following does not jump in acceleration (Krauss switches to full accel).
+        _vtype(
+            EGO_TYPE,
+            **controlled,
+            carFollowModel="IDM",
+            accel=_num(ego_accel),
+            decel=_num(ego_decel),
+            laneChangeModel=ego_lc_model,
+        ),
         _vtype(LEAD_TYPE, **controlled),
         _vtype(ACTOR_TYPE, **controlled),
         _vtype(

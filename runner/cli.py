@@ -1,0 +1,74 @@
+"""The ``lcsim`` command line: ``run``, ``sweep``, ``figures``, ``compare``, ``plot``.
+
+Exit status: 0 success; 2 bad input (file, key, value, option), with one line
+``lcsim: error: ...`` on stderr and no traceback; 1 a failure while running.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from .config import ConfigError
+
+#: Modules that register one subcommand each with ``add_parser(subparsers)``, in --help order.
+SUBCOMMANDS = (
+    "runner.run_command",
+    "runner.sweep",
+    "runner.figures",
+    "runner.compare",
+    "runner.plots",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with usage errors as one line and exit status 2 (the contract's form)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        where = "" if self.prog == "lcsim" else f"{self.prog}: "
+        sys.stderr.write(f"lcsim: error: {where}{message} (see --help)\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser, every subcommand registered."""
+    parser = _Parser(
+        prog="lcsim",
+        description=(
+            "Simulation-based analysis of highway lane-change trajectory planning: a behaviour "
+            "planner with high-order polynomial trajectories (longitudinal 4th/5th/6th, lateral "
+            "5th/7th order), driven closed-loop in Eclipse SUMO traffic."
+        ),
+        epilog="Run 'lcsim COMMAND --help' for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name != name:
+                raise
+            continue  # a command not built yet is simply not offered
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``lcsim`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as e:
+        sys.stderr.write(f"lcsim: error: {e}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("lcsim: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""``lcsim run``: one closed-loop SUMO run, written to ``DIR/summary.csv`` and ``DIR/trace.csv``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from .config import ConfigError, load_scenario
+from .results import SUMMARY_COLUMNS, TRACE_COLUMNS, write_columns, write_rows
+
+DEFAULT_OUT = Path("results/run")
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``lcsim run``."""
+    p = subparsers.add_parser(
+        "run",
+        help="one closed-loop SUMO run of a scenario (default: the paper's scenario)",
+        description=(
+            "Run one scenario in SUMO with the ego driven by the behaviour planner and write "
+            "DIR/summary.csv (one row) and DIR/trace.csv (one row per step). Without a file, the "
+            "built-in default scenario: the paper's ego at 100 km/h behind a lead car at "
+            "110 km/h, target speed 130 km/h, in background traffic of 1200 veh/h/lane."
+        ),
+        epilog="Example: lcsim run --set planner.lon_order=5 --set traffic.flow=0 --out out/",
+    )
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        type=Path,
+        metavar="SCENARIO.toml",
+        help="scenario file (every key optional; see README)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        metavar="DIR",
+        help=f"output folder (default: {DEFAULT_OUT}/)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one scenario key, e.g. --set planner.lon_order=6 (repeatable)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("libsumo", "traci"),
+        default="libsumo",
+        help="libsumo (in-process, fast; default) or traci (SUMO as a subprocess)",
+    )
+    p.add_argument(
+        "--gui",
+        action="store_true",
+        help="watch the run in sumo-gui (implies --backend traci; needs a display)",
+    )
+    p.add_argument(
+        "--fcd",
+        action="store_true",
+        help="also write SUMO's floating car data of every vehicle to DIR/fcd.xml",
+    )
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """Handler of ``lcsim run``."""
+    if args.scenario is not None and not args.scenario.is_file():
+        raise ConfigError(f"{args.scenario}: no such scenario file", key="SCENARIO.toml")
+    scenario = load_scenario(args.scenario, args.overrides)
+    backend = "traci" if args.gui else args.backend
+    out: Path = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(
+            f"--out {out}: cannot create the folder ({e.strerror})", key="--out"
+        ) from None
+    from .simulation import run_scenario
+
+    try:
+        result = run_scenario(
+            scenario, backend=backend, gui=args.gui, fcd_file=out / "fcd.xml" if args.fcd else None
+        )
+    except Exception as e:  # a failing run is reported in one line and as status=error
+        message = " ".join(f"{type(e).__name__}: {e}".split())
+        write_rows(
+            out / "summary.csv",
+            ("run_id", "seed", *SUMMARY_COLUMNS),
+            [{"run_id": 0, "seed": scenario.scenario.seed, "status": "error", "message": message}],
+        )
+        sys.stderr.write(f"lcsim: error: the run failed: {message}\n")
+        return 1
+    write_rows(out / "summary.csv", ("run_id", "seed", *SUMMARY_COLUMNS), [result.summary])
+    write_columns(out / "trace.csv", {c: result.trace[c] for c in TRACE_COLUMNS})
+    if not args.quiet:
+        print(format_summary(result.summary, out))
+    return 0
+
+
+def format_summary(s: dict[str, Any], out: Path) -> str:
+    """A short human-readable account of one run."""
+
+    def num(key: str, unit: str, fmt: str = ".2f") -> str:
+        v = s.get(key)
+        if v is None or (isinstance(v, float) and v != v):
+            return "-"
+        return f"{v:{fmt}} {unit}"
+
+    lines = [
+        f"status      {s['status']}: {s['message']}",
+        f"lane change start {num('lc_start_s', 's')}, duration {num('lc_duration_s', 's')}, "
+        f"distance {num('lc_distance_m', 'm', '.1f')} (x order {s['lon_order']}, "
+        f"y order {s['lat_order']})",
+        f"peaks       x'' {num('min_lon_acc', '')}..{num('max_lon_acc', 'm/s^2')}, "
+        f"|y''| {num('max_lat_acc', 'm/s^2')}, f_a {num('max_fa', 'm/s^2')}, "
+        f"|y'''| {num('max_lat_jerk', 'm/s^3')}",
+        f"safety      min gap {num('min_gap_m', 'm')}, min TTC {num('min_ttc_s', 's')}, "
+        f"collisions {s['collisions']}",
+        f"wrote       {out / 'summary.csv'}, {out / 'trace.csv'} ({s['wall_s']:.2f} s wall)",
+    ]
+    if s.get("fallback"):
+        lines.insert(2, f"fallback    {s['fallback']}")
+    return "\n".join(lines)

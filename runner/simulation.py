@@ -1,0 +1,489 @@
+"""One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
+
+The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, SUMO's
+car following otherwise), record (one trace row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+
+Timing: a move commanded before a step is applied at the end of that step, so the position planned
+for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
+executed and the planned position for that same instant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+import time as wallclock
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lcplanner.observation import (
+    EgoState,
+    Manoeuvre,
+    Observation,
+    Phase,
+    Plan,
+    PlannerState,
+    Road,
+    VehicleState,
+)
+from lcplanner.params import PlannerParams
+from sumo_net import NET_FILE
+
+from .config import Scenario
+from .network import LANE_WIDTH, N_LANES, lane_center_y
+from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
+from .safety_monitor import SafetyMonitor
+from .sumo_adapter import SumoAdapter
+from .traffic import ACTOR_TYPE, EGO_TYPE, LEAD_TYPE, VEHICLE_LENGTH, write_routes
+
+EGO_ID = "ego"
+LEAD_ID = "lead"
+TARGET_LEAD_ID = "target_lead"
+TARGET_LAG_ID = "target_lag"
+EGO_START_X = 1000.0  # [m] front bumper of the ego when the run starts
+CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
+CLEAR_AHEAD = 10.0  # [m] ... and this far beyond B's front (and the target-lane pair's)
+ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego is cleared
+
+Planner = Callable[[Observation, PlannerState, PlannerParams], Plan]
+DRIVERS = ("planner", "lc2013", "sl2015")
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class RunResult:
+    """A finished run: its summary row, its trace (columns of equal length) and the planner's
+    decision time of every step [s] (not in the summary: timings differ between runs)."""
+
+    summary: dict[str, Any]
+    trace: dict[str, np.ndarray | list]
+    decision_times: np.ndarray
+
+    def trace_frame(self):
+        """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
+        import pandas as pd
+
+        return pd.DataFrame({c: self.trace[c] for c in TRACE_COLUMNS})
+
+
+def warmup_time(sc: Scenario) -> float:
+    """[s] background warm-up before the actors are placed.
+
+    The flows enter at x = 0. Traffic must have reached, in steady state, the whole stretch the
+    ego will drive: from the start point to where the ego can be after the run at its highest
+    speed. The slowest common background vehicles (mean minus two deviations) set the pace; the
+    ego moves on during the run, so the front of the traffic only has to be ahead of it at every
+    instant. At least 60 s, for the flows' headways to settle. No traffic: no warm-up.
+    """
+    if sc.traffic.flow == 0:
+        return 0.0
+    slow = sc.traffic.speed_mean * max(1.0 - 2.0 * sc.traffic.speed_dev, 0.5)
+    fast = max(sc.ego.speed, sc.ego.target_speed, sc.lead.speed)
+    reach = EGO_START_X + 300.0 + fast * sc.scenario.duration
+    needed = reach / slow - sc.scenario.duration
+    step = sc.scenario.step_length
+    return math.ceil(max(60.0, needed, EGO_START_X / slow + 30.0) / step) * step
+
+
+def _default_planner() -> Planner:
+    from lcplanner.behaviour import plan
+
+    return plan
+
+
+def run_scenario(
+    sc: Scenario,
+    *,
+    backend: str = "libsumo",
+    gui: bool = False,
+    fcd_file: str | Path | None = None,
+    planner: Planner | None = None,
+    driver: str = "planner",
+) -> RunResult:
+    """Run one scenario in SUMO and return its summary and trace.
+
+    Parameters
+    ----------
+    sc
+        The validated scenario.
+    backend
+        ``"libsumo"`` (in-process) or ``"traci"`` (SUMO as a subprocess; needed for ``gui``).
+    gui
+        Show the run in ``sumo-gui`` (traci only, needs a display).
+    fcd_file
+        Also write SUMO's floating car data of the ego to this file.
+    planner
+        The behaviour planner, ``plan(observation, state, params) -> Plan``; default
+        :func:`lcplanner.behaviour.plan`.
+    driver
+        ``"planner"``: the ego is driven by ``planner``; ``"lc2013"`` / ``"sl2015"``: by SUMO
+        alone, with that lane-change model (the comparison baseline).
+    """
+    if driver not in DRIVERS:
+        raise ValueError(f"driver = {driver!r}: must be one of {', '.join(DRIVERS)}")
+    wall0 = wallclock.perf_counter()
+    plan_fn = (planner or _default_planner()) if driver == "planner" else None
+    with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
+        warm = warmup_time(sc)
+        routes = write_routes(
+            Path(tmp) / "run.rou.xml",
+            flow_per_lane=sc.traffic.flow,
+            speed_mean=sc.traffic.speed_mean,
+            speed_dev=sc.traffic.speed_dev,
+            end_time=warm + sc.scenario.duration + 10.0,
+            **_ego_type_args(sc, driver),
+        )
+        sim = SumoAdapter()
+        extra = ("--lateral-resolution", "0.8") if driver == "sl2015" else ()
+        sim.start(
+            NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
+            backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
+        )  # fmt: skip
+        try:
+            loop = _Loop(sim, sc, plan_fn, driver)
+            loop.warm_up(warm)
+            loop.place_actors()
+            loop.run()
+            summary = loop.summary()
+            trace = loop.trace()
+        finally:
+            sim.close()
+    summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
+    return RunResult(summary, trace, np.asarray(loop.decision_s))
+
+
+def run_summary(sc: Scenario) -> dict[str, Any]:
+    """One run's summary row (the sweeps' run function)."""
+    return run_scenario(sc).summary
+
+
+def _ego_type_args(sc: Scenario, driver: str) -> dict[str, Any]:
+    """Route-file options for the ego's type: its limits, and SUMO's lane-change model."""
+    return {
+        "ego_accel": sc.planner.a_max,
+        "ego_decel": -sc.planner.a_min,
+        "ego_lc_model": {"planner": "LC2013", "lc2013": "LC2013", "sl2015": "SL2015"}[driver],
+    }
+
+
+class _Loop:
+    """State of one run; each tick: observe, plan, apply, record."""
+
+    def __init__(self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str):
+        self.sim = sim
+        self.sc = sc
+        self.params = sc.planner
+        self.planner = planner
+        self.driver = driver
+        self.dt = sc.scenario.step_length
+        self.road = Road(lane_width=LANE_WIDTH, n_lanes=N_LANES, right_center=lane_center_y(0))
+        self.home = sc.ego.lane
+        self.state = PlannerState()
+        self.t_start = 0.0
+        self.controlled = False  # the ego is being moved with moveToXY
+        self.rows: list[tuple] = []
+        self.monitor = SafetyMonitor(EGO_ID)
+        self.first_change: Manoeuvre | None = None
+        self.fallbacks: list[str] = []
+        self.decision_s: list[float] = []
+        self.reason = ""
+        self.lag_start: float | None = None  # time the scripted target-lane manoeuvres start
+        self.neighbours: tuple[VehicleState, ...] = ()
+        self.planned: tuple[float, float] | None = None
+        self.row_reason = ""
+        self.prev_y: list[float] = []
+        self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
+
+    # -- set-up -----------------------------------------------------------------------------
+    def warm_up(self, warm: float) -> None:
+        while self.sim.time < warm - 1e-9:
+            self.sim.step()
+
+    def place_actors(self) -> None:
+        sc, sim = self.sc, self.sim
+        length = VEHICLE_LENGTH
+        x0 = EGO_START_X
+        own, other = self.home, 1 - self.home
+        b_front = x0 + sc.lead.gap + length
+        ahead = [b_front]
+        t = sc.target
+        if t.has_lead:
+            ahead.append(x0 + t.lead_gap + length)
+        lag_front = x0 - length - t.lag_gap if t.has_lag else None
+        # the ego's lane, from behind the ego to beyond B, holds no one else: B is its leader
+        sim.remove_vehicles_between(x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, lanes=[own])
+        if t.has_lead or t.has_lag:
+            lo = (lag_front - length - CLEAR_AHEAD) if lag_front is not None else x0 - ALONGSIDE
+            hi = max(ahead[1:], default=x0) + CLEAR_AHEAD
+            sim.remove_vehicles_between(min(lo, x0 - ALONGSIDE), hi, lanes=[other])
+        else:
+            sim.remove_vehicles_between(x0 - length - ALONGSIDE, x0 + ALONGSIDE, lanes=[other])
+        ego_lc = self.driver != "planner"
+        sim.add_vehicle(
+            EGO_ID,
+            EGO_TYPE,
+            own,
+            x0,
+            sc.ego.speed,
+            max_speed=sc.ego.target_speed,
+            lane_changes=ego_lc,
+            force=True,
+        )
+        sim.add_vehicle(
+            LEAD_ID,
+            LEAD_TYPE,
+            own,
+            b_front,
+            sc.lead.speed,
+            max_speed=sc.lead.speed,
+            lane_changes=False,
+            force=True,
+        )
+        actors = [EGO_ID, LEAD_ID]
+        if t.has_lead:
+            sim.add_vehicle(
+                TARGET_LEAD_ID,
+                ACTOR_TYPE,
+                other,
+                x0 + t.lead_gap + length,
+                t.lead_speed,
+                max_speed=t.lead_speed,
+                lane_changes=False,
+                force=True,
+            )
+            actors.append(TARGET_LEAD_ID)
+        if t.has_lag:
+            sim.add_vehicle(
+                TARGET_LAG_ID,
+                ACTOR_TYPE,
+                other,
+                lag_front,
+                t.lag_speed,
+                max_speed=t.lag_speed,
+                lane_changes=False,
+                force=True,
+            )
+            actors.append(TARGET_LAG_ID)
+        sim.step()
+        sim.check_inserted(actors)
+        sim.hold_speed(LEAD_ID, sc.lead.speed)
+        for vid, v in ((TARGET_LEAD_ID, t.lead_speed), (TARGET_LAG_ID, t.lag_speed)):
+            if v is not None:
+                sim.hold_speed(vid, v)
+        if self.driver != "planner":
+            sim.release(EGO_ID)
+        self.t_start = sim.time
+        self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+
+    # -- the loop ---------------------------------------------------------------------------
+    def run(self) -> None:
+        end = self.t_start + self.sc.scenario.duration - 1e-9
+        while self.sim.time < end:
+            obs = self.observe()
+            self.decide(obs)
+            self.apply(obs.time)
+            self.sim.step()
+            self.record()
+            if self.monitor.collided:
+                break
+
+    def observe(self) -> Observation:
+        sim = self.sim
+        st = sim.state(EGO_ID)
+        m = self.state.manoeuvre
+        now = sim.time
+        if self.controlled and m is not None:
+            k = m.at(now)
+            ego = EgoState(
+                x=st.x, y=st.y, speed=float(k.vx[0]), acc=float(k.ax[0]),
+                lat_speed=float(k.vy[0]), lat_acc=float(k.ay[0]), lat_jerk=float(k.jy[0]),
+                length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        else:
+            ego = EgoState(
+                x=st.x, y=st.y, speed=st.speed, acc=st.acc, lat_speed=0.0, lat_acc=0.0,
+                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        neighbours = self.neighbours
+        return Observation(
+            time=now, ego=ego, neighbours=neighbours, road=self.road,
+            target_speed=self.sc.ego.target_speed, home_lane=self.home,
+        )  # fmt: skip
+
+    def decide(self, obs: Observation) -> None:
+        if self.planner is None:
+            return
+        t0 = wallclock.perf_counter()
+        plan = self.planner(obs, self.state, self.params)
+        self.decision_s.append(wallclock.perf_counter() - t0)
+        new = plan.state
+        if new.manoeuvre is not None and new.manoeuvre is not self.state.manoeuvre:
+            if self.first_change is None and new.phase is Phase.CHANGE:
+                self.first_change = new.manoeuvre
+            if new.manoeuvre.fallback:
+                self.fallbacks.append(new.manoeuvre.fallback)
+        if plan.reason:
+            self.reason = plan.reason
+        # the trace shows the reason where the decision changes the phase
+        self.row_reason = plan.reason if new.phase is not self.state.phase else ""
+        self.state = new
+
+    def apply(self, now: float) -> None:
+        sim = self.sim
+        if self.first_change is not None and self.lag_start is None:
+            self.lag_start = self.first_change.t0
+        self._script_target_actors(now + self.dt)
+        m = self.state.manoeuvre
+        if m is not None and now < m.t_end - 1e-9:
+            k = m.at(now + self.dt)
+            sim.move_to_xy(EGO_ID, float(k.x[0]), float(k.y[0]), float(k.heading[0]))
+            self.planned = (float(k.x[0]), float(k.y[0]))
+            self.controlled = True
+        else:
+            self.planned = None
+            if self.controlled:
+                sim.release(EGO_ID)
+                self.controlled = False
+
+    def _script_target_actors(self, t_next: float) -> None:
+        """Scripted accelerations of the target-lane pair from the ego's first change on."""
+        if self.lag_start is None:
+            return
+        tgt = self.sc.target
+        for vid, v0, acc in (
+            (TARGET_LAG_ID, tgt.lag_speed, tgt.lag_accel),
+            (TARGET_LEAD_ID, tgt.lead_speed, tgt.lead_accel),
+        ):
+            if v0 is None or acc == 0.0:
+                continue
+            v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
+            self.sim.hold_speed(vid, v)
+
+    def record(self) -> None:
+        sim = self.sim
+        st = sim.state(EGO_ID)
+        now = sim.time
+        t_run = round(now - self.t_start, 6)
+        self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.monitor.update(t_run, st, neighbours, sim.collisions())
+        lane = st.lane
+        self.prev_y.append(st.y)
+        if len(self.prev_y) >= 3:
+            y2, y1, y0 = self.prev_y[-3:]
+            lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
+        else:
+            lat_acc = 0.0
+        if math.isnan(self.passed_at):
+            b = next((v for v in neighbours if v.id == LEAD_ID), None)
+            if b is not None and st.x - st.length > b.x:
+                self.passed_at = t_run
+        gaps = _gaps(st, neighbours, lane)
+        planned = self.planned or (math.nan, math.nan)
+        self.rows.append((
+            t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
+            self.state.phase.value, planned[0], planned[1], *gaps, self.row_reason,
+        ))  # fmt: skip
+        self.row_reason = ""
+
+    # -- results ----------------------------------------------------------------------------
+    def trace(self) -> dict[str, np.ndarray | list]:
+        cols = list(zip(*self.rows, strict=True)) if self.rows else [()] * len(TRACE_COLUMNS)
+        out: dict[str, np.ndarray | list] = {}
+        for name, values in zip(TRACE_COLUMNS, cols, strict=True):
+            out[name] = list(values) if name in ("phase", "reason") else np.asarray(values)
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        tr = self.trace()
+        dt = self.dt
+        lon_acc = np.asarray(tr["lon_acc"], float)
+        lat_acc = np.asarray(tr["lat_acc"], float)
+        lon_jerk = np.abs(np.diff(lon_acc)) / dt if lon_acc.size > 1 else np.zeros(1)
+        lat_jerk = np.abs(np.diff(lat_acc[2:])) / dt if lat_acc.size > 3 else np.zeros(1)
+        m = self.first_change
+        status, message = self._status()
+        p = self.params
+        row = {
+            "run_id": 0,
+            "seed": self.sc.scenario.seed,
+            "status": status,
+            "message": message,
+            "lc_start_s": round(m.t0 - self.t_start, 6) if m else math.nan,
+            "lc_duration_s": m.trajectory.duration if m else math.nan,
+            "lc_distance_m": float(m.trajectory.lon(m.trajectory.duration)) if m else math.nan,
+            "lon_order": p.lon_order,
+            "lat_order": p.lat_order,
+            "max_lon_acc": float(lon_acc.max(initial=0.0)),
+            "min_lon_acc": float(lon_acc.min(initial=0.0)),
+            "max_lat_acc": float(np.abs(lat_acc).max(initial=0.0)),
+            "max_lon_jerk": float(lon_jerk.max(initial=0.0)),
+            "max_lat_jerk": float(lat_jerk.max(initial=0.0)),
+            "max_fa": float(np.hypot(lon_acc, lat_acc).max(initial=0.0)),
+            "min_gap_m": self.monitor.min_gap,
+            "min_ttc_s": self.monitor.min_ttc,
+            "collisions": self.monitor.collision_count,
+            "fallback": self.fallbacks[0] if self.fallbacks else "",
+            "aborts": self.state.aborts,
+            "time_to_pass_s": self.passed_at,
+            "mean_speed": float(np.mean(tr["speed"])) if len(tr["speed"]) else math.nan,
+            "wall_s": math.nan,
+        }
+        return {k: row[k] for k in ("run_id", "seed", *SUMMARY_COLUMNS)}
+
+    def _status(self) -> tuple[str, str]:
+        if self.monitor.collided:
+            return "collision", self.monitor.describe()
+        st = self.state
+        if self.driver != "planner":
+            return _sumo_driver_status(self.rows, self.home)
+        phase = st.phase
+        if phase is Phase.DONE and self.sc.planner.behaviour == "overtake":
+            return "completed", "overtook B and returned to the home lane"
+        if st.changes == 0:
+            if getattr(st, "infeasible", False):
+                return "infeasible", self.reason
+            return "no_change", self.reason or "no acceptable gap"
+        if phase is Phase.DONE or phase in (Phase.PASS, Phase.CHANGE_BACK, Phase.CHANGE):
+            if self.ego_lane_at_end() != self.home:
+                return "changed", self.reason
+        if st.aborts:
+            return "aborted", self.reason
+        return "changed", self.reason
+
+    def ego_lane_at_end(self) -> int:
+        return int(self.rows[-1][4]) if self.rows else self.home
+
+
+def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
+    lanes = [r[4] for r in rows]
+    if not lanes or all(lane == home for lane in lanes):
+        return "no_change", "SUMO's model did not change lane"
+    if lanes[-1] == home:
+        return "completed", "SUMO's model changed lane and returned"
+    return "changed", "SUMO's model changed lane and did not return"
+
+
+def _gaps(ego: VehicleState, neighbours, lane: int) -> tuple[float, float, float]:
+    """Bumper-to-bumper gaps to the leader in the ego's lane and to the nearest leader and
+    follower in the other lane; NaN where there is none within range."""
+    other = 1 - lane if N_LANES == 2 else lane + 1
+    lead = t_lead = t_lag = math.nan
+    for v in neighbours:
+        if v.lane == lane and v.x > ego.x:
+            g = v.x - v.length - ego.x
+            if not g >= lead:
+                lead = g
+        elif v.lane == other:
+            if v.x > ego.x:
+                g = v.x - v.length - ego.x
+                if not g >= t_lead:
+                    t_lead = g
+            else:
+                g = ego.x - ego.length - v.x
+                if not g >= t_lag:
+                    t_lag = g
+    return lead, t_lead, t_lag
