@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import csv
 import dataclasses
 import difflib
@@ -41,7 +42,7 @@ import sys
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -636,13 +637,28 @@ def _worker_main(conn: multiprocessing.connection.Connection, run_fn: RunFunctio
         return  # the parent is gone
 
 
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class _Worker:
     def __init__(self, ctx: Any, run_fn: RunFunction, number: int) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(
             target=_worker_main, args=(child, run_fn), name=f"lcsim-sweep-{number}", daemon=True
         )
-        self.process.start()
+        # Started with SIGINT ignored (kept across exec), so Ctrl-C reaches the parent only, even
+        # while the child is still importing; the parent then stops the workers.
+        with _sigint_ignored():
+            self.process.start()
         child.close()
         self.ready = False
         self.leaving = False  # it ends after its current result (a run that failed)
