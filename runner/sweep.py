@@ -49,6 +49,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml
+from .results import STATUSES, SUMMARY_COLUMNS
+from .results import cell as _cell
 
 __all__ = [
     "MAIN_METRICS",
@@ -64,27 +66,6 @@ __all__ = [
     "simulate",
 ]
 
-#: Columns of a summary row after ``run_id``, ``seed`` and the swept keys (shared/CONTRACT.md).
-SUMMARY_COLUMNS = (
-    "status",
-    "message",
-    "lc_start_s",
-    "lc_duration_s",
-    "lc_distance_m",
-    "lon_order",
-    "lat_order",
-    "max_lon_acc",
-    "min_lon_acc",
-    "max_lat_acc",
-    "max_lon_jerk",
-    "max_lat_jerk",
-    "max_fa",
-    "min_gap_m",
-    "min_ttc_s",
-    "collisions",
-    "wall_s",
-)
-STATUSES = ("completed", "changed", "no_change", "aborted", "collision", "infeasible", "error")
 #: Metrics whose medians end the sweep's report.
 MAIN_METRICS = (
     "lc_duration_s",
@@ -404,19 +385,6 @@ def _show(value: Any) -> str:
     if isinstance(value, dict):
         return "(a table)"
     return repr(value)
-
-
-def _cell(value: Any) -> str:
-    """One CSV cell: shortest round-trip floats, empty for None, one line for text."""
-    if value is None:
-        return ""
-    if isinstance(value, bool | np.bool_):
-        return str(bool(value))
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    if isinstance(value, float | np.floating):
-        return repr(float(value))
-    return " ".join(str(value).split())
 
 
 def _error_row(message: str, wall_s: float | None = None, detail: str = "") -> dict[str, Any]:
@@ -987,7 +955,7 @@ def _report(sweep: Sweep, results: _ResultsFile, ran: int, interrupted: bool) ->
                 value = float(cells[at[metric]])
             except ValueError:
                 continue
-            if math.isfinite(value):
+            if not math.isnan(value):
                 values.append(value)
         if values:
             medians[metric] = statistics.median(values)
