@@ -59,6 +59,33 @@ def _show(x: ArrayLike) -> str:
     return f"array with values in [{np.nanmin(bad):g}, {np.nanmax(bad):g}]"
 
 
+def _closed_form(terms, T: float, *args) -> Polynomial:
+    """``Polynomial(terms(*args))`` for valid inputs, with a ValueError naming T where a power
+    of T overflows or underflows (Python floats raise, or a coefficient is inf)."""
+    try:
+        return Polynomial(terms(*args))
+    except (ArithmeticError, ValueError):
+        raise ValueError(_overflow_message(T)) from None
+
+
+def _check_finite_coeffs(out: NDArray[np.float64], T: ArrayLike) -> None:
+    """Array twin of :func:`_closed_form`'s check. NumPy does not raise where Python does: a T**7
+    that overflows to inf turns w / T**7 into a silent 0, so the powers are checked as well."""
+    with np.errstate(over="ignore", divide="ignore"):
+        t7 = np.asarray(T, dtype=float) ** 7
+        powers_ok = np.all((t7 > 0) & (t7 < np.inf) & (1.0 / t7 < np.inf))
+    if not (powers_ok and np.isfinite(out).all()):
+        raise ValueError(_overflow_message(_show(T)))
+
+
+def _overflow_message(T: object) -> str:
+    shown = T if isinstance(T, str) else repr(T)
+    return (
+        f"T = {shown}: the closed-form coefficients overflow at this duration "
+        "(powers of T up to T**7 must be normal floats); T must be a realistic duration > 0 s"
+    )
+
+
 # --- longitudinal -----------------------------------------------------------------------------
 
 
@@ -69,7 +96,7 @@ def longitudinal_quartic(vi: float, vt: float, T: float) -> Polynomial:
     x(T) = T (vi + vt) / 2 is eq. 10's.
     """
     _check_lon_scalars(4, vi, vt, T, 0.0, None)
-    return Polynomial(lon_terms(4, vi, vt, T, 0.0, None))
+    return _closed_form(lon_terms, T, 4, vi, vt, T, 0.0, None)
 
 
 def longitudinal_quintic(vi: float, vt: float, T: float, d: float) -> Polynomial:
@@ -79,7 +106,7 @@ def longitudinal_quintic(vi: float, vt: float, T: float, d: float) -> Polynomial
     a5 = (6 D - 3 V) / T^5. The paper's coefficients are the special case vt = vi (V = 0).
     """
     _check_lon_scalars(5, vi, vt, T, 0.0, d)
-    return Polynomial(lon_terms(5, vi, vt, T, 0.0, d))
+    return _closed_form(lon_terms, T, 5, vi, vt, T, 0.0, d)
 
 
 def longitudinal_sextic(
@@ -92,7 +119,7 @@ def longitudinal_sextic(
     which the quintic part reduces to the quartic.
     """
     _check_lon_scalars(6, vi, vt, T, a6, d)
-    return Polynomial(lon_terms(6, vi, vt, T, a6, d))
+    return _closed_form(lon_terms, T, 6, vi, vt, T, a6, d)
 
 
 def _check_lon_scalars(
@@ -156,10 +183,11 @@ def longitudinal_coeffs(
     if d is not None:
         args.append(np.atleast_1d(np.asarray(d, dtype=float)))
     vi_, vt_, T_, a6_, *d_ = np.broadcast_arrays(*args)
-    terms = lon_terms(order, vi_, vt_, T_, a6_, d_[0] if d_ else None)
     out = np.zeros((vi_.size, LON_WIDTH))
-    for j, c in enumerate(terms):
-        out[:, j] = c
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for j, c in enumerate(lon_terms(order, vi_, vt_, T_, a6_, d_[0] if d_ else None)):
+            out[:, j] = c
+    _check_finite_coeffs(out, T)
     return out
 
 
@@ -172,7 +200,7 @@ def lateral_quintic(w: float, T: float) -> Polynomial:
     b3 = 10 w / T^3, b4 = -15 w / T^4, b5 = 6 w / T^5 (the paper prints T^4 in b3).
     """
     _check_lat_scalars(w, T)
-    return Polynomial(lat_terms(5, w, T))
+    return _closed_form(lat_terms, T, 5, w, T)
 
 
 def lateral_septic(w: float, T: float) -> Polynomial:
@@ -182,7 +210,7 @@ def lateral_septic(w: float, T: float) -> Polynomial:
     10 w / T^4 for b4, which breaks y(T) = w).
     """
     _check_lat_scalars(w, T)
-    return Polynomial(lat_terms(7, w, T))
+    return _closed_form(lat_terms, T, 7, w, T)
 
 
 def _check_lat_scalars(w: float, T: float) -> None:
@@ -194,8 +222,9 @@ def _check_lat_scalars(w: float, T: float) -> None:
 
 def lat_terms(order, w, T):
     """Coefficients [b0, ..., b_order] as plain arithmetic on floats or NumPy arrays."""
-    out = [0.0 * w] * (order + 1)
-    for power, k in _LATERAL[order].items():
+    k_of_power = _LATERAL[order]
+    out = [0.0 * w] * (max(k_of_power) + 1)  # not order + 1: an order of 5.0 is accepted
+    for power, k in k_of_power.items():
         out[power] = k * w / T**power
     return out
 
@@ -212,8 +241,10 @@ def lateral_coeffs(order: int, w: ArrayLike, T: ArrayLike) -> NDArray[np.float64
         np.atleast_1d(np.asarray(w, float)), np.atleast_1d(np.asarray(T, float))
     )
     out = np.zeros((w_.size, LAT_WIDTH))
-    for j, c in enumerate(lat_terms(order, w_, T_)):
-        out[:, j] = c
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for j, c in enumerate(lat_terms(order, w_, T_)):
+            out[:, j] = c
+    _check_finite_coeffs(out, T)
     return out
 
 

@@ -49,15 +49,14 @@ class Polynomial:
     __slots__ = ("coeffs",)
 
     def __init__(self, coeffs: ArrayLike) -> None:
+        c = np.array(coeffs, dtype=float)
+        if c.ndim != 1 or c.size == 0:
+            raise ValueError("coeffs must be a non-empty 1-D sequence")
         if isinstance(coeffs, list | tuple):
             # plain-Python check: several times cheaper than NumPy's for a handful of numbers
             finite = all(math.isfinite(x) for x in coeffs)
-            c = np.array(coeffs, dtype=float)
         else:
-            c = np.array(coeffs, dtype=float)
             finite = bool(np.isfinite(c).all())
-        if c.ndim != 1 or c.size == 0:
-            raise ValueError("coeffs must be a non-empty 1-D sequence")
         if not finite:
             raise ValueError("coeffs must be finite")
         c.setflags(write=False)
