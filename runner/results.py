@@ -32,6 +32,7 @@ SUMMARY_COLUMNS = (
     "max_fa",
     "min_gap_m",
     "min_ttc_s",
+    "ssm_min_ttc_s",
     "collisions",
     "aborts",
     "fallback",

@@ -17,8 +17,6 @@ import numpy as np
 from lcplanner.geometry import sat_separation, vehicle_center
 from lcplanner.observation import VehicleState
 
-NEAR = 12.0  # [m] only vehicles whose front is this close to the ego's are tested for overlap
-
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class CollisionEvent:
@@ -88,10 +86,15 @@ class SafetyMonitor:
         ego_front, ego_rear = cx + ext_x, cx - ext_x
         v_ego = ego.speed * ch
         near: list[VehicleState] = []
+        r_ego = math.hypot(hl, hw)
         for n in neighbours:
             if n.id == self.ego_id:
                 continue
-            if abs(n.x - ego.x) < NEAR + n.length:
+            # the separating-axis test only where the circumscribed circles meet
+            ncx = n.x - 0.5 * n.length * math.cos(n.heading)
+            ncy = n.y - 0.5 * n.length * math.sin(n.heading)
+            reach = r_ego + 0.5 * math.hypot(n.length, n.width)
+            if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach:
                 near.append(n)
             if not (n.y + 0.5 * n.width > ego_lo and n.y - 0.5 * n.width < ego_hi):
                 continue  # not in the ego's path: the lateral extents do not overlap

@@ -52,6 +52,13 @@ ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego i
 
 Planner = Callable[[Observation, PlannerState, PlannerParams], Plan]
 DRIVERS = ("planner", "lc2013", "sl2015")
+#: SUMO options of the baselines. LC2013 alone changes lane within one step (a lateral jump);
+#: ``--lanechange.duration`` makes it move sideways at constant speed over 3 s instead, a
+#: common setting. SL2015 needs the sublane model; 0.8 m is the resolution SUMO's docs suggest.
+SUMO_DRIVER_ARGS = {
+    "lc2013": ("--lanechange.duration", "3"),
+    "sl2015": ("--lateral-resolution", "0.8"),
+}
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -103,6 +110,7 @@ def run_scenario(
     fcd_file: str | Path | None = None,
     planner: Planner | None = None,
     driver: str = "planner",
+    measure: bool = True,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -122,7 +130,13 @@ def run_scenario(
     driver
         ``"planner"``: the ego is driven by ``planner``; ``"lc2013"`` / ``"sl2015"``: by SUMO
         alone, with that lane-change model (the comparison baseline).
+    measure
+        False (with a SUMO driver only): just step SUMO after placing the actors, with no
+        observation or recording at all; the summary is then mostly empty. The benchmark's
+        baseline of SUMO's own cost.
     """
+    if not measure and driver == "planner":
+        raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
     if driver not in DRIVERS:
         raise ValueError(f"driver = {driver!r}: must be one of {', '.join(DRIVERS)}")
     wall0 = wallclock.perf_counter()
@@ -138,7 +152,7 @@ def run_scenario(
             **_ego_type_args(sc, driver),
         )
         sim = SumoAdapter()
-        extra = ("--lateral-resolution", "0.8") if driver == "sl2015" else ()
+        extra = SUMO_DRIVER_ARGS.get(driver, ())
         sim.start(
             NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
             backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
@@ -147,7 +161,7 @@ def run_scenario(
             loop = _Loop(sim, sc, plan_fn, driver)
             loop.warm_up(warm)
             loop.place_actors()
-            loop.run()
+            loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
         finally:
@@ -276,13 +290,14 @@ class _Loop:
                 sim.hold_speed(vid, v)
         if self.driver != "planner":
             sim.release(EGO_ID)
-        self.t_start = sim.time
+        self.t_start = self.now = sim.time
+        self.ego_now = sim.state(EGO_ID)
         self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
 
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
         end = self.t_start + self.sc.scenario.duration - 1e-9
-        while self.sim.time < end:
+        while self.now < end:
             obs = self.observe()
             self.decide(obs)
             self.apply(obs.time)
@@ -291,11 +306,15 @@ class _Loop:
             if self.monitor.collided:
                 break
 
+    def step_only(self) -> None:
+        end = self.t_start + self.sc.scenario.duration - 1e-9
+        while self.sim.time < end:
+            self.sim.step()
+
     def observe(self) -> Observation:
-        sim = self.sim
-        st = sim.state(EGO_ID)
+        st = self.ego_now
         m = self.state.manoeuvre
-        now = sim.time
+        now = self.now
         if self.controlled and m is not None:
             k = m.at(now)
             ego = EgoState(
@@ -365,8 +384,8 @@ class _Loop:
 
     def record(self) -> None:
         sim = self.sim
-        st = sim.state(EGO_ID)
-        now = sim.time
+        self.ego_now = st = sim.state(EGO_ID)
+        self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
         self.monitor.update(t_run, st, neighbours, sim.collisions())
@@ -407,14 +426,22 @@ class _Loop:
         m = self.first_change
         status, message = self._status()
         p = self.params
+        if m is not None:
+            lc = (
+                round(m.t0 - self.t_start, 6),
+                m.trajectory.duration,
+                float(m.trajectory.lon(m.trajectory.duration)),
+            )
+        else:
+            lc = _first_change_in_trace(tr, self.home)
         row = {
             "run_id": 0,
             "seed": self.sc.scenario.seed,
             "status": status,
             "message": message,
-            "lc_start_s": round(m.t0 - self.t_start, 6) if m else math.nan,
-            "lc_duration_s": m.trajectory.duration if m else math.nan,
-            "lc_distance_m": float(m.trajectory.lon(m.trajectory.duration)) if m else math.nan,
+            "lc_start_s": lc[0],
+            "lc_duration_s": lc[1],
+            "lc_distance_m": lc[2],
             "lon_order": p.lon_order,
             "lat_order": p.lat_order,
             "max_lon_acc": float(lon_acc.max(initial=0.0)),
@@ -425,6 +452,7 @@ class _Loop:
             "max_fa": float(np.hypot(lon_acc, lat_acc).max(initial=0.0)),
             "min_gap_m": self.monitor.min_gap,
             "min_ttc_s": self.monitor.min_ttc,
+            "ssm_min_ttc_s": self.ssm_min_ttc(),
             "collisions": self.monitor.collision_count,
             "fallback": self.fallbacks[0] if self.fallbacks else "",
             "aborts": self.state.aborts,
@@ -454,8 +482,32 @@ class _Loop:
             return "aborted", self.reason
         return "changed", self.reason
 
+    def ssm_min_ttc(self) -> float:
+        """SUMO's SSM device's smallest TTC of the ego (same-lane conflicts only), or NaN."""
+        ttc = self.sim.ssm_min_ttc(EGO_ID)
+        return ttc if math.isfinite(ttc) else math.nan
+
     def ego_lane_at_end(self) -> int:
         return int(self.rows[-1][4]) if self.rows else self.home
+
+
+def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:
+    """(start [s], duration [s], distance [m]) of the first lane change seen in the trace: from
+    leaving the home lane's centre by more than ``tol`` to reaching the other centre within it.
+    NaN where there is none (a planner run that never changed lane, or a SUMO driver's)."""
+    y = np.asarray(tr["y"], float)
+    t = np.asarray(tr["time"], float)
+    x = np.asarray(tr["x"], float)
+    start = np.flatnonzero(np.abs(y - lane_center_y(home)) > tol)
+    if start.size == 0:
+        return (math.nan, math.nan, math.nan)
+    i = max(int(start[0]) - 1, 0)
+    other = lane_center_y(1 - home)
+    end = np.flatnonzero(np.abs(y[i:] - other) <= tol)
+    if end.size == 0:
+        return (float(t[i]), math.nan, math.nan)
+    j = i + int(end[0])
+    return (float(t[i]), round(float(t[j] - t[i]), 6), float(x[j] - x[i]))
 
 
 def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
