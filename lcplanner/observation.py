@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 
 import numpy as np
 
@@ -148,6 +149,12 @@ class PlannerState:
     manoeuvre: Manoeuvre | None = None
     changes: int = 0  # lane changes started
     aborts: int = 0
+    completed: int = 0  # lane changes completed (the change out and the change back count one each)
+    overtaken: str = ""  # id of B, the vehicle the current overtake passes ('' before the first)
+    hold_until: float = -math.inf  # [s] no new trajectory is built before this time
+    last_refusal: str = ""  # why the latest step that could have started a change did not
+    last_abort: str = ""  # why the latest abort was decided
+    infeasible: bool = False  # the latest search found no trajectory meeting the limits at all
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -61,6 +61,20 @@ class PlannerParams:
       generally taken as critical).
     - ``t_min``, ``t_max``: measured highway lane changes last about 3 to 8 s; eq. 9 answers outside
       [t_min, t_max] are replaced by the fallback.
+    - ``rss_rho``, ``rss_a_accel``, ``rss_b_min``, ``rss_b_max`` (``gap_model = "rss"``): the safe
+      longitudinal distance of Shalev-Shwartz, Shammah and Shashua, "On a Formal Model of Safe and
+      Scalable Self-driving Cars", arXiv:1708.06374 (2017), Definition 1. The paper fixes the form,
+      not the values; the defaults (0.5 s, 2 m/s^2 = the paper's a_max, 4 and 8 m/s^2) are of the
+      order used in RSS evaluations, an assumption of this project, not a regulation.
+    - ``desire_headway``: a vehicle within a 3 s time headway counts as following (the Highway
+      Capacity Manual's definition of a follower on two-lane highways); a slower B that close makes
+      the ego want to overtake. ``speed_gain_min`` (1 m/s) keeps it from overtaking a B that is
+      barely slower than v_t: an engineering choice, like MOBIL's switching threshold.
+    - ``t_step``, ``check_dt``, ``lateral_margin``, ``prediction``, ``retry_interval``,
+      ``clearance_buffer``, ``abort_t_min``: engineering choices of this project, each explained
+      in its field; none comes from the paper, which checks one trajectory of a fixed scenario.
+    - ``a6_span``, ``cost_w_acc``, ``cost_w_time`` (``mode = "optimal"``): the paper's future work
+      (optimising a6 and T) made concrete; see :mod:`lcplanner.behaviour` for the cost.
     """
 
     lon_order: int = param(6, "order of x(t): 4, 5 or 6", choices=(4, 5, 6))
@@ -99,6 +113,60 @@ class PlannerParams:
     sensing_range: float = param(
         150.0, "[m] neighbours farther than this are not seen", lo=10.0, hi=1000.0
     )
+    rss_rho: float = param(0.5, "[s] RSS response time rho (Shalev-Shwartz 2017)", lo=0.0, hi=3.0)
+    rss_a_accel: float = param(
+        2.0, "[m/s^2] RSS: rear car's worst acceleration during rho", lo=0.0, hi=10.0
+    )
+    rss_b_min: float = param(4.0, "[m/s^2] RSS: rear car's guaranteed braking", lo=0.5, hi=15.0)
+    rss_b_max: float = param(8.0, "[m/s^2] RSS: front car's hardest braking", lo=0.5, hi=15.0)
+    desire_headway: float = param(
+        3.0, "[s] a slower B within this time headway is worth overtaking (HCM)", lo=0.0, hi=20.0
+    )
+    speed_gain_min: float = param(
+        1.0, "[m/s] B must be slower than v_t by at least this", lo=0.0, hi=20.0
+    )
+    t_step: float = param(
+        0.25, "[s] step of the T grid searched by the fallback and the optimiser", lo=0.05, hi=2.0
+    )
+    check_dt: float = param(
+        0.1, "[s] sampling step of the collision check (2 simulation steps)", lo=0.01, hi=0.5
+    )
+    lateral_margin: float = param(
+        0.3,
+        "[m] each side of a neighbour's safety-critical area (leaves vehicles passing in adjacent "
+        "3.6 m lanes 1.2 m apart)",
+        lo=0.0,
+        hi=1.5,
+    )
+    prediction: str = param(
+        "cv",
+        "neighbours' predicted motion: 'cv' constant speed, 'ca' constant acceleration stopped "
+        "at zero speed",
+        choices=("cv", "ca"),
+    )
+    retry_interval: float = param(
+        0.5,
+        "[s] after a refused trajectory or an abort, wait this long before building another",
+        lo=0.0,
+        hi=10.0,
+    )
+    clearance_buffer: float = param(
+        0.5,
+        "[m] a new trajectory must keep this clear of every safety-critical area; the re-check "
+        "while acting aborts only below 0 (hysteresis against flapping)",
+        lo=0.0,
+        hi=10.0,
+    )
+    abort_t_min: float = param(
+        2.0, "[s] shortest duration of an abort back to the lane centre", lo=0.5, hi=30.0
+    )
+    a6_span: float = param(
+        0.01, "[m/s^6] 'optimal' searches a6 in [-a6_span, a6_span]", lo=0.0, hi=0.1
+    )
+    cost_w_acc: float = param(
+        1.0, "[1/s^2] 'optimal': weight of the acceleration integral against jerk's", lo=0.0, hi=1e3
+    )
+    cost_w_time: float = param(1.0, "[m^2/s^6] 'optimal': weight of the duration T", lo=0.0, hi=1e3)
 
     def __post_init__(self) -> None:
         validate(self, "planner.")

@@ -1,0 +1,174 @@
+"""Gap acceptance: is the gap between the ego and a target-lane vehicle large enough to move in?
+
+Plain-Python arithmetic on floats (no NumPy): this runs every simulation step, before any
+trajectory is built, and must cost microseconds.
+
+A gap is bumper to bumper [m]. Its required size is the largest of these distances, each growing
+with speed or with closing speed (``rear`` is the vehicle behind, ``front`` the one ahead):
+
+``distance``
+    ``safety_distance`` (D_s of the paper): never closer than this, whatever the speeds.
+``time gap``
+    ``min_time_gap * v_rear``: the rear vehicle keeps this time headway (UN R79 uses 1 s).
+``ttc``
+    ``min_ttc * (v_rear - v_front)`` when the rear vehicle is faster: the time to collision at the
+    present speeds is at least ``min_ttc``.
+``UN R79`` (lag vehicle only)
+    ``(v_lag - v_ego) t_B + (v_lag - v_ego)^2 / (2 a) + v_ego t_G`` with ``t_B = lag_reaction``,
+    ``a = lag_decel``, ``t_G = min_time_gap``: an approaching vehicle in the target lane must
+    not have to brake harder than ``a`` starting ``t_B`` after the change begins to keep the
+    distance the ego covers in ``t_G`` (UN Regulation No. 79, 5.6.4.7, ACSF category C).
+``RSS`` (``gap_model = "rss"``)
+    ``[v_r rho + a_accel rho^2 / 2 + (v_r + rho a_accel)^2 / (2 b_min) - v_f^2 / (2 b_max)]_+``,
+    the safe longitudinal distance of Shalev-Shwartz et al. (2017), Definition 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from .observation import EgoState, Observation, VehicleState
+from .params import PlannerParams
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class GapCheck:
+    """One gap against its required size."""
+
+    role: str  # 'lead' (ahead of the ego in the target lane) or 'lag' (behind it)
+    vehicle: str  # id of the other vehicle ('' when there is none)
+    gap: float  # [m] bumper to bumper; inf when there is no vehicle
+    required: float  # [m] the largest of the distances below
+    binding: str  # which rule sets ``required``: 'distance', 'time gap', 'ttc', 'UN R79', 'RSS'
+
+    @property
+    def ok(self) -> bool:
+        """The gap is at least the required one."""
+        return self.gap >= self.required
+
+    def describe(self) -> str:
+        """One line, e.g. ``lag gap to 'f.3' 12.0 m < 31.4 m required (UN R79)``."""
+        if not self.vehicle:
+            return f"no {self.role} vehicle"
+        op = ">=" if self.ok else "<"
+        return (
+            f"{self.role} gap to {self.vehicle!r} {self.gap:.1f} m {op} {self.required:.1f} m "
+            f"required ({self.binding})"
+        )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class GapReport:
+    """Lead and lag gaps of one lane, and the vehicles alongside the ego in it."""
+
+    lane: int
+    lead: GapCheck
+    lag: GapCheck
+    alongside: tuple[str, ...]  # ids of vehicles overlapping the ego longitudinally in the lane
+
+    @property
+    def ok(self) -> bool:
+        """Both gaps acceptable and nobody alongside."""
+        return not self.alongside and self.lead.ok and self.lag.ok
+
+    def describe(self) -> str:
+        """Why the lane is (not) acceptable, naming the failing gap first."""
+        if self.alongside:
+            return f"lane {self.lane}: {', '.join(map(repr, self.alongside))} alongside the ego"
+        if not self.lag.ok:
+            return f"lane {self.lane}: {self.lag.describe()}"
+        if not self.lead.ok:
+            return f"lane {self.lane}: {self.lead.describe()}"
+        return f"lane {self.lane}: {self.lead.describe()}; {self.lag.describe()}"
+
+
+def rss_distance(v_rear: float, v_front: float, params: PlannerParams) -> float:
+    """[m] RSS safe longitudinal distance (Shalev-Shwartz et al. 2017, Definition 1).
+
+    The rear car accelerates at ``rss_a_accel`` for its response time ``rss_rho``, then brakes at
+    ``rss_b_min``; the front car brakes at ``rss_b_max``; the rear car must still stop behind it.
+    """
+    rho, a = params.rss_rho, params.rss_a_accel
+    v_resp = v_rear + rho * a
+    d = v_rear * rho + 0.5 * a * rho * rho + v_resp * v_resp / (2 * params.rss_b_min)
+    d -= v_front * v_front / (2 * params.rss_b_max)
+    return max(d, 0.0)
+
+
+def required_gap(
+    v_rear: float, v_front: float, params: PlannerParams, lag: bool, v_ego: float | None = None
+) -> tuple[float, str]:
+    """[m] the smallest acceptable gap between a rear and a front vehicle, and the binding rule.
+
+    Parameters
+    ----------
+    v_rear, v_front
+        [m/s] speeds of the vehicle behind and of the vehicle ahead.
+    params
+        ``safety_distance``, ``min_time_gap``, ``min_ttc``, ``lag_decel``, ``lag_reaction`` and,
+        with ``gap_model = "rss"``, the RSS parameters.
+    lag
+        True when the rear vehicle is a lag vehicle of the ego's target lane (the ego is in front):
+        the UN R79 rule applies to it.
+    v_ego
+        [m/s] the ego's speed for the UN R79 rule (default ``v_front``).
+    """
+    closing = max(v_rear - v_front, 0.0)
+    rules = [
+        (params.safety_distance, "distance"),
+        (params.safety_distance + params.min_time_gap * v_rear, "time gap"),
+        (params.safety_distance + params.min_ttc * closing, "ttc"),
+    ]
+    if lag:
+        ve = v_front if v_ego is None else v_ego
+        dv = max(v_rear - ve, 0.0)
+        r79 = dv * params.lag_reaction + dv * dv / (2 * params.lag_decel) + ve * params.min_time_gap
+        rules.append((r79, "UN R79"))
+    if params.gap_model == "rss":
+        rules.append((rss_distance(v_rear, v_front, params), "RSS"))
+    return max(rules, key=lambda r: r[0])
+
+
+def lead_check(ego: EgoState, lead: VehicleState | None, params: PlannerParams) -> GapCheck:
+    """The gap from the ego's front to ``lead``'s rear against :func:`required_gap`."""
+    if lead is None:
+        return GapCheck("lead", "", float("inf"), 0.0, "none")
+    req, rule = required_gap(ego.speed, lead.speed, params, lag=False)
+    return GapCheck("lead", lead.id, lead.rear - ego.x, req, rule)
+
+
+def lag_check(ego: EgoState, lag: VehicleState | None, params: PlannerParams) -> GapCheck:
+    """The gap from ``lag``'s front to the ego's rear against :func:`required_gap`."""
+    if lag is None:
+        return GapCheck("lag", "", float("inf"), 0.0, "none")
+    req, rule = required_gap(lag.speed, ego.speed, params, lag=True, v_ego=ego.speed)
+    return GapCheck("lag", lag.id, ego.rear - lag.x, req, rule)
+
+
+def check_lane(observation: Observation, lane: int, params: PlannerParams) -> GapReport:
+    """Gap acceptance of ``lane`` for a change into it now (lead and lag within sensing range).
+
+    Used for the change out (the passing lane) and for the change back (the home lane, where B is
+    normally the lag vehicle).
+    """
+    ego = observation.ego
+    seen = tuple(
+        v
+        for v in observation.neighbours
+        if v.lane == lane and abs(v.x - ego.x) <= params.sensing_range
+    )
+    lead = min((v for v in seen if v.rear >= ego.x), key=lambda v: v.rear, default=None)
+    lag = max((v for v in seen if v.x <= ego.rear), key=lambda v: v.x, default=None)
+    alongside = tuple(v.id for v in seen if v.rear < ego.x and v.x > ego.rear)
+    return GapReport(lane, lead_check(ego, lead, params), lag_check(ego, lag, params), alongside)
+
+
+__all__ = [
+    "GapCheck",
+    "GapReport",
+    "check_lane",
+    "lag_check",
+    "lead_check",
+    "required_gap",
+    "rss_distance",
+]
