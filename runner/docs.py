@@ -12,7 +12,7 @@ HEADER = """# Scenario keys
 
 Every key of a scenario file (TOML), with its default and allowed values. Generated from the
 declarations in `runner/config.py` and `lcplanner/params.py` by `python -m runner.docs >
-docs/scenario.md`; `tests/runner/test_docs.py` checks that this file is current. Units are SI.
+docs/scenario.md`; `tests/runner/test_cli.py` checks that this file is current. Units are SI.
 Give any of them on the command line with `--set KEY=VALUE`, or sweep them in a sweep file.
 
 | key | default | allowed | meaning |

@@ -1,0 +1,79 @@
+"""The ``lcsim`` command line as a user meets it: exit codes, one-line errors, no tracebacks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from runner.docs import scenario_markdown
+
+
+def lcsim(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "runner.cli", *args],
+        capture_output=True, text=True, cwd=cwd, timeout=300,
+    )  # fmt: skip
+
+
+BAD_FILES = {
+    "syntax": ("[ego\nspeed = 3", "line 1"),
+    "unknown table": ("[egoo]\nspeed = 30.0", "egoo"),
+    "unknown key": ("[ego]\nsped = 30.0", "ego.sped"),
+    "out of range": ("[ego]\nspeed = 150.0", "(0, 100]"),
+    "wrong type": ('[planner]\nlon_order = "six"', "planner.lon_order"),
+    "bad choice": ("[planner]\nlat_order = 6", "5 or 7"),
+    "half a pair": ("[target]\nlag_gap = 10.0", "target.lag_speed"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_FILES))
+def test_bad_scenario_file_is_exit_2_with_one_line(tmp_path, name):
+    text, expected = BAD_FILES[name]
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    p = lcsim("run", str(path), "--out", str(tmp_path / "out"))
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith("lcsim: error: ")
+    assert "bad.toml" in lines[0] and expected in lines[0]
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "out" / "summary.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["run", "--set", "planner.a6=0.5"], "planner.a6"),
+        (["run", "--set", "nokey"], "KEY=VALUE"),
+        (["run", "--set", "scenario.seed=-1"], "scenario.seed"),
+        (["run", "missing.toml"], "missing.toml"),
+        (["run", "--backend", "carla"], "--backend"),
+        (["nocommand"], "nocommand"),
+    ],
+)
+def test_bad_options_are_exit_2_with_one_line(tmp_path, args, expected):
+    p = lcsim(*args, cwd=tmp_path)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("lcsim: error: "), p.stderr
+    assert expected in lines[0]
+
+
+def test_help_explains_every_command():
+    p = lcsim("--help")
+    assert p.returncode == 0
+    for command in ("run", "sweep"):
+        assert command in p.stdout
+    p = lcsim("run", "--help")
+    assert p.returncode == 0
+    assert "--set" in p.stdout and "summary.csv" in p.stdout
+
+
+def test_scenario_reference_in_docs_is_current():
+    from pathlib import Path
+
+    committed = Path(__file__).parents[2] / "docs" / "scenario.md"
+    assert committed.read_text(encoding="utf-8") == scenario_markdown()
