@@ -45,6 +45,7 @@ EGO_ID = "ego"
 LEAD_ID = "lead"
 TARGET_LEAD_ID = "target_lead"
 TARGET_LAG_ID = "target_lag"
+ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
 EGO_START_X = 1000.0  # [m] front bumper of the ego when the run starts
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
 CLEAR_AHEAD = 10.0  # [m] ... and this far beyond B's front (and the target-lane pair's)
@@ -64,11 +65,17 @@ SUMO_DRIVER_ARGS = {
 @dataclasses.dataclass(frozen=True, slots=True)
 class RunResult:
     """A finished run: its summary row, its trace (columns of equal length) and the planner's
-    decision time of every step [s] (not in the summary: timings differ between runs)."""
+    decision time of every step [s] (not in the summary: timings differ between runs).
+
+    ``actor_paths`` maps the named actors (``lead`` = B, ``target_lead``, ``target_lag``) to an
+    array (n, 2) of their front-bumper x, y [m] at every trace row; NaN where the actor was not
+    within the ego's sensing range (for the figures: the neighbours' paths).
+    """
 
     summary: dict[str, Any]
     trace: dict[str, np.ndarray | list]
     decision_times: np.ndarray
+    actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def trace_frame(self):
         """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
@@ -167,7 +174,7 @@ def run_scenario(
         finally:
             sim.close()
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
-    return RunResult(summary, trace, np.asarray(loop.decision_s))
+    return RunResult(summary, trace, np.asarray(loop.decision_s), loop.actor_paths())
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -210,6 +217,7 @@ class _Loop:
         self.planned: tuple[float, float] | None = None
         self.row_reason = ""
         self.prev_y: list[float] = []
+        self.actor_rows: list[tuple[float, ...]] = []
         self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
 
     # -- set-up -----------------------------------------------------------------------------
@@ -388,6 +396,8 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
+        self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         self.monitor.update(t_run, st, neighbours, sim.collisions())
         lane = st.lane
         self.prev_y.append(st.y)
@@ -409,6 +419,10 @@ class _Loop:
         self.row_reason = ""
 
     # -- results ----------------------------------------------------------------------------
+    def actor_paths(self) -> dict[str, np.ndarray]:
+        a = np.asarray(self.actor_rows, float).reshape(len(self.actor_rows), 2 * len(ACTOR_IDS))
+        return {vid: a[:, 2 * i : 2 * i + 2] for i, vid in enumerate(ACTOR_IDS)}
+
     def trace(self) -> dict[str, np.ndarray | list]:
         cols = list(zip(*self.rows, strict=True)) if self.rows else [()] * len(TRACE_COLUMNS)
         out: dict[str, np.ndarray | list] = {}
