@@ -530,7 +530,9 @@ def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
 def _evaluate_chunk(
     lon: FloatArray, lat: FloatArray, T: FloatArray, limits: Limits, dt: float
 ) -> CandidateBatch:
-    n_steps = int(math.floor(T.max() / dt + 1e-9)) + 1
+    # one step past the longest T, so that every candidate has a sample beyond its T, which takes
+    # its end value: without it the longest candidate's x'(T) etc. would never be sampled
+    n_steps = int(math.floor(T.max() / dt + 1e-9)) + 2
     g = _grid_matrix(n_steps, dt)  # (4, m, W)
     # the end point T itself, which the grid may miss; rows: value and derivatives 1..3 at T
     tv = np.power.outer(T, np.arange(WIDTH, dtype=float))  # (n, W)
