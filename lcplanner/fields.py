@@ -21,6 +21,7 @@ class Bounds:
     hi_open: bool = False
     choices: tuple[Any, ...] | None = None
     integer: bool = False
+    optional: bool = False  # None is allowed as well (it switches the check off)
 
     def describe(self) -> str:
         """Human-readable form of the allowed values, for error messages."""
@@ -74,7 +75,7 @@ def validate(obj: Any, prefix: str = "") -> None:
         if b is None:
             continue
         value = getattr(obj, f.name)
-        if value is None and f.default is None:
+        if value is None and (f.default is None or b.optional):
             continue
         if not b.contains(value):
             raise ValueError(f"{prefix}{f.name} = {value!r}: must be {b.describe()}")

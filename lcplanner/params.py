@@ -26,10 +26,15 @@ class Limits:
     )
     a_min: float = param(-3.0, "[m/s^2] lower bound of x'' (paper)", lo=-20.0, hi=0.0, hi_open=True)
     lat_acc_max: float | None = param(
-        1.0, "[m/s^2] |y''| bound (UN R79 5.6.4.2.3)", lo=0.0, hi=20.0, lo_open=True
+        1.0, "[m/s^2] |y''| bound (UN R79 5.6.4.2.3)", lo=0.0, hi=20.0, lo_open=True, optional=True
     )
     lat_jerk_max: float | None = param(
-        5.0, "[m/s^3] |y'''| bound (UN R79 5.6.4.2.3)", lo=0.0, hi=100.0, lo_open=True
+        5.0,
+        "[m/s^3] |y'''| bound (UN R79 5.6.4.2.3)",
+        lo=0.0,
+        hi=100.0,
+        lo_open=True,
+        optional=True,
     )
     lon_jerk_max: float | None = param(
         None, "[m/s^3] |x'''| bound (off by default)", lo=0.0, hi=100.0, lo_open=True

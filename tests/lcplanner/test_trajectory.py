@@ -254,6 +254,18 @@ def test_f_a_combines_the_two_axes():
     assert_report(tr, limits, expected)
 
 
+def test_comfort_limits_can_be_switched_off():
+    """Regression: ``PlannerParams(comfort=False).limits`` raised, Limits refusing its documented
+    None for the comfort bounds."""
+    limits = PlannerParams(comfort=False).limits
+    assert limits.lat_acc_max is None and limits.lat_jerk_max is None
+    tr = plan_lane_change(27.778, 27.778, 4.0, lon_order=4, w=3.6)  # |y''| = 1.3 > 1
+    assert not tr.check(LIMITS).ok
+    assert tr.check(limits).ok
+    with pytest.raises(ValueError, match=r"^limits.lat_acc_max = -1.0: must be a number in"):
+        Limits(lat_acc_max=-1.0)
+
+
 def test_too_short_a_change_breaks_lateral_acceleration_and_jerk():
     """Quintic step: max |y''| = 10 / sqrt(3) w / T^2, max |y'''| = 60 w / T^3 at both ends."""
     tr = plan_lane_change(27.778, 27.778, 3.0, lon_order=4, w=3.6)
