@@ -119,8 +119,11 @@ class SumoAdapter:
             If given, write floating car data (x, y, angle, speed, lane, posLat) of every
             vehicle to this file.
         ssm_vehicle
-            Id of the vehicle (added later) that carries an SSM device; read with
-            :meth:`ssm_min_ttc`.
+            Id of the vehicle (added later) whose SSM device is read with :meth:`ssm_min_ttc`;
+            given, the SSM measures are configured. The device itself comes from the vehicle's
+            type (``<param key="has.ssm.device" value="true"/>``, as the route file's ``ego``
+            type has it), not from ``--device.ssm.explicit``: libsumo keeps the explicit ids of
+            the first simulation of a process for all later ones.
         ssm_range
             [m] detection range of the SSM device.
         extra_args
@@ -155,7 +158,6 @@ class SumoAdapter:
             ]  # fmt: skip
         if ssm_vehicle is not None:
             args += [
-                "--device.ssm.explicit", ssm_vehicle,
                 "--device.ssm.measures", "TTC DRAC PET",
                 "--device.ssm.range", _num(ssm_range),
                 "--device.ssm.file", os.devnull,

@@ -40,9 +40,14 @@ def _num(x: float) -> str:
     return "0" if text in ("", "-0") else text
 
 
-def _vtype(type_id: str, **attrs: str) -> str:
+def _vtype(type_id: str, params: dict[str, str] | None = None, **attrs: str) -> str:
     body = " ".join(f"{k}={quoteattr(v)}" for k, v in attrs.items())
-    return f'    <vType id="{type_id}" {body}/>'
+    if not params:
+        return f'    <vType id="{type_id}" {body}/>'
+    inner = "".join(
+        f"\n        <param key={quoteattr(k)} value={quoteattr(v)}/>" for k, v in params.items()
+    )
+    return f'    <vType id="{type_id}" {body}>{inner}\n    </vType>'
 
 
 def background_speed_factor(speed_mean: float, speed_dev: float) -> str:
@@ -148,8 +153,11 @@ def write_routes(
         'xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/routes_file.xsd">',
         # IDM: its acceleration is continuous in the state, so the hand-over from a trajectory
         # back to car following does not jump in acceleration (Krauss switches to full accel).
+        # The SSM device comes with the type: libsumo keeps --device.ssm.explicit of the first
+        # simulation of a process for every later one (docs/sumo-probes.md).
         _vtype(
             EGO_TYPE,
+            {"has.ssm.device": "true"},
             **controlled,
             carFollowModel="IDM",
             accel=_num(ego_accel),

@@ -140,11 +140,18 @@ def test_hand_over_from_move_to_xy_continues_the_speed(sim, empty_routes):
 
 def test_ego_cruises_at_its_max_speed_above_the_limit(sim, empty_routes):
     start(sim, empty_routes)
+    # The ego's car following is IDM: it approaches its desired speed without overshoot and,
+    # once there, keeps it, although that is above the lane's limit.
     sim.add_vehicle("e", "ego", lane=0, pos=100.0, speed=45.0, max_speed=50.0)
+    sim.add_vehicle("c", "ego", lane=1, pos=100.0, speed=50.0, max_speed=50.0)
     sim.step()
-    for _ in range(int(3.0 / DT)):
+    speeds = []
+    for _ in range(int(10.0 / DT)):
         sim.step()
-    assert sim.state("e").speed == pytest.approx(50.0)
+        speeds.append(sim.state("e").speed)
+        assert sim.state("c").speed == pytest.approx(50.0)
+    assert all(b >= a for a, b in zip(speeds, speeds[1:], strict=False))
+    assert 48.5 < speeds[-1] <= 50.0
     assert 50.0 > SPEED_LIMIT
 
 
