@@ -1,0 +1,499 @@
+"""The behaviour planner on hand-built observations (no SUMO).
+
+A tiny kinematic loop stands in for the simulator where a test needs several steps: the ego follows
+``plan.state.manoeuvre`` exactly while one is active and otherwise keeps its speed, braking at up to
+3 m/s^2 towards the speed of a leader closer than a 2 s headway (a crude car-following model, the
+part SUMO plays in the real loop); the neighbours drive at constant speed unless a test
+changes them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from lcplanner.behaviour import plan, run_message, run_status
+from lcplanner.geometry import rectangles_overlap, vehicle_center
+from lcplanner.observation import EgoState, Observation, Phase, PlannerState, Road, VehicleState
+from lcplanner.params import PlannerParams
+from lcplanner.safety import required_gap
+from lcplanner.timing import lane_change_duration
+from lcplanner.trajectory import replan
+
+ROAD = Road()
+P = PlannerParams()
+VI, VT = 27.778, 36.111  # the paper's v_i and the contract's default v_t
+DT = 0.05
+
+
+def ego_at(x, y, v, s=None):
+    """The ego's state; with samples ``s`` of a manoeuvre, its lateral state too."""
+    if s is None:
+        return EgoState(x, y, v, 0.0, 0.0, 0.0, 0.0, 5.0, 1.8, ROAD.lane_at(y))
+    return EgoState(
+        x, y, v, float(s.ax[0]), float(s.vy[0]), float(s.ay[0]), float(s.jy[0]), 5.0, 1.8,
+        ROAD.lane_at(y),
+    )  # fmt: skip
+
+
+def car(id, front, lane, v, acc=0.0):
+    return VehicleState(id, front, ROAD.center(lane), v, acc, 5.0, 1.8, lane)
+
+
+def obs_at(t, ego, cars, vt=VT):
+    return Observation(t, ego, tuple(cars), ROAD, vt, 0)
+
+
+def manoeuvre_ego(man, t):
+    s = man.at(t)
+    return ego_at(float(s.x[0]), float(s.y[0]), float(s.vx[0]), s)
+
+
+def drive(params, cars, duration, ego_v=VI, vt=VT, state=None, hook=None):
+    """Run the planner every 0.05 s; return the plans and the ego's positions per step."""
+    x, y, v, s = 0.0, ROAD.center(0), ego_v, None
+    state = state or PlannerState()
+    cars = list(cars)
+    plans, track = [], []
+    for k in range(int(round(duration / DT))):
+        t = k * DT
+        if hook is not None:
+            cars = hook(t, cars)
+        e = ego_at(x, y, v, s)
+        p = plan(obs_at(t, e, cars, vt), state, params)
+        plans.append(p)
+        track.append((t, e, tuple(cars)))
+        state = p.state
+        man = state.manoeuvre
+        if man is not None and t + DT <= man.t_end + 1e-9:
+            s = man.at(t + DT)
+            x, y, v = float(s.x[0]), float(s.y[0]), float(s.vx[0])
+        else:
+            s = None
+            lane = ROAD.lane_at(y)
+            ahead = [c for c in cars if c.lane == lane and c.rear > x]
+            lead = min(ahead, key=lambda c: c.rear, default=None)
+            if lead is not None and lead.rear - x < 2.0 * v and lead.speed < v:
+                v = max(v - 3.0 * DT, lead.speed)
+            x += v * DT
+        cars = [dataclasses.replace(c, x=c.x + c.speed * DT) for c in cars]
+    return plans, track
+
+
+def bodies_never_overlap(track):
+    for _t, e, cars in track:
+        ce = vehicle_center(e.x, e.y, 0.0, e.length)
+        for c in cars:
+            cc = vehicle_center(c.x, c.y, c.heading, c.length)
+            if rectangles_overlap(ce, 0.0, e.length, e.width, cc, c.heading, c.length, c.width):
+                return False
+    return True
+
+
+# --- the change out -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("lon_order", [4, 5, 6])
+@pytest.mark.parametrize("lat_order", [5, 7])
+def test_free_target_lane_starts_a_change_meeting_every_constraint(lon_order, lat_order):
+    # B 40 m ahead at 25 m/s, slower than v_t, the passing lane empty: the ego must change now,
+    # on a trajectory that meets every acceleration and comfort limit, ends at rest laterally on
+    # the passing lane's centre at v_t, and keeps B's body clear at every sample
+    params = dataclasses.replace(P, lon_order=lon_order, lat_order=lat_order)
+    b = car("B", 45.0, 0, 25.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), params)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    man = p.state.manoeuvre
+    assert man.from_lane == 0 and man.to_lane == 1
+    assert man.trajectory.check(params.limits, dt=0.01).ok
+    end = man.at(man.t_end)
+    assert end.y[0] == pytest.approx(ROAD.center(1), abs=1e-9)
+    assert end.vy[0] == pytest.approx(0.0, abs=1e-9) and end.ax[0] == pytest.approx(0, abs=1e-9)
+    assert end.vx[0] == pytest.approx(VT)
+    assert params.t_min <= man.trajectory.duration <= params.t_max
+    assert lon_order == 6 or "a6" not in man.fallback
+    t = np.arange(0.0, man.t_end, 0.01)
+    s = man.at(t)
+    ce = vehicle_center(s.x, s.y, s.heading, 5.0)
+    cb = vehicle_center(b.x + b.speed * t, b.y, 0.0, 5.0)
+    assert not rectangles_overlap(ce, s.heading, 5.0, 1.8, cb, 0.0, 5.0, 1.8).any()
+    assert p.state.changes == 1 and p.state.overtaken == "B"
+
+
+def test_overtake_completes_out_past_b_and_back_for_every_order_combination():
+    # the whole overtake in the kinematic loop: out, past B, back; bodies never touch
+    for lon_order in (4, 5, 6):
+        for lat_order in (5, 7):
+            params = dataclasses.replace(P, lon_order=lon_order, lat_order=lat_order)
+            plans, track = drive(params, [car("B", 45.0, 0, 25.0)], 30.0)
+            phases = [p.state.phase for p in plans]
+            assert phases[-1] is Phase.DONE, plans[-1].reason
+            seen = list(dict.fromkeys(phases))
+            assert seen == [Phase.CHANGE, Phase.PASS, Phase.CHANGE_BACK, Phase.DONE]
+            assert run_status(plans[-1].state) == "completed"
+            assert bodies_never_overlap(track)
+            for p in plans:
+                if p.state.manoeuvre is not None:
+                    assert p.state.manoeuvre.trajectory.check(params.limits).ok
+
+
+def test_eq9_is_used_where_it_has_a_physical_answer_in_range():
+    # vi = 27.778, vt = 30, vB = 25, Dr = 30: T = 2 (30 - 3) / (57.778 - 50) = 6.94 s, in [3, 10]
+    params = dataclasses.replace(P, lon_order=5)
+    b = car("B", 35.0, 0, 25.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b], vt=30.0), PlannerState(), params)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    man = p.state.manoeuvre
+    assert man.fallback == ""
+    assert man.trajectory.duration == pytest.approx(lane_change_duration(30.0, 3.0, VI, 30.0, 25.0))
+    assert man.trajectory.lon(man.trajectory.duration) == pytest.approx(
+        man.trajectory.duration * (VI + 30.0) / 2
+    )  # eq. 10
+    assert "eq. 9" in p.reason
+
+
+def test_eq9_infeasible_uses_the_named_fallback():
+    # vB = 33 > (vt + vi) / 2 = 31.9: eq. 9 has no positive answer (the ego never closes on B at
+    # its mean speed); B is still slower than v_t, so the ego wants to pass and takes the fallback:
+    # the shortest T of the grid meeting every limit
+    b = car("B", 45.0, 0, 33.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    man = p.state.manoeuvre
+    assert man.fallback.startswith("eq9_infeasible: vt + vi <= 2 vB")
+    assert "shortest feasible T" in man.fallback and man.fallback in p.reason
+    assert man.trajectory.check(P.limits).ok
+    # shortest: one grid step less breaks a limit
+    shorter = man.trajectory.duration - P.t_step
+    if shorter >= P.t_min:
+        from lcplanner.trajectory import plan_lane_change
+
+        trial = plan_lane_change(VI, VT, shorter, 3.6, P.lon_order, P.lat_order, 0.0)
+        assert not trial.check(P.limits).ok
+
+
+def test_eq9_out_of_range_fallback_is_named():
+    # the paper's speeds with D_r = 40 m: T = 2 (40 - 3) / (36.111 + 27.778 - 2 * 30.558) = 26.7 s
+    b = car("B", 45.0, 0, 30.558)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
+    assert p.state.phase is Phase.CHANGE
+    assert p.state.manoeuvre.fallback.startswith("eq9_out_of_range: T = 26.69 s > t_max")
+
+
+def test_paper_a6_breaking_every_limit_falls_back_to_zero_and_says_so():
+    # a6 t^3 (t - T)^3 adds about 0.375 a6 T^4 to x'': with a6 = 0.01 that is > 2 m/s^2 for every
+    # T >= 4.8 s, and the 8.3 m/s speed gain needs T >= 6.25 s: a6 = 0.01 is infeasible
+    b = car("B", 45.0, 0, 25.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
+    assert "a6 = 0.01 breaks" in p.state.manoeuvre.fallback
+    assert p.state.manoeuvre.trajectory.lon.coeffs[-1] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_paper_a6_is_kept_where_it_is_feasible():
+    # with no speed gain (vt = vi) and the longitudinal jerk bound at 10 m/s^3, a6 = 0.01 fits near
+    # T = 4.75 s (shorter breaks |y''| <= 1, longer the jerk bound; eq. 9 gives 4.76 s here): the
+    # sextic keeps a6 = 0.01
+    params = dataclasses.replace(P, lon_jerk_max=10.0)
+    b = car("B", 45.0, 0, 20.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b], vt=VI), PlannerState(), params)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    man = p.state.manoeuvre
+    assert man.trajectory.lon.coeffs[6] == pytest.approx(0.01)
+    assert man.trajectory.check(params.limits).ok
+
+
+def test_optimal_mode_minimises_the_stated_cost_subject_to_the_limits():
+    from lcplanner.behaviour import _cost
+
+    params = dataclasses.replace(P, mode="optimal")
+    b = car("B", 45.0, 0, 25.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), params)
+    man = p.state.manoeuvre
+    assert man.fallback.startswith("optimal: min J")
+    assert man.trajectory.check(params.limits).ok
+
+    def cost(tr):
+        lon = np.zeros((1, 8))
+        lat = np.zeros((1, 8))
+        lon[0, : tr.lon.coeffs.size] = tr.lon.coeffs
+        lat[0, : tr.lat.coeffs.size] = tr.lat.coeffs
+        return _cost(lon, lat, np.array([tr.duration]), params)[0]
+
+    # no worse than the paper mode's choice of the same scenario
+    paper = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
+    assert cost(man.trajectory) <= cost(paper.state.manoeuvre.trajectory) + 1e-9
+    # and the cost's integrals are exact: compare with a fine Riemann sum
+    tr = man.trajectory
+    t = np.linspace(0, tr.duration, 200001)
+    s = tr.evaluate(t)
+    f = s.jx**2 + s.jy**2 + params.cost_w_acc * (s.ax**2 + s.ay**2)
+    assert cost(tr) == pytest.approx(np.trapezoid(f, t) + params.cost_w_time * tr.duration, 1e-6)
+
+
+# --- refusals -------------------------------------------------------------------------------
+
+
+def test_close_lag_vehicle_keeps_the_ego_in_its_lane_and_names_the_lag_gap():
+    # lag 10 m behind the ego's rear at 33 m/s: the UN R79 rule alone needs
+    # 5.2 * 0.4 + 5.2^2 / 6 + 27.8 = 34.4 m, so no change may start, and the reason says so
+    b = car("B", 45.0, 0, 25.0)
+    lag = car("G", -15.0, 1, 33.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, lag]), PlannerState(), P)
+    assert p.state.phase is Phase.KEEP_LANE and p.state.manoeuvre is None
+    assert "lag gap to 'G'" in p.reason
+    assert p.state.last_refusal == p.reason
+    assert run_status(p.state) == "no_change" and "lag gap" in run_message(p.state)
+
+
+def test_close_lag_vehicle_blocks_the_change_for_as_long_as_its_gap_is_unsafe():
+    # in the loop: the lag vehicle slowly falls behind; no change starts while its gap is below
+    # the required one, and the bodies never touch
+    b = car("B", 45.0, 0, 25.0)
+    lag = car("G", -8.0, 1, 20.0)
+    plans, track = drive(P, [b, lag], 12.0)
+    for p, (_t, e, cars) in zip(plans, track, strict=True):
+        g = next(c for c in cars if c.id == "G")
+        gap_ok = e.rear - g.x >= required_gap(g.speed, e.speed, P, lag=True, v_ego=e.speed)[0]
+        if p.state.phase is Phase.CHANGE and p.state.changes == 1 and not gap_ok:
+            assert p.state.manoeuvre.t0 < _t  # started earlier, when the gap was fine
+    first = next(i for i, p in enumerate(plans) if p.state.phase is Phase.CHANGE)
+    _t, e, cars = track[first]
+    g = next(c for c in cars if c.id == "G")
+    assert e.rear - g.x >= required_gap(g.speed, e.speed, P, lag=True, v_ego=e.speed)[0]
+    assert "lag gap" in plans[first - 1].reason
+    assert bodies_never_overlap(track)
+
+
+def test_no_slower_vehicle_ahead_means_no_wish_to_change():
+    b = car("B", 45.0, 0, 40.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
+    assert p.state.phase is Phase.KEEP_LANE and "not slower than v_t" in p.reason
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), []), PlannerState(), P)
+    assert "no vehicle ahead" in p.reason
+
+
+def test_no_trajectory_meeting_the_limits_sets_infeasible():
+    # T at most 3 s: the lateral quintic's peaks |y''| = 5.77 w / T^2 >= 2.3 m/s^2 > 1 and
+    # |y'''| = 60 w / T^3 >= 8 m/s^3 > 5 for every T in [2, 3] s, whatever the end speed:
+    # nothing is feasible, and the run is infeasible
+    params = dataclasses.replace(P, t_min=2.0, t_max=3.0)
+    b = car("B", 45.0, 0, 20.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), params)
+    assert p.state.phase is Phase.KEEP_LANE
+    assert p.state.infeasible and "meets the limits" in p.reason and "binding: lat_" in p.reason
+    assert run_status(p.state) == "infeasible"
+    # it waits retry_interval before searching again, and says so
+    assert p.state.hold_until == pytest.approx(params.retry_interval)
+    p2 = plan(obs_at(0.1, ego_at(2.8, ROAD.center(0), VI), [b]), p.state, params)
+    assert "waiting" in p2.reason and p2.state.phase is Phase.KEEP_LANE
+
+
+def test_a_slower_target_lane_lead_lowers_the_end_speed():
+    # the passing lane's lead at 27 m/s, its rear 36 m ahead: ending at v_t = 36.1 m/s the ego
+    # covers T (vi + vt) / 2 = 31.9 T against the lead's 36 + 27 T, too close for every T >= 3 s
+    # to its safety area (D_s + 1 s of closing speed), so the change ends at the lead's speed
+    b = car("B", 45.0, 0, 25.0)
+    lead = car("L", 41.0, 1, 27.0)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, lead]), PlannerState(), P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    man = p.state.manoeuvre
+    assert "end speed" in man.fallback
+    assert man.at(man.t_end).vx[0] < VT
+
+
+# --- re-checking while acting -------------------------------------------------------------
+
+
+def _started_change():
+    b = car("B", 45.0, 0, 25.0)
+    lag = car("G", -60.0, 1, VI)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, lag]), PlannerState(), P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    return p.state, b, lag
+
+
+def test_lag_accelerating_into_the_gap_mid_change_aborts_back_to_the_home_lane_centre():
+    # 1 s into the change the lag vehicle has accelerated to 6 m/s faster than the ego and closed
+    # to 5 m behind its rear while the ego is still mostly in its home lane: continuing would put
+    # the ego across its path, so the planner aborts with a trajectory from the ego's current
+    # state back to the home lane's centre
+    state, b, lag = _started_change()
+    man = state.manoeuvre
+    t = 1.0
+    e = manoeuvre_ego(man, t)
+    assert e.y < 0.0  # the centre has not crossed the lane line
+    lag_now = car("G", e.rear - 5.0, 1, e.speed + 6.0, acc=2.0)
+    b_now = dataclasses.replace(b, x=b.x + b.speed * t)
+    p = plan(obs_at(t, e, [b_now, lag_now]), state, P)
+    assert p.state.phase is Phase.ABORT, p.reason
+    assert "abort" in p.reason and "'G'" in p.reason
+    ab = p.state.manoeuvre
+    assert ab.from_lane == 1 and ab.to_lane == 0 and ab.t0 == t
+    end = ab.at(ab.t_end)
+    assert end.y[0] == pytest.approx(ROAD.center(0), abs=1e-9)
+    assert end.vy[0] == pytest.approx(0.0, abs=1e-9)
+    # starts from the ego's current state: position, lateral speed and acceleration continue
+    start, before = ab.at(t), man.at(t)
+    assert start.x[0] == pytest.approx(e.x) and start.y[0] == pytest.approx(e.y)
+    for f in ("vx", "ax", "vy", "ay"):
+        assert getattr(start, f)[0] == pytest.approx(getattr(before, f)[0], abs=1e-9)
+    # it is replan's trajectory for that state
+    s = before
+    ref = replan(
+        float(s.vx[0]), float(s.ax[0]), e.y, float(s.vy[0]), float(s.ay[0]), ROAD.center(0),
+        float(s.vx[0]), ab.trajectory.duration, P.lon_order, P.lat_order, 0.0, jy=float(s.jy[0]),
+    )  # fmt: skip
+    np.testing.assert_allclose(ab.trajectory.lat.coeffs, ref.lat.coeffs, atol=1e-12)
+    np.testing.assert_allclose(ab.trajectory.lon.coeffs, ref.lon.coeffs, atol=1e-12)
+    assert p.state.aborts == 1 and p.state.last_abort == p.reason
+    assert run_status(p.state) == "aborted"
+
+
+def test_abort_in_the_loop_returns_to_the_lane_centre_without_collision_then_keeps_lane():
+    # the lag vehicle is replaced 1 s into the change by a fast one just behind the ego
+    def hook(t, cars):
+        if abs(t - 1.0) < 1e-9:
+            e_rear = cars_state["ego_rear"]
+            v = cars_state["ego_v"] + 6.0
+            return [c if c.id != "G" else car("G", e_rear - 5.0, 1, v) for c in cars]
+        return cars
+
+    cars_state = {}
+    b = car("B", 45.0, 0, 25.0)
+    lag = car("G", -60.0, 1, VI)
+
+    def hook_with_ego(t, cars):
+        return hook(t, cars)
+
+    # find the ego's rear at 1 s from the planned change (the loop follows it exactly)
+    state, _, _ = _started_change()
+    e1 = manoeuvre_ego(state.manoeuvre, 1.0)
+    cars_state["ego_rear"], cars_state["ego_v"] = e1.rear, e1.speed
+    plans, track = drive(P, [b, lag], 12.0, hook=hook_with_ego)
+    phases = list(dict.fromkeys(p.state.phase for p in plans))
+    assert phases[:3] == [Phase.CHANGE, Phase.ABORT, Phase.KEEP_LANE]
+    i = next(i for i, p in enumerate(plans) if p.state.phase is Phase.KEEP_LANE and i > 30)
+    assert track[i][1].y == pytest.approx(ROAD.center(0), abs=1e-6)
+    assert bodies_never_overlap(track)
+
+
+def test_change_continues_when_it_has_crossed_and_the_abort_would_be_worse():
+    # 70 % through the change (centre past the lane line), a fast lag vehicle appears 14 m behind
+    # in the passing lane, 8 m/s faster: its safety area (D_s + 8 m) is reached within 0.4 s, so
+    # continuing is no longer clear; but the home lane now holds a car alongside, which the ego's
+    # body would hit on the way back, while no body contact is predicted when going on: the change
+    # goes on
+    state, b, lag = _started_change()
+    man = state.manoeuvre
+    t = 0.7 * man.trajectory.duration
+    e = manoeuvre_ego(man, t)
+    assert e.y > 0.5  # well past the lane line (y = 0)
+    lag_now = car("G", e.rear - 14.0, 1, e.speed + 8.0)
+    blocker = car("H", e.x + 1.0, 0, e.speed)
+    b_now = dataclasses.replace(b, x=b.x + b.speed * t)
+    p = plan(obs_at(t, e, [b_now, lag_now, blocker]), state, P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    assert p.state.manoeuvre is man
+    assert "continuing" in p.reason and "not better" in p.reason and "'G'" in p.reason
+    assert "body contact predicted" in p.reason  # of the abort, with 'H'
+
+
+def test_recheck_keeps_a_clear_plan_and_costs_little():
+    state, b, lag = _started_change()
+    man = state.manoeuvre
+    e = manoeuvre_ego(man, 1.0)
+    cars = [dataclasses.replace(b, x=b.x + 25.0), dataclasses.replace(lag, x=lag.x + VI)]
+    p = plan(obs_at(1.0, e, cars), state, P)
+    assert p.state is state and "remaining plan clear" in p.reason
+
+
+# --- phase 3 ------------------------------------------------------------------------------
+
+
+def _passing_state():
+    state, b, _ = _started_change()
+    return dataclasses.replace(state, phase=Phase.PASS, manoeuvre=None, completed=1)
+
+
+@pytest.mark.parametrize("margin, starts", [(-0.5, False), (0.5, True)])
+def test_phase3_starts_only_when_ahead_of_b_by_the_safe_distance(margin, starts):
+    # B (now the lag vehicle of the home lane) at 25 m/s, the ego at 30 m/s in the passing lane:
+    # the change back may start only once the ego's rear is the lag-gap requirement ahead of B's
+    # front; half a metre short it must wait, half a metre beyond it goes
+    state = _passing_state()
+    v = 30.0
+    need, _ = required_gap(25.0, v, P, lag=True, v_ego=v)
+    e = ego_at(300.0, ROAD.center(1), v)
+    b = car("B", e.rear - need - margin, 0, 25.0)
+    p = plan(obs_at(20.0, e, [b]), state, P)
+    if starts:
+        assert p.state.phase is Phase.CHANGE_BACK, p.reason
+        man = p.state.manoeuvre
+        assert man.from_lane == 1 and man.to_lane == 0
+        assert man.at(man.t_end).y[0] == pytest.approx(ROAD.center(0), abs=1e-9)
+        assert man.trajectory.check(P.limits).ok
+        assert man.fallback.startswith("change back")
+    else:
+        assert p.state.phase is Phase.PASS
+        assert "required" in p.reason and "'B'" in p.reason
+
+
+def test_phase3_waits_for_the_home_lane_lead_gap_too():
+    state = _passing_state()
+    e = ego_at(300.0, ROAD.center(1), 30.0)
+    b = car("B", 200.0, 0, 25.0)  # far behind: passed
+    lead = car("L", e.x + 10.0, 0, 29.0)  # just ahead in the home lane
+    p = plan(obs_at(20.0, e, [b, lead]), state, P)
+    assert p.state.phase is Phase.PASS and "lead gap to 'L'" in p.reason
+
+
+def test_change_mode_stops_after_one_change():
+    params = dataclasses.replace(P, behaviour="change")
+    plans, _ = drive(params, [], 12.0)
+    assert plans[0].state.phase is Phase.CHANGE  # wanted from the first step, even without B
+    assert plans[-1].state.phase is Phase.DONE
+    assert run_status(plans[-1].state, "change") == "changed"
+    assert plans[0].state.manoeuvre.fallback.startswith("eq9_undefined")
+
+
+# --- purity and cost ----------------------------------------------------------------------
+
+
+def test_plan_is_a_pure_function_of_its_inputs():
+    b = car("B", 45.0, 0, 25.0)
+    o = obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b])
+    s0 = PlannerState()
+    p1, p2 = plan(o, s0, P), plan(o, s0, P)
+    assert s0 == PlannerState()
+    assert p1.reason == p2.reason
+    np.testing.assert_array_equal(
+        p1.state.manoeuvre.trajectory.lon.coeffs, p2.state.manoeuvre.trajectory.lon.coeffs
+    )
+    assert "libsumo" not in sys.modules and "traci" not in sys.modules
+
+
+def test_decision_time_of_the_common_steps_is_well_under_a_millisecond():
+    # the cheap path (refused gap) and the re-check while changing, each repeated 200 times;
+    # generous bound (shared CI machines), the benchmark measures the real distribution
+    b = car("B", 45.0, 0, 25.0)
+    lag = car("G", -15.0, 1, 33.0)
+    o = obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, lag])
+    state, b2, lag2 = _started_change()
+    o2 = obs_at(1.0, manoeuvre_ego(state.manoeuvre, 1.0), [
+        dataclasses.replace(b2, x=b2.x + b2.speed), dataclasses.replace(lag2, x=lag2.x + VI)
+    ])  # fmt: skip
+    assert "remaining plan clear" in plan(o2, state, P).reason
+    for obs, st in ((o, PlannerState()), (o2, state)):
+        medians = []
+        for _ in range(5):  # the best of 5 medians: robust to other load on the machine
+            times = []
+            for _ in range(40):
+                t0 = time.perf_counter()
+                plan(obs, st, P)
+                times.append(time.perf_counter() - t0)
+            medians.append(np.median(times))
+        assert min(medians) < 1e-3
