@@ -53,10 +53,13 @@ ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego i
 
 Planner = Callable[[Observation, PlannerState, PlannerParams], Plan]
 DRIVERS = ("planner", "lc2013", "sl2015")
-#: SUMO options of the baselines. LC2013 alone changes lane within one step (a lateral jump);
-#: ``--lanechange.duration`` makes it move sideways at constant speed over 3 s instead, a
-#: common setting. SL2015 needs the sublane model; 0.8 m is the resolution SUMO's docs suggest.
+#: SUMO options per driver. Every vehicle's lane change takes 3 s of lateral motion
+#: (``--lanechange.duration``; SUMO's default 0 is a jump within one step), a common setting, the
+#: same for the planner's runs and the LC2013 baseline, so that the background drives alike.
+#: SL2015 needs the sublane model (``--lateral-resolution``, 0.8 m as SUMO's docs suggest), which
+#: then moves every vehicle sideways by its own dynamics: the background differs in that.
 SUMO_DRIVER_ARGS = {
+    "planner": ("--lanechange.duration", "3"),
     "lc2013": ("--lanechange.duration", "3"),
     "sl2015": ("--lateral-resolution", "0.8"),
 }
@@ -159,7 +162,7 @@ def run_scenario(
             **_ego_type_args(sc, driver),
         )
         sim = SumoAdapter()
-        extra = SUMO_DRIVER_ARGS.get(driver, ())
+        extra = SUMO_DRIVER_ARGS[driver]
         sim.start(
             NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
             backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
