@@ -118,7 +118,7 @@ def format_summary(s: dict[str, Any], out: Path) -> str:
         f"lane change start {num('lc_start_s', 's')}, duration {num('lc_duration_s', 's')}, "
         f"distance {num('lc_distance_m', 'm', '.1f')} (x order {s['lon_order']}, "
         f"y order {s['lat_order']})",
-        f"peaks       x'' {num('min_lon_acc', '')}..{num('max_lon_acc', 'm/s^2')}, "
+        f"peaks       x'' {num('min_lon_acc', 'to')} {num('max_lon_acc', 'm/s^2')}, "
         f"|y''| {num('max_lat_acc', 'm/s^2')}, f_a {num('max_fa', 'm/s^2')}, "
         f"|y'''| {num('max_lat_jerk', 'm/s^3')}",
         f"safety      min gap {num('min_gap_m', 'm')}, min TTC {num('min_ttc_s', 's')}, "

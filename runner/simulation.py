@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from lcplanner.behaviour import run_message, run_status
 from lcplanner.observation import (
     EgoState,
     Manoeuvre,
@@ -79,6 +80,7 @@ class RunResult:
     trace: dict[str, np.ndarray | list]
     decision_times: np.ndarray
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
 
     def trace_frame(self):
         """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
@@ -110,6 +112,15 @@ def _default_planner() -> Planner:
     from lcplanner.behaviour import plan
 
     return plan
+
+
+_STATUS_TEXT = {
+    "completed": "overtook B and returned to the home lane",
+    "changed": "changed lane; no return within the duration",
+    "no_change": "no acceptable gap within the duration",
+    "aborted": "every lane change started was abandoned",
+    "infeasible": "no trajectory met the constraints",
+}
 
 
 def run_scenario(
@@ -177,7 +188,9 @@ def run_scenario(
         finally:
             sim.close()
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
-    return RunResult(summary, trace, np.asarray(loop.decision_s), loop.actor_paths())
+    return RunResult(
+        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres)
+    )
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -212,6 +225,7 @@ class _Loop:
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
+        self.manoeuvres: list[tuple[str, Manoeuvre]] = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -352,6 +366,7 @@ class _Loop:
         self.decision_s.append(wallclock.perf_counter() - t0)
         new = plan.state
         if new.manoeuvre is not None and new.manoeuvre is not self.state.manoeuvre:
+            self.manoeuvres.append((new.phase.value, new.manoeuvre))
             if self.first_change is None and new.phase is Phase.CHANGE:
                 self.first_change = new.manoeuvre
             if new.manoeuvre.fallback:
@@ -482,30 +497,17 @@ class _Loop:
     def _status(self) -> tuple[str, str]:
         if self.monitor.collided:
             return "collision", self.monitor.describe()
-        st = self.state
         if self.driver != "planner":
             return _sumo_driver_status(self.rows, self.home)
-        phase = st.phase
-        if phase is Phase.DONE and self.sc.planner.behaviour == "overtake":
-            return "completed", "overtook B and returned to the home lane"
-        if st.changes == 0:
-            if getattr(st, "infeasible", False):
-                return "infeasible", self.reason
-            return "no_change", self.reason or "no acceptable gap"
-        if phase is Phase.DONE or phase in (Phase.PASS, Phase.CHANGE_BACK, Phase.CHANGE):
-            if self.ego_lane_at_end() != self.home:
-                return "changed", self.reason
-        if st.aborts:
-            return "aborted", self.reason
-        return "changed", self.reason
+        behaviour = self.params.behaviour
+        status = run_status(self.state, behaviour)
+        message = run_message(self.state, behaviour) or _STATUS_TEXT[status]
+        return status, message
 
     def ssm_min_ttc(self) -> float:
         """SUMO's SSM device's smallest TTC of the ego (same-lane conflicts only), or NaN."""
         ttc = self.sim.ssm_min_ttc(EGO_ID)
         return ttc if math.isfinite(ttc) else math.nan
-
-    def ego_lane_at_end(self) -> int:
-        return int(self.rows[-1][4]) if self.rows else self.home
 
 
 def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:
