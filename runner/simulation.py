@@ -406,6 +406,7 @@ class _Loop:
             if v0 is None or acc == 0.0:
                 continue
             v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
+            self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
             self.sim.hold_speed(vid, v)
 
     def record(self) -> None:
