@@ -53,8 +53,10 @@ class Polynomial:
         if c.ndim != 1 or c.size == 0:
             raise ValueError("coeffs must be a non-empty 1-D sequence")
         if isinstance(coeffs, list | tuple):
-            # plain-Python check: several times cheaper than NumPy's for a handful of numbers
-            finite = all(math.isfinite(x) for x in coeffs)
+            # plain Python, several times cheaper than NumPy for a handful of numbers: a finite
+            # sum has only finite terms (inf and NaN propagate); only an overflowing sum of
+            # finite terms needs the term-by-term check
+            finite = math.isfinite(sum(coeffs)) or all(map(math.isfinite, coeffs))
         else:
             finite = bool(np.isfinite(c).all())
         if not finite:

@@ -133,29 +133,34 @@ class ConstraintReport:
         return "; ".join(str(v) for v in self.violations)
 
 
-def _violations(s: TrajectorySamples, limits: Limits) -> tuple[Violation, ...]:
-    """Worst excess of each constraint; pure function of samples and limits."""
-    checks: list[tuple[str, FloatArray, float, int]] = [
-        ("a_min", s.ax, limits.a_min, -1),
-        ("f_a", s.fa, limits.a_max, +1),
-        ("forward", s.vx, limits.min_speed, -1),
-    ]
-    if limits.lat_acc_max is not None:
-        checks.append(("lat_acc", np.abs(s.ay), limits.lat_acc_max, +1))
-    if limits.lat_jerk_max is not None:
-        checks.append(("lat_jerk", np.abs(s.jy), limits.lat_jerk_max, +1))
-    if limits.lon_jerk_max is not None:
-        checks.append(("lon_jerk", np.abs(s.jx), limits.lon_jerk_max, +1))
+def _violations(
+    v: FloatArray, end: list[float], T: float, dt: float, limits: Limits, names: list[str]
+) -> tuple[Violation, ...]:
+    """Worst excess of each constraint in ``names``, from the rows :meth:`check` computed.
+
+    ``v`` holds the rows of ``_CHECK_COLS`` (-x', x'', -x'', y'', -y'', x''', -x''', y''' and
+    -y''') at the grid times k dt and ``end`` the same at T: the samples of :meth:`sample`.
+    """
+    quantities = {
+        "a_min": (lambda: v[1], end[1], limits.a_min, -1),
+        "f_a": (lambda: np.hypot(v[1], v[3]), math.hypot(end[1], end[3]), limits.a_max, +1),
+        "forward": (lambda: -v[0], -end[0], limits.min_speed, -1),
+        "lat_acc": (lambda: np.abs(v[3]), abs(end[3]), limits.lat_acc_max, +1),
+        "lat_jerk": (lambda: np.abs(v[7]), abs(end[7]), limits.lat_jerk_max, +1),
+        "lon_jerk": (lambda: np.abs(v[5]), abs(end[5]), limits.lon_jerk_max, +1),
+    }
     out = []
-    for name, values, bound, sign in checks:
-        excess = sign * (values - bound)
-        i = int(np.argmax(excess))
+    for name in names:
+        values_of, end_value, bound, sign = quantities[name]
+        values = values_of()
+        i = int(values.argmax() if sign > 0 else values.argmin())  # where the excess peaks
+        value, time = float(values[i]), i * dt
+        worst = sign * (value - bound)
+        if sign * (end_value - bound) > worst:  # the end sample comes last: ties stay on the grid
+            worst, value, time = sign * (end_value - bound), end_value, T
         # motion must be strictly forward, so x' equal to its bound is a breach as well
-        broken = excess[i] >= 0 if name == "forward" else excess[i] > _TOL
-        if broken:
-            out.append(
-                Violation(name, float(s.t[i]), float(values[i]), bound, max(float(excess[i]), 0.0))
-            )
+        if (worst >= 0) if name == "forward" else (worst > _TOL):
+            out.append(Violation(name, time, value, bound, max(worst, 0.0)))
     return tuple(out)
 
 
@@ -206,7 +211,7 @@ class LaneChangeTrajectory:
         beyond = tt > T
         if beyond.any():
             # straight continuation at the final speed, zero acceleration and jerk
-            end = _POWERS_AT(T) @ self.table
+            end = (T**_POWERS) @ self.table
             dt = tt[beyond] - T
             v[beyond] = 0.0
             v[beyond, 0] = end[0] + end[2] * dt
@@ -218,39 +223,41 @@ class LaneChangeTrajectory:
     def sample(self, dt: float) -> TrajectorySamples:
         """Kinematics at 0, dt, 2 dt, ... and at T itself."""
         t, powers = _sample_grid(self.duration, dt)
-        v = np.vstack((powers @ self.table, _POWERS_AT(self.duration) @ self.table))
+        v = np.vstack((powers @ self.table, (self.duration**_POWERS) @ self.table))
         return _samples(np.append(t, self.duration), v)
 
     def check(self, limits: Limits, dt: float = 0.05) -> ConstraintReport:
         """Check the paper's constraints (a_min <= x'', f_a <= a_max, x' > min_speed) and the
         comfort limits set in ``limits``, sampled every ``dt`` over [0, T] (T included)."""
-        powers_t = _sample_grid_t(self.duration, dt)
+        # Few NumPy calls on purpose (each costs microseconds): one product gives the rows of
+        # every checked quantity, one more their samples, one row-wise reduction every extreme.
+        T = self.duration
+        powers_t = _sample_grid_t(T, dt)
         c = np.zeros(2 * WIDTH)
         c[: self.lon.coeffs.size] = self.lon.coeffs
         c[WIDTH : WIDTH + self.lat.coeffs.size] = self.lat.coeffs
         rows = (c @ _CHECK_MAP).reshape(len(_CHECK_COLS), WIDTH)
         v = rows @ powers_t  # one row per checked quantity: contiguous, cheap to reduce
-        end = rows @ _POWERS_AT(self.duration)
-        # one reduction gives every extreme
+        end = rows @ (T**_POWERS)
         m = np.maximum(v.max(axis=1), end).tolist()
         neg_vx, ax_hi, ax_lo, ay_hi, ay_lo, jx_hi, jx_lo, jy_hi, jy_lo = m
-        fa_bound_sq = max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2
         fa_broken = False
-        if fa_bound_sq > (limits.a_max + _TOL) ** 2:
+        if max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2 > (limits.a_max + _TOL) ** 2:
             # the bound max|x''|^2 + max|y''|^2 is not enough: compute f_a where it peaks
             fa_sq = max(float((v[1] * v[1] + v[3] * v[3]).max()), end[1] ** 2 + end[3] ** 2)
             fa_broken = math.sqrt(fa_sq) > limits.a_max + _TOL
-        screen = (
-            -ax_lo < limits.a_min - _TOL
-            or fa_broken
-            or -neg_vx <= limits.min_speed
-            or _over(max(ay_hi, ay_lo), limits.lat_acc_max)
-            or _over(max(jy_hi, jy_lo), limits.lat_jerk_max)
-            or _over(max(jx_hi, jx_lo), limits.lon_jerk_max)
+        broken = (
+            -ax_lo < limits.a_min - _TOL,
+            fa_broken,
+            -neg_vx <= limits.min_speed,
+            _over(max(ay_hi, ay_lo), limits.lat_acc_max),
+            _over(max(jy_hi, jy_lo), limits.lat_jerk_max),
+            _over(max(jx_hi, jx_lo), limits.lon_jerk_max),
         )
-        if not screen:
+        if not any(broken):
             return _ALL_MET
-        return ConstraintReport(_violations(self.sample(dt), limits))
+        names = [name for name, hit in zip(CONSTRAINTS, broken, strict=True) if hit]
+        return ConstraintReport(_violations(v, end.tolist(), T, dt, limits, names))
 
     def __repr__(self) -> str:
         return f"LaneChangeTrajectory(lon={self.lon!r}, lat={self.lat!r}, duration={self.duration})"
@@ -285,10 +292,6 @@ def _check_map() -> FloatArray:
 
 
 _CHECK_MAP = _check_map()
-
-
-def _POWERS_AT(t: float) -> FloatArray:  # noqa: N802 - reads as the constant it extends
-    return np.array([t**j for j in range(WIDTH)])
 
 
 def _over(value: float, bound: float | None) -> bool:
