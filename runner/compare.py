@@ -1,0 +1,261 @@
+"""``lcsim compare``: the same scenarios, seeds and background traffic with the ego driven by this
+planner (each of the six order combinations: x(t) of order 4, 5 or 6 times y(t) of order 5 or 7)
+and by SUMO's own lane-change models, LC2013 and SL2015 (sublane).
+
+Every run is a process of its own (libsumo holds one simulation per process): a spawned
+``ProcessPoolExecutor`` with one task per child. Output: ``DIR/compare.csv``, one row per (driver,
+scenario, seed) with the summary metrics, and ``DIR/compare.png``, the drivers side by side.
+
+What the SUMO drivers' metrics mean: they change lane with SUMO's own models (LC2013 moves
+sideways at constant speed over ``--lanechange.duration`` = 3 s, SL2015 in sublane steps), so their
+lateral acceleration and jerk come from finite differences of a piecewise-linear lateral motion and
+are large by construction; ``lc_duration_s`` is measured from the trace (first departure from the
+lane centre to the other lane's centre) for them, and is the planned T for the planner.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import multiprocessing
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.patches import Patch
+
+from . import charts
+from .charts import STATUS_COLOURS, new_figure, save, style
+from .config import ConfigError, Scenario, load_scenario
+from .results import STATUSES, SUMMARY_COLUMNS, write_rows
+
+DEFAULT_OUT = Path("results/compare")
+DEFAULT_SEEDS = (1, 2, 3)
+ORDERS = tuple((lon, lat) for lon in (4, 5, 6) for lat in (5, 7))
+#: (driver label, kind, lon_order, lat_order), in the chart's order
+DRIVERS = tuple((f"planner x{lon} y{lat}", "planner", lon, lat) for lon, lat in ORDERS) + (
+    ("SUMO LC2013", "lc2013", None, None),
+    ("SUMO SL2015", "sl2015", None, None),
+)
+COLUMNS = ("driver", "kind", "scenario", "seed", *SUMMARY_COLUMNS)
+#: (column, title, unit) of the chart's panels
+METRICS = (
+    ("min_ttc_s", "minimum TTC", "s"),
+    ("min_gap_m", "minimum gap", "m"),
+    ("max_lon_acc", "peak x''", "m/s²"),
+    ("min_lon_acc", "strongest braking x''", "m/s²"),
+    ("max_lat_acc", "peak |y''|", "m/s²"),
+    ("max_lon_jerk", "peak |x'''|", "m/s³"),
+    ("max_lat_jerk", "peak |y'''|", "m/s³"),
+    ("lc_duration_s", "lane-change duration", "s"),
+    ("time_to_pass_s", "time to pass B", "s"),
+    ("mean_speed", "mean speed", "m/s"),
+)
+
+
+def run_one(job: tuple[str, str, str, Scenario]) -> dict[str, Any]:
+    """One run in this (fresh) process: the summary row, or an error row."""
+    label, kind, name, sc = job
+    row: dict[str, Any] = {"driver": label, "kind": kind, "scenario": name,
+                           "seed": sc.scenario.seed}  # fmt: skip
+    t0 = time.perf_counter()
+    try:
+        from .simulation import run_scenario
+
+        summary = run_scenario(sc, driver=kind)
+    except Exception as e:  # one failed run is a row, not the end of the comparison
+        row.update(status="error", message=" ".join(f"{type(e).__name__}: {e}".split()))
+        row["wall_s"] = round(time.perf_counter() - t0, 3)
+        return row
+    s = dict(summary.summary)
+    s.pop("run_id", None)
+    if kind != "planner":  # SUMO's models use no polynomial
+        s["lon_order"] = s["lat_order"] = None
+    row.update({k: v for k, v in s.items() if k != "seed"})
+    return row
+
+
+def jobs(scenarios: list[tuple[str, Scenario]], seeds: list[int]) -> list[tuple]:
+    """Every (driver, scenario, seed), scenarios outermost, then seeds, then drivers."""
+    out = []
+    for name, sc in scenarios:
+        for seed in seeds:
+            for label, kind, lon, lat in DRIVERS:
+                values: dict[str, Any] = {"scenario.seed": seed}
+                if kind == "planner":
+                    values |= {"planner.lon_order": lon, "planner.lat_order": lat}
+                out.append((label, kind, name, sc.with_values(values)))
+    return out
+
+
+def run_compare(
+    scenarios: list[tuple[str, Scenario]], seeds: list[int], workers: int, progress=None
+) -> list[dict[str, Any]]:
+    """Run every job, one process each; rows in the order of :func:`jobs`."""
+    todo = jobs(scenarios, seeds)
+    rows: list[dict[str, Any] | None] = [None] * len(todo)
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
+        futures = {pool.submit(run_one, job): i for i, job in enumerate(todo)}
+        for n, fut in enumerate(cf.as_completed(futures), 1):
+            i = futures[fut]
+            label, kind, name, sc = todo[i]
+            try:
+                rows[i] = fut.result()
+            except Exception as e:  # the worker process itself died
+                rows[i] = {"driver": label, "kind": kind, "scenario": name,
+                           "seed": sc.scenario.seed, "status": "error",
+                           "message": f"worker failed: {type(e).__name__}: {e}"}  # fmt: skip
+            if progress is not None:
+                r = rows[i]
+                progress(f"[{n}/{len(todo)}] {label}, {name}, seed {sc.scenario.seed}: "
+                         f"{r['status']}")  # fmt: skip
+    return [r for r in rows if r is not None]
+
+
+def chart(rows: list[dict[str, Any]], title: str):
+    """Dot plots per metric, one row per driver: every seed as a dot, the median as a bar."""
+    import pandas as pd
+
+    df = pd.DataFrame(rows)
+    labels = [d[0] for d in DRIVERS if d[0] in set(df["driver"])]
+    ypos = {lab: i for i, lab in enumerate(labels)}
+    colour = {"planner": charts.EGO, "lc2013": "#d62728", "sl2015": "#9467bd"}
+    fig = new_figure(12.0, 7.6)
+    axes = fig.subplots(3, 4, sharey=True).ravel()
+    rng = np.random.default_rng(0)  # jitter only, fixed: the chart is reproducible
+    for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
+        for lab in labels:
+            sub = df[df["driver"] == lab]
+            v = pd.to_numeric(sub[col], errors="coerce").to_numpy(dtype=float)
+            kind = sub["kind"].iloc[0]
+            y = ypos[lab] + rng.uniform(-0.18, 0.18, v.size)
+            ax.plot(v, y, "o", ms=3.5, alpha=0.65, color=colour[kind], mec="none")
+            if np.isfinite(v).any():
+                med = float(np.nanmedian(v))
+                ax.plot([med, med], [ypos[lab] - 0.32, ypos[lab] + 0.32], color="k", lw=1.6)
+            missing = int((~np.isfinite(v)).sum())
+            if missing:
+                ax.annotate(f"{missing}×–", (1.0, ypos[lab]), xycoords=("axes fraction", "data"),
+                            xytext=(-2, 0), textcoords="offset points", ha="right", va="center",
+                            fontsize=6.5, color="#777777")  # fmt: skip
+        ax.set_title(f"{name} [{unit}]", fontsize=8.5)
+        ax.grid(True, axis="x")
+    # status and collisions: stacked bars of the runs
+    ax = axes[len(METRICS)]
+    for lab in labels:
+        sub = df[df["driver"] == lab]
+        left = 0
+        for status in STATUSES:
+            n = int((sub["status"] == status).sum())
+            if n:
+                ax.barh(ypos[lab], n, left=left, color=STATUS_COLOURS[status], height=0.6)
+                left += n
+    handles = [Patch(color=STATUS_COLOURS[s], label=s)
+               for s in STATUSES if (df["status"] == s).any()]  # fmt: skip
+    ax.legend(handles=handles, fontsize=6.5, loc="lower right")
+    ax.set_title("runs by status", fontsize=8.5)
+    ax = axes[len(METRICS) + 1]
+    coll = [pd.to_numeric(df[df["driver"] == lab]["collisions"], errors="coerce").fillna(0).sum()
+            for lab in labels]  # fmt: skip
+    ax.barh([ypos[lab] for lab in labels], coll, color="#d62728", height=0.6)
+    for lab, n in zip(labels, coll, strict=True):
+        ax.annotate(f"{n:g}", (n, ypos[lab]), xytext=(3, 0), textcoords="offset points",
+                    va="center", fontsize=7)  # fmt: skip
+    ax.set_xlim(0, max(1.0, 1.2 * max(coll, default=0)))
+    ax.set_title("collisions (sum over seeds)", fontsize=8.5)
+    for ax in axes:
+        ax.set_yticks(range(len(labels)), labels)
+        ax.set_ylim(len(labels) - 0.5, -0.5)
+    n_seeds = df["seed"].nunique()
+    fig.suptitle(
+        f"{title}: this planner (x(t) order 4/5/6 × y(t) order 5/7) against SUMO's LC2013 and "
+        f"SL2015, same traffic, {n_seeds} seeds\n"
+        "dots: one run each; black bar: median; '–': no value (e.g. no lane change, nothing "
+        "approached); lateral values of SUMO's models from finite differences of its lateral moves",
+        fontsize=9,
+    )
+    return fig
+
+
+def medians_table(rows: list[dict[str, Any]]) -> str:
+    """A plain-text table of the medians per driver (printed after the runs)."""
+    import pandas as pd
+
+    df = pd.DataFrame(rows)
+    cols = ["min_ttc_s", "min_gap_m", "max_lon_acc", "min_lon_acc", "max_lat_acc",
+            "max_lat_jerk", "lc_duration_s", "time_to_pass_s", "mean_speed"]  # fmt: skip
+    for c in cols + ["collisions"]:
+        df[c] = pd.to_numeric(df.get(c), errors="coerce")
+    g = df.groupby("driver", sort=False)
+    table = g[cols].median().round(2)
+    table.insert(
+        0, "completed", g["status"].apply(lambda s: f"{(s == 'completed').sum()}/{len(s)}")
+    )
+    table.insert(1, "collisions", g["collisions"].sum().astype(int))
+    return "medians over seeds\n" + table.to_string()
+
+
+def _scenarios(paths: list[Path], overrides: list[str]) -> list[tuple[str, Scenario]]:
+    if not paths:
+        return [("default", load_scenario(None, overrides))]
+    out = []
+    for p in paths:
+        if not p.is_file():
+            raise ConfigError(f"{p}: no such scenario file", key="SCENARIO.toml")
+        out.append((p.stem, load_scenario(p, overrides)))
+    return out
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``lcsim compare``."""
+    p = subparsers.add_parser(
+        "compare",
+        help="this planner (6 order combinations) against SUMO's LC2013 and SL2015: CSV + chart",
+        description=(
+            "Run the same scenario(s), seeds and background traffic with the ego driven by this "
+            "planner (x(t) order 4, 5, 6 x y(t) order 5, 7) and by SUMO's LC2013 and SL2015 "
+            "lane-change models; write DIR/compare.csv (one row per driver, scenario and seed) "
+            "and DIR/compare.png (the drivers side by side)."
+        ),
+        epilog="Example: lcsim compare --seeds 1 2 3 --set traffic.flow=800 --out out/",
+    )
+    p.add_argument("scenarios", nargs="*", type=Path, metavar="SCENARIO.toml",
+                   help="scenario files (default: the built-in default scenario)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                   help=f"output folder (default: {DEFAULT_OUT}/)")  # fmt: skip
+    p.add_argument("--seeds", type=int, nargs="+", default=list(DEFAULT_SEEDS), metavar="SEED",
+                   help="seeds, each run with every driver (default: "
+                   f"{' '.join(map(str, DEFAULT_SEEDS))})")  # fmt: skip
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one key of every scenario (repeatable)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="parallel SUMO processes (default: the CPUs available)")  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """Handler of ``lcsim compare``."""
+    scenarios = _scenarios(args.scenarios, args.overrides)
+    if len(set(args.seeds)) != len(args.seeds):
+        raise ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: seeds repeat", key="--seeds")
+    workers = args.workers or len(os.sched_getaffinity(0))
+    if workers < 1:
+        raise ConfigError(f"--workers {workers}: must be >= 1", key="--workers")
+    out = charts.out_dir(args.out)
+    say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    rows = run_compare(scenarios, list(args.seeds), workers, say)
+    csv = write_rows(out / "compare.csv", COLUMNS, rows)
+    title = ", ".join(name for name, _ in scenarios) + " scenario"
+    with style():
+        png = save(chart(rows, title), out / "compare.png")
+    if not args.quiet:
+        print(medians_table(rows))
+        print(f"wrote {csv}, {png}")
+    errors = sum(r.get("status") == "error" for r in rows)
+    return 1 if errors == len(rows) else 0
