@@ -497,3 +497,15 @@ def test_decision_time_of_the_common_steps_is_well_under_a_millisecond():
                 times.append(time.perf_counter() - t0)
             medians.append(np.median(times))
         assert min(medians) < 1e-3
+
+
+def test_rss_gap_model_is_stricter_and_named():
+    # lag 35 m behind at the ego's speed: time gap and UN R79 need 30.8 m and accept it; the RSS
+    # distance at 27.8 m/s (rho 0.5 s, brakes 4 vs 8 m/s^2) is 69.4 m, so with gap_model = "rss"
+    # the change is refused and the reason names RSS
+    e = ego_at(0.0, ROAD.center(0), VI)
+    cars = [car("B", 45.0, 0, 25.0), car("G", -40.0, 1, VI)]
+    ttc = plan(obs_at(0.0, e, cars), PlannerState(), P)
+    rss = plan(obs_at(0.0, e, cars), PlannerState(), dataclasses.replace(P, gap_model="rss"))
+    assert ttc.state.phase is Phase.CHANGE
+    assert rss.state.phase is Phase.KEEP_LANE and "(RSS)" in rss.reason
