@@ -48,13 +48,16 @@ the speed of and the distance to B, the duration and the distance of the change)
    the ego is leaving gets no front growth (it is its duty to keep its distance; its body is still
    checked). The check is :func:`lcplanner.geometry.sat_separation` (separating axes).
 6. **Re-checking while acting**: every step of CHANGE, CHANGE_BACK and ABORT the remaining plan is
-   checked against the fresh observation. If it now enters an area, the alternative (an abort:
-   :func:`~lcplanner.trajectory.replan` from the ego's current state, lateral state from the
-   manoeuvre at this instant, back to the centre of the lane it left, end speed the current speed,
-   the shortest T from ``abort_t_min`` that meets the limits, comfort limits relaxed if none does)
-   is built and the option with the larger predicted minimum clearance to the areas wins; the
-   current plan wins ties, so a change that has crossed far into the target lane is never
-   abandoned for an abort that is no better. An abort of an abort re-targets the original lane.
+   checked against the fresh observation. If it now enters an area, the alternative is built: an
+   abort, :func:`~lcplanner.trajectory.replan` from the ego's current state (lateral state from
+   the manoeuvre at this instant) back to the centre of the lane it left, end speed the current
+   speed, T the shortest of the grid from ``abort_t_min`` that meets every limit and enters no
+   area (if none, one meeting only the dynamic limits a_min, f_a and forward motion: an abort may
+   need to be brisker; if still none, the least dangerous). The two options are ranked by the
+   first predicted contact of the bodies (later is better; none is best), then by the minimum
+   clearance to the areas; the current plan wins ties, so a change that has crossed far into the
+   target lane is never abandoned for an abort that is no better. An abort of an abort re-targets
+   the lane the abort left.
 7. **Phase 3** starts when the ego's rear is ahead of B's front by the lag-gap requirement with B
    as the lag vehicle (:func:`lcplanner.safety.required_gap`) and the home lane's gaps (B or
    whatever is behind as lag, whatever is ahead as lead) are acceptable.
