@@ -156,11 +156,12 @@ class SumoAdapter:
                 "--fcd-output", str(fcd_file),
                 "--fcd-output.attributes", "x,y,angle,speed,lane,posLat",
             ]  # fmt: skip
+        # every vehicle of the ego type has an SSM device; its report file is not wanted
+        args += ["--device.ssm.file", os.devnull]
         if ssm_vehicle is not None:
             args += [
                 "--device.ssm.measures", "TTC DRAC PET",
                 "--device.ssm.range", _num(ssm_range),
-                "--device.ssm.file", os.devnull,
             ]  # fmt: skip
         if gui:
             args += ["--start", "true", "--quit-on-end", "true"]
