@@ -445,3 +445,19 @@ def test_replan_refuses_bad_input_by_name(kw, match):
     args |= {"T": 4.0} | kw
     with pytest.raises(ValueError, match=match):
         replan(**args)
+
+
+def test_paper_a6_with_the_eq9_duration_of_its_scenario_is_absurd():
+    """Paper's scenario (v_i = 27.778, v_B = 30.558, D_s = 3 m) with v_t = 36.111, D_r = 40 m:
+    eq. 9 gives T = 26.7 s, where a6 = 0.01 m/s^6 adds a6 t^3 (t - T)^3, -a6 (T/2)^6 = -56 km at
+    mid-change. The same a6 is harmless only for short changes (its x'' part is 0.375 a6 T^4)."""
+    from lcplanner import lane_change_duration
+
+    T = lane_change_duration(40.0, 3.0, 27.778, 36.111, 30.558)
+    tr = plan_lane_change(27.778, 36.111, T, lon_order=6, a6=0.01)
+    s = tr.sample(0.05)
+    assert s.x.min() < -5e4 and s.vx.min() < -7e3
+    assert {"a_min", "f_a", "forward"} <= {v.constraint for v in tr.check(LIMITS).violations}
+    assert plan_lane_change(27.778, 36.111, T, lon_order=4).check(LIMITS).ok
+    short = plan_lane_change(27.778, 28.5, 4.6, lon_order=6, a6=0.01).sample(0.05)
+    assert np.all(np.diff(short.x) > 0) and np.max(np.abs(short.ax)) < 2.0
