@@ -165,7 +165,9 @@ def write_routes(
             laneChangeModel=ego_lc_model,
         ),
         _vtype(LEAD_TYPE, **controlled),
-        _vtype(ACTOR_TYPE, **controlled),
+        # scripted target-lane actors may accelerate as hard as the scenario asks (up to the
+        # 5 m/s^2 that target.lag_accel allows); SUMO's default 2.6 m/s^2 would cap them
+        _vtype(ACTOR_TYPE, **controlled, accel="5"),
         _vtype(
             BACKGROUND_TYPE,
             **size,
