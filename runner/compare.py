@@ -33,7 +33,7 @@ from .config import ConfigError, Scenario, load_scenario
 from .results import STATUSES, SUMMARY_COLUMNS, write_rows
 
 DEFAULT_OUT = Path("results/compare")
-DEFAULT_SEEDS = (1, 2, 3)
+DEFAULT_SEEDS = (1, 2)  # about a minute on 2 cores (16 runs)
 ORDERS = tuple((lon, lat) for lon in (4, 5, 6) for lat in (5, 7))
 #: (driver label, kind, lon_order, lat_order), in the chart's order
 DRIVERS = tuple((f"planner x{lon} y{lat}", "planner", lon, lat) for lon, lat in ORDERS) + (

@@ -1,0 +1,77 @@
+"""lcsim figures: every figure a valid, non-blank PNG; the paper's scenario and choices in them."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from runner import figures
+from runner.cli import main
+from runner.config import load_scenario
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def assert_png(path) -> None:
+    """A PNG file that is not blank: its pixels vary."""
+    assert path.read_bytes()[:8] == PNG_SIGNATURE, path
+    img = mpimg.imread(path)
+    assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+    assert float(np.var(img[..., :3])) > 1e-3, f"{path} looks blank"
+
+
+def test_setup_is_the_planners_choice_for_the_paper_scenario():
+    s = figures.setup_from(load_scenario(None))
+    assert s.vi == pytest.approx(27.778) and s.vt == pytest.approx(36.111)
+    assert s.T_eq9 == pytest.approx(2 * (40 - 3) / (36.111 + 27.778 - 2 * 30.558))
+    # the shortest T of the grid 3, 3.25, ... at which the quartic's x'' = 1.5 dv / T <= a_max
+    assert s.T == pytest.approx(6.25)
+    assert s.d == pytest.approx(6.25 * (27.778 + 36.111) / 2)
+    assert 0.0 in s.a6_family and s.a6_paper == 0.01
+    assert all(abs(a) < 0.01 for a in s.a6_family)
+
+
+def test_planner_figures_are_written(tmp_path):
+    assert main(["figures", "--out", str(tmp_path), "--no-sumo"]) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(figures.FILES.values())
+    for p in tmp_path.iterdir():
+        assert_png(p)
+
+
+def test_planner_figures_are_reproducible(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    figures.write_figures(a, sumo=False)
+    figures.write_figures(b, sumo=False)
+    for name in figures.FILES.values():
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+@pytest.mark.sumo
+def test_sumo_run_figure(tmp_path):
+    rc = main(["figures", "--out", str(tmp_path), "--set", "scenario.duration=12"])
+    assert rc == 0
+    assert_png(tmp_path / figures.SUMO_FILE)
+    assert len(list(tmp_path.glob("*.png"))) == 8
+
+
+@pytest.mark.sumo
+def test_run_records_the_neighbours_paths():
+    from runner.simulation import run_scenario
+
+    sc = load_scenario(None, ["scenario.duration=5", "target.lead_gap=60", "target.lead_speed=33"])
+    r = run_scenario(sc)
+    n = len(r.trace["time"])
+    assert set(r.actor_paths) == {"lead", "target_lead", "target_lag"}
+    assert all(xy.shape == (n, 2) for xy in r.actor_paths.values())
+    lead = r.actor_paths["lead"]
+    assert np.isfinite(lead).all()
+    # B holds 30.558 m/s in the ego's (right) lane
+    assert np.diff(lead[:, 0]).mean() / sc.scenario.step_length == pytest.approx(30.558, abs=0.05)
+    assert lead[:, 1] == pytest.approx(-1.8)
+    assert np.isfinite(r.actor_paths["target_lead"]).all()
+    assert np.isnan(r.actor_paths["target_lag"]).all()  # no such vehicle in this scenario
+    assert not math.isnan(float(lead[0, 0]))

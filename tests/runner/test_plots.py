@@ -1,0 +1,85 @@
+"""lcsim plot: charts of a sweep CSV (written by hand here: plotting never runs SUMO)."""
+
+from __future__ import annotations
+
+import pytest
+
+from runner.cli import main
+from runner.results import SUMMARY_COLUMNS, write_rows
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def assert_png(path) -> None:
+    """A PNG file that is not blank: its pixels vary."""
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    assert path.read_bytes()[:8] == PNG_SIGNATURE, path
+    img = mpimg.imread(path)
+    assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+    assert float(np.var(img[..., :3])) > 1e-3, f"{path} looks blank"
+
+
+def sweep_csv(path, keys: dict[str, list[float]], seeds=(1, 2, 3)):
+    """A sweep summary CSV in runner.sweep's format, with plausible metric values."""
+    import itertools
+
+    rows = []
+    names = list(keys)
+    for i, (point, seed) in enumerate(itertools.product(itertools.product(*keys.values()), seeds)):
+        v = dict(zip(names, point, strict=True))
+        first = point[0]
+        rows.append({
+            "run_id": i, "seed": seed, **v,
+            "status": ["completed", "changed", "no_change", "collision"][(i + seed) % 4],
+            "message": "", "min_ttc_s": 2.0 + first / 10 + seed, "min_gap_m": first / 2 + seed,
+            "max_fa": 1.5 + 0.1 * seed, "min_lon_acc": -1.0 - 0.2 * seed, "max_lat_acc": 0.9,
+            "lc_duration_s": 6.25, "collisions": 0,
+        })  # fmt: skip
+    write_rows(path, ["run_id", "seed", *names, *SUMMARY_COLUMNS], rows)
+    return path
+
+
+def test_two_keys_heatmaps_and_status(tmp_path):
+    csv = sweep_csv(tmp_path / "grid.csv", {"lead.gap": [20.0, 40.0, 60.0], "ego.speed": [25, 30]})
+    out = tmp_path / "out"
+    assert main(["plot", str(csv), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["grid_heatmaps.png", "grid_status.png"]
+    for p in out.iterdir():
+        assert_png(p)
+
+
+def test_one_key_metrics_and_status(tmp_path):
+    csv = sweep_csv(tmp_path / "line.csv", {"traffic.flow": [0.0, 600.0, 1200.0, 1800.0]})
+    out = tmp_path / "out"
+    assert main(["plot", str(csv), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["line_metrics.png", "line_status.png"]
+    for p in out.iterdir():
+        assert_png(p)
+
+
+def test_random_samples_are_binned(tmp_path):
+    values = [10.0 + 0.37 * k for k in range(40)]
+    csv = sweep_csv(tmp_path / "rand.csv", {"target.lag_gap": values, "lead.gap": [20.0, 40.0]},
+                    seeds=(1,))  # fmt: skip
+    assert main(["plot", str(csv), "--out", str(tmp_path / "o")]) == 0
+    assert_png(tmp_path / "o" / "rand_heatmaps.png")
+
+
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        (None, "no such sweep CSV file"),
+        ("run_id,seed,status,message\n0,1,completed,\n", "no swept keys"),
+        ("a,b\n1,2\n", "not a sweep summary CSV"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, needle):
+    csv = tmp_path / "s.csv"
+    if content is not None:
+        csv.write_text(content)
+    assert main(["plot", str(csv), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lcsim: error: ") and needle in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
