@@ -72,7 +72,8 @@ def test_heading_curvature_and_fa_against_independent_formulas(traj, s):
     kappa = pts.curvature[1]
     assert kappa == pytest.approx(menger, rel=1e-4, abs=1e-9)
     ax, ay = tr.lon(t0, 2), tr.lat(t0, 2)
-    assert pts.fa[1] == pytest.approx(math.sqrt(ax**2 + ay**2), rel=1e-12, abs=1e-15)
+    # abs: where both accelerations vanish (mid-change at constant speed) only rounding is left
+    assert pts.fa[1] == pytest.approx(math.sqrt(ax**2 + ay**2), rel=1e-12, abs=1e-12)
     assert pts.speed[1] == pytest.approx(math.hypot(tr.lon(t0, 1), tr.lat(t0, 1)), rel=1e-12)
 
 
