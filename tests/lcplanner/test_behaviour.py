@@ -10,7 +10,6 @@ changes them.
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 
 import numpy as np
@@ -473,7 +472,8 @@ def test_plan_is_a_pure_function_of_its_inputs():
     np.testing.assert_array_equal(
         p1.state.manoeuvre.trajectory.lon.coeffs, p2.state.manoeuvre.trajectory.lon.coeffs
     )
-    assert "libsumo" not in sys.modules and "traci" not in sys.modules
+    # (that lcplanner imports no simulator is tested in a fresh process: test_purity.py; this
+    # process may have run SUMO tests before)
 
 
 def test_decision_time_of_the_common_steps_is_well_under_a_millisecond():
