@@ -558,7 +558,7 @@ def fig_sumo_run(result: Any, sc: Scenario):
     b.set_ylabel("acceleration [m/s²]")
     b.set_ylim(min(p.a_min - 1.0, float(np.nanmin(lon)) - 0.8), p.a_max + 1.5)
     b.set_xlim(t[0], t[-1])
-    b.legend(loc="lower left", fontsize=7)
+    b.legend(loc="upper center", fontsize=7)
     b.set_title("(b) executed accelerations; shaded: lane change (blue), change back (orange)",
                 loc="left", fontsize=8.5)  # fmt: skip
     # (c) gaps
