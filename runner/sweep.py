@@ -407,19 +407,20 @@ def execute(run_fn: RunFunction, scenario: Scenario) -> dict[str, Any]:
     This is the function shipped to worker processes (local or Dask), so it is top-level and
     ``run_fn`` must be picklable by reference (a module-level function).
     """
-    t0 = time.perf_counter()
-    try:
-        with _PROCESS_LOCK:
+    with _PROCESS_LOCK:
+        t0 = time.perf_counter()
+        try:
             row = dict(run_fn(scenario))
-    except Exception as e:  # every failure of a run is a row; the sweep goes on
-        return _error_row(_one_line(e), time.perf_counter() - t0)
+        except Exception as e:  # every failure of a run is a row; the sweep goes on
+            return _error_row(_one_line(e), time.perf_counter() - t0)
+        wall_s = time.perf_counter() - t0  # the run's own time, not the wait for the lock
     if row.get("status") not in STATUSES:
         return _error_row(
             f"the run returned status {row.get('status')!r}, not one of {', '.join(STATUSES)}",
-            time.perf_counter() - t0,
+            wall_s,
         )
     if row.get("wall_s") is None:
-        row["wall_s"] = time.perf_counter() - t0
+        row["wall_s"] = wall_s
     return row
 
 
