@@ -1,6 +1,9 @@
 """Benchmark of ``lcsim sweep`` (issue 5): throughput, the machinery's overhead, worker memory.
 
-    python bench/bench_sweep.py [--runs 16] [--memory-runs 500] [--json FILE]
+    python bench/bench_sweep.py [--runs 16] [--repeat 3] [--memory-runs 500] [--json FILE]
+
+Timings are the best of ``--repeat`` interleaved repeats, since other load on the machine can only
+slow a sweep down; the load average is printed with them.
 
 1. Runs per second of the same sweep (the default scenario, ``--runs`` seeds) with 1 and with 2
    local workers; target: 2 workers at least 1.8 times 1 worker.
@@ -18,7 +21,6 @@ import argparse
 import csv
 import json
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -75,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=16, help="runs of the throughput sweeps")
     parser.add_argument("--memory-runs", type=int, default=500, help="runs of the memory check")
+    parser.add_argument("--repeat", type=int, default=3, help="repeats of each timing (best)")
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
     results: dict[str, object] = {"cpus": os.cpu_count(), "runs": args.runs}
@@ -82,11 +85,18 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="lcsim-bench-") as tmp:
         folder = Path(tmp)
         _timed_sweep(2, 2, folder)  # warm the file cache and SUMO's first start
-        wall1, own1 = _timed_sweep(args.runs, 1, folder)
-        wall2, _ = _timed_sweep(args.runs, 2, folder)
+        # Interleaved repeats, best of each: other load on the machine only ever slows a sweep.
+        ones, twos = [], []
+        for _ in range(args.repeat):
+            ones.append(_timed_sweep(args.runs, 1, folder))
+            twos.append(_timed_sweep(args.runs, 2, folder))
+        wall1, own1 = min(ones)
+        wall2, _ = min(twos)
+        results["load_average"] = os.getloadavg()
         results["runs_per_s_1_worker"] = args.runs / wall1
         results["runs_per_s_2_workers"] = args.runs / wall2
         results["speedup_2_workers"] = wall1 / wall2
+        print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
         print(f"throughput: 1 worker {args.runs / wall1:.3f} runs/s, 2 workers "
               f"{args.runs / wall2:.3f} runs/s, speed-up {wall1 / wall2:.2f}x "
               "(target >= 1.8x)")  # fmt: skip
@@ -95,13 +105,15 @@ def main(argv: list[str] | None = None) -> int:
         default = load_scenario(None)
         simulate(default)  # imports and SUMO's first start out of the timing
         bare = []
-        for seed in range(1, args.runs + 1):
+        for _ in range(args.repeat):
             t0 = time.perf_counter()
-            simulate(default.with_values({"scenario.seed": seed}))
+            for seed in range(1, args.runs + 1):
+                simulate(default.with_values({"scenario.seed": seed}))
             bare.append(time.perf_counter() - t0)
-        bare_mean = statistics.fmean(bare)
+        bare_total = min(bare)
+        bare_mean = bare_total / args.runs
         start = _spawn_cost(folder)
-        overhead = (wall1 - sum(bare)) / args.runs
+        overhead = (wall1 - bare_total) / args.runs
         steady = (wall1 - start - own1) / args.runs
         results.update(bare_run_s=bare_mean, overhead_per_run_s=overhead,
                        overhead_pct=100 * overhead / bare_mean, worker_start_s=start,
