@@ -78,7 +78,7 @@ from .closed_forms import lat_terms, lon_terms
 from .errors import InfeasibleManeuver
 from .geometry import sat_separation
 from .observation import EgoState, Manoeuvre, Observation, Phase, Plan, PlannerState, Road
-from .params import PlannerParams
+from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
 from .safety import check_lane, required_gap
 from .timing import lane_change_duration
@@ -95,6 +95,7 @@ FloatArray = NDArray[np.float64]
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
 _MIN_SPEED = 1.0  # [m/s] below this the polynomial model (x' > 0 throughout) is not used
 _EPS = 1e-9
+_RELAXED = "comfort limits relaxed"  # named in an abort's fallback; see manoeuvre_limits
 
 
 # --- public API -------------------------------------------------------------------------------
@@ -155,6 +156,23 @@ def run_message(state: PlannerState, behaviour: str = "overtake") -> str:
     if status == "changed" and state.phase is Phase.PASS:
         return state.last_refusal or "changed lane; no return within the duration"
     return ""
+
+
+def manoeuvre_limits(manoeuvre: Manoeuvre, params: PlannerParams) -> Limits:
+    """The limits ``manoeuvre`` was planned to meet.
+
+    ``params.limits``, except for an abort that had to relax the comfort limits (rule 6): it meets
+    only the dynamic limits a_min, f_a <= a_max and forward motion.
+    """
+    if _RELAXED in manoeuvre.fallback:
+        return Limits(
+            a_max=params.a_max,
+            a_min=params.a_min,
+            lat_acc_max=None,
+            lat_jerk_max=None,
+            lon_jerk_max=None,
+        )
+    return params.limits
 
 
 # --- phases -----------------------------------------------------------------------------------
@@ -841,7 +859,7 @@ def _abort_candidate(
     traj = replan(
         vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
     )
-    relaxed = "" if batch.feasible[j] else "; comfort limits relaxed (none was safe within them)"
+    relaxed = "" if batch.feasible[j] else f"; {_RELAXED} (none was safe within them)"
     name = f"abort: replan from the current state, T = {T:.2f} s{relaxed}"
     return _Choice(
         Manoeuvre(traj, obs.time, ego.x, 0.0, man.to_lane, lane, name),
@@ -851,4 +869,4 @@ def _abort_candidate(
     )
 
 
-__all__ = ["passing_lane", "plan", "run_message", "run_status"]
+__all__ = ["manoeuvre_limits", "passing_lane", "plan", "run_message", "run_status"]

@@ -1,0 +1,154 @@
+"""Benchmark of the behaviour planner in dense traffic (issue 4): safety, outcome, decision time.
+
+Run by hand (takes minutes; the figures go into bench/README.md)::
+
+    python bench/bench_behaviour.py                      # 200 seeds, flow 1500, 2 workers
+    python bench/bench_behaviour.py --seeds 50 --set planner.lon_order=5
+
+Each seed is one closed-loop SUMO run of the default scenario with ``traffic.flow=1500`` per lane,
+in a pool of worker processes (spawn context, one simulation per process at a time, BLAS and
+OpenMP single-threaded). Reported: collisions (target 0), runs per status, the share completed,
+constraint violations (target 0: manoeuvres whose trajectory fails its limits, and executed
+manoeuvre rows of the trace beyond them), and the planner's decision time per step over all steps
+of all runs (target p99 < 1 ms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import multiprocessing as mp
+import os
+import time
+
+#: tolerances on the executed trace [m/s^2]: lon_acc is SUMO's speed difference per step,
+#: lat_acc a second difference of y (exact to O(dt^2) for the polynomials)
+LON_TOL = 0.05
+LAT_TOL = 0.05
+
+
+def _init_worker() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+
+
+def _one(args: tuple[int, list[str]]) -> dict:
+    seed, overrides = args
+    import numpy as np
+
+    from lcplanner.behaviour import manoeuvre_limits
+    from runner.config import load_scenario
+    from runner.simulation import run_scenario
+
+    sc = load_scenario(None, [f"scenario.seed={seed}", "traffic.flow=1500", *overrides])
+    try:
+        r = run_scenario(sc)
+    except Exception as exc:  # a failed run is reported, not fatal to the benchmark
+        return {"seed": seed, "status": "error", "message": repr(exc), "decision": np.zeros(0)}
+    s = r.summary
+    tr = r.trace
+    p = sc.planner
+    bad_plans = []
+    bad_rows = 0
+    t = np.asarray(tr["time"], float)
+    planned = ~np.isnan(np.asarray(tr["planned_x"], float))
+    lon = np.asarray(tr["lon_acc"], float)
+    lat = np.asarray(tr["lat_acc"], float)
+    first = next((m for ph, m in r.manoeuvres if ph == "change"), None)
+    # trace times are from the run's start; manoeuvre times are SUMO's
+    offset = first.t0 - s["lc_start_s"] if first is not None else 0.0
+    worst = {"lon": 0.0, "lat": 0.0}
+    for ph, m in r.manoeuvres:
+        lim = manoeuvre_limits(m, p)
+        rep = m.trajectory.check(lim)
+        if not rep.ok:
+            bad_plans.append(f"{ph} at {m.t0 - offset:.2f} s: {rep}")
+        rows = planned & (t > m.t0 - offset + 1e-6) & (t <= m.t_end - offset + 1e-6)
+        rows &= ~np.isnan(lat)
+        lo_ex = np.maximum(lim.a_min - lon[rows], lon[rows] - lim.a_max)
+        over = lo_ex > LON_TOL
+        if lim.lat_acc_max is not None:
+            la_ex = np.abs(lat[rows]) - lim.lat_acc_max
+            over |= la_ex > LAT_TOL
+            worst["lat"] = max(worst["lat"], float(la_ex.max(initial=-np.inf)))
+        worst["lon"] = max(worst["lon"], float(lo_ex.max(initial=-np.inf)))
+        bad_rows += int(over.sum())
+    # hard braking by SUMO's car following outside the manoeuvres (informational)
+    hard = int(((lon < p.a_min - LON_TOL) & ~planned).sum())
+    return {
+        "seed": seed,
+        "status": s["status"],
+        "message": s["message"],
+        "collisions": int(s["collisions"]),
+        "min_ttc": float(s["min_ttc_s"]),
+        "bad_plans": bad_plans,
+        "bad_rows": bad_rows,
+        "worst": worst,
+        "hard_brake_rows": hard,
+        "min_lon_acc": float(lon.min(initial=0.0)),
+        "aborts": int(s["aborts"]),
+        "decision": np.asarray(r.decision_times, float),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=200)
+    ap.add_argument("--first-seed", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    args = ap.parse_args()
+    import numpy as np
+
+    ctx = mp.get_context("spawn")
+    jobs = [(s, args.overrides) for s in range(args.first_seed, args.first_seed + args.seeds)]
+    t0 = time.perf_counter()
+    with ctx.Pool(args.workers, initializer=_init_worker, maxtasksperchild=20) as pool:
+        out = pool.map(_one, jobs, chunksize=1)
+    wall = time.perf_counter() - t0
+    n = len(out)
+    status = collections.Counter(o["status"] for o in out)
+    collisions = sum(o.get("collisions", 0) for o in out)
+    bad_plans = sum(len(o.get("bad_plans", ())) for o in out)
+    bad_rows = sum(o.get("bad_rows", 0) for o in out)
+    hard = [o for o in out if o.get("hard_brake_rows", 0)]
+    d = np.concatenate([o["decision"] for o in out]) * 1e3
+    med, p99 = (np.median(d), np.percentile(d, 99)) if d.size else (np.nan, np.nan)
+    share = status["completed"] / n
+
+    def verdict(ok: bool) -> str:
+        return "PASS" if ok else "FAIL"
+
+    print(f"{n} runs (seeds {jobs[0][0]}..{jobs[-1][0]}, flow 1500/lane), {args.workers} workers, "
+          f"{wall:.0f} s wall; overrides: {' '.join(args.overrides) or 'none'}")  # fmt: skip
+    print(f"{'measure':<44} {'value':>12} {'target':>10}  result")
+    rows = [
+        ("collisions", f"{collisions}", "0", verdict(collisions == 0)),
+        ("manoeuvres whose trajectory fails its limits", f"{bad_plans}", "0",
+         verdict(not bad_plans)),
+        ("executed manoeuvre rows beyond the limits", f"{bad_rows}", "0", verdict(not bad_rows)),
+        ("share completed", f"{share:.1%}", "", ""),
+        ("decision time per step, median [ms]", f"{med:.3f}", "", ""),
+        ("decision time per step, p99 [ms]", f"{p99:.3f}", "< 1", verdict(p99 < 1.0)),
+        ("decision time per step, max [ms]", f"{d.max(initial=0):.3f}", "", ""),
+        ("runs with SUMO braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
+    ]  # fmt: skip
+    for r in rows:
+        print(f"{r[0]:<44} {r[1]:>12} {r[2]:>10}  {r[3]}")
+    print("runs per status: " + ", ".join(f"{k} {v}" for k, v in sorted(status.items())))
+    for o in out:
+        if o["status"] in ("collision", "error") or o.get("bad_plans") or o.get("bad_rows"):
+            print(f"  seed {o['seed']}: {o['status']}: {o['message'][:160]}; "
+                  f"plans {o.get('bad_plans')}, rows {o.get('bad_rows')}, "
+                  f"worst {o.get('worst')}")  # fmt: skip
+    for o in hard[:10]:
+        print(f"  seed {o['seed']}: {o['status']}, SUMO braked to {o['min_lon_acc']:.2f} m/s^2 "
+              "outside a manoeuvre")  # fmt: skip
+    other = [o for o in out if o["status"] not in ("completed",)]
+    for o in other[:15]:
+        print(f"  seed {o['seed']}: {o['status']}: {o['message'][:200]}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,139 @@
+"""The behaviour planner closed-loop in the real SUMO (issue 4): what must hold physically.
+
+Short runs without background traffic (``traffic.flow=0``) unless the case needs it; each run
+starts and closes its own simulation (libsumo allows one at a time).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lcplanner.behaviour import manoeuvre_limits
+from lcplanner.safety import required_gap
+from runner.config import load_scenario
+from runner.network import lane_center_y
+from runner.simulation import run_scenario
+
+pytestmark = pytest.mark.sumo
+
+LON_TOL = 0.05  # [m/s^2] SUMO's lon_acc is a speed difference per step
+LAT_TOL = 0.05  # [m/s^2] lat_acc is a second difference of the executed y: O(dt^2) from y''
+
+
+def run(*overrides: str):
+    sc = load_scenario(None, ["traffic.flow=0", "scenario.duration=25", *overrides])
+    return sc, run_scenario(sc)
+
+
+def time_offset(r) -> float:
+    """SUMO time of the trace's time 0 (manoeuvres carry SUMO times, the trace run times)."""
+    first = next((m for ph, m in r.manoeuvres if ph == "change"), None)
+    return 0.0 if first is None else first.t0 - r.summary["lc_start_s"]
+
+
+def assert_constraints_met(sc, r) -> None:
+    """Every planned manoeuvre meets its limits, and so does the executed trace while it runs."""
+    tr = r.trace
+    off = time_offset(r)
+    t = np.asarray(tr["time"], float)
+    planned = ~np.isnan(tr["planned_x"])
+    assert r.manoeuvres
+    for phase, m in r.manoeuvres:
+        lim = manoeuvre_limits(m, sc.planner)
+        report = m.trajectory.check(lim)
+        assert report.ok, f"{phase} at {m.t0 - off:.2f} s: {report}"
+        rows = planned & (t > m.t0 - off + 1e-6) & (t <= m.t_end - off + 1e-6)
+        assert rows.sum() > 10
+        lon = tr["lon_acc"][rows]
+        assert lon.min() >= lim.a_min - LON_TOL
+        assert lon.max() <= lim.a_max + LON_TOL
+        if lim.lat_acc_max is not None:
+            assert np.abs(tr["lat_acc"][rows]).max() <= lim.lat_acc_max + LAT_TOL
+
+
+def start_rows(r, phase: str) -> list[int]:
+    """Trace rows holding the state at which a manoeuvre of ``phase`` was decided."""
+    t = np.asarray(r.trace["time"], float)
+    off = time_offset(r)
+    return [int(np.argmin(np.abs(t - (m.t0 - off)))) for ph, m in r.manoeuvres if ph == phase]
+
+
+@pytest.mark.parametrize("lat_order", [5, 7])
+@pytest.mark.parametrize("lon_order", [4, 5, 6])
+def test_free_target_lane_overtake_completes_within_every_limit(lon_order, lat_order):
+    sc, r = run(f"planner.lon_order={lon_order}", f"planner.lat_order={lat_order}")
+    s = r.summary
+    assert s["status"] == "completed", s["message"]
+    assert s["collisions"] == 0
+    phases = [ph for ph, _ in r.manoeuvres]
+    assert phases == ["change", "change_back"]
+    tr = r.trace
+    lanes = np.asarray(tr["lane"])
+    assert lanes.max() == 1 and lanes[-1] == 0  # out, then back
+    assert abs(tr["lat_offset"][-1]) < 0.05
+    # past B: the change back started with the ego's rear ahead of B's front
+    assert s["time_to_pass_s"] <= start_rows(r, "change_back")[0] * sc.scenario.step_length + 0.1
+    assert_constraints_met(sc, r)
+
+
+@pytest.mark.parametrize("lag_speed", [30.0, 34.0])
+def test_no_change_starts_while_the_lag_gap_is_unsafe(lag_speed):
+    # 30 m/s: the lag stays 5 to 12 m behind the ego, which follows B at 30.6 m/s, for the whole
+    # run; 34 m/s: it passes the ego, which may then change behind it
+    sc, r = run("target.lag_gap=5", f"target.lag_speed={lag_speed}")
+    s = r.summary
+    assert s["collisions"] == 0
+    tr = r.trace
+    lag = r.actor_paths["target_lag"]
+    dt = sc.scenario.step_length
+    for i in start_rows(r, "change"):
+        gap = tr["gap_target_lag"][i]
+        if math.isnan(gap) or math.isnan(lag[i, 0]):
+            continue  # no lag vehicle in the target lane
+        v_lag = (lag[i, 0] - lag[i - 1, 0]) / dt
+        v = tr["speed"][i]
+        need, _ = required_gap(v_lag, v, sc.planner, lag=True, v_ego=v)
+        assert gap >= need - 0.1, f"change at {tr['time'][i]:.2f} s: lag gap {gap:.1f} < {need:.1f}"
+    # while the lag was close behind the ego, the ego kept its lane
+    close = np.asarray(tr["gap_target_lag"]) < 20.0
+    assert close.sum() > 20
+    assert np.all(np.asarray(tr["lane"])[close] == 0)
+    if lag_speed == 30.0:
+        assert s["status"] == "no_change"
+        assert "lag gap to 'target_lag'" in s["message"]
+    else:
+        assert s["status"] in ("changed", "completed"), s["message"]
+        # the decision's reason is on the row after the state it was decided on
+        assert "no lag vehicle" in tr["reason"][start_rows(r, "change")[0] + 1]
+
+
+def test_lag_accelerating_into_the_gap_aborts_back_to_the_lane_centre():
+    sc, r = run("target.lag_gap=32", "target.lag_speed=28", "target.lag_accel=5")
+    s = r.summary
+    assert s["collisions"] == 0
+    assert s["aborts"] >= 1
+    phases = [ph for ph, _ in r.manoeuvres]
+    assert phases[:2] == ["change", "abort"]
+    abort = next(m for ph, m in r.manoeuvres if ph == "abort")
+    tr = r.trace
+    t = np.asarray(tr["time"], float)
+    i = int(np.argmin(np.abs(t - (abort.t_end - time_offset(r)))))
+    assert tr["lane"][i] == 0
+    assert abs(tr["lat_offset"][i]) < 0.05
+    assert abs(tr["y"][i] - lane_center_y(0)) < 0.05
+    assert_constraints_met(sc, r)
+
+
+def test_eq9_infeasible_uses_the_named_fallback():
+    # v_t + v_i = 55 <= 2 v_B = 56: eq. 9 has no answer
+    # passing B at 2 m/s more than its speed takes a while: 50 s
+    sc, r = run("ego.speed=25", "ego.target_speed=30", "lead.speed=28", "scenario.duration=50")
+    s = r.summary
+    assert s["collisions"] == 0
+    assert s["fallback"].startswith("eq9_infeasible: vt + vi <= 2 vB")
+    assert any("eq9_infeasible" in reason for reason in r.trace["reason"])
+    assert s["status"] == "completed", s["message"]
+    assert_constraints_met(sc, r)
