@@ -59,12 +59,15 @@ def _one(args: tuple[int, list[str]]) -> dict:
     # trace times are from the run's start; manoeuvre times are SUMO's
     offset = first.t0 - s["lc_start_s"] if first is not None else 0.0
     worst = {"lon": 0.0, "lat": 0.0}
-    for ph, m in r.manoeuvres:
+    ends = [m.t0 for _, m in r.manoeuvres[1:]] + [float("inf")]
+    for (ph, m), cut in zip(r.manoeuvres, ends, strict=False):
         lim = manoeuvre_limits(m, p)
         rep = m.trajectory.check(lim)
         if not rep.ok:
             bad_plans.append(f"{ph} at {m.t0 - offset:.2f} s: {rep}")
-        rows = planned & (t > m.t0 - offset + 1e-6) & (t <= m.t_end - offset + 1e-6)
+        # the rows it drove: until it ended or the next manoeuvre (an abort) replaced it
+        end = min(m.t_end, cut) - offset
+        rows = planned & (t > m.t0 - offset + 1e-6) & (t <= end + 1e-6)
         rows &= ~np.isnan(lat)
         lo_ex = np.maximum(lim.a_min - lon[rows], lon[rows] - lim.a_max)
         over = lo_ex > LON_TOL
@@ -105,7 +108,13 @@ def main() -> None:
     jobs = [(s, args.overrides) for s in range(args.first_seed, args.first_seed + args.seeds)]
     t0 = time.perf_counter()
     with ctx.Pool(args.workers, initializer=_init_worker, maxtasksperchild=20) as pool:
-        out = pool.map(_one, jobs, chunksize=1)
+        out = []
+        for o in pool.imap_unordered(_one, jobs):
+            out.append(o)
+            if len(out) % 20 == 0:
+                done = f"{len(out)}/{len(jobs)} runs"
+                print(f"  {done}, {time.perf_counter() - t0:.0f} s", flush=True)
+    out.sort(key=lambda o: o["seed"])
     wall = time.perf_counter() - t0
     n = len(out)
     status = collections.Counter(o["status"] for o in out)

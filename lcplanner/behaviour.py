@@ -51,9 +51,15 @@ the speed of and the distance to B, the duration and the distance of the change)
    checked against the fresh observation. If it now enters an area, the alternative is built: an
    abort, :func:`~lcplanner.trajectory.replan` from the ego's current state (lateral state from
    the manoeuvre at this instant) back to the centre of the lane it left, end speed the current
-   speed, T the shortest of the grid from ``abort_t_min`` that meets every limit and enters no
-   area (if none, one meeting only the dynamic limits a_min, f_a and forward motion: an abort may
-   need to be brisker; if still none, the least dangerous). The two options are ranked by the
+   speed, T on the grid from ``abort_t_min`` meeting at least the dynamic limits (a_min, f_a,
+   forward motion; the comfort limits may be relaxed: an abort answers a threat and must get back
+   fast). Among them: the latest first predicted body contact, then the smallest excursion
+   farther towards the lane being left (the ego's lateral speed carries it on until the abort
+   reverses it; excursions within 5 cm tie), then comfort limits met, then the largest clearance
+   to the areas, then the shortest T. Clearance ranks late because the neighbours' predicted
+   motion cannot be trusted here: the lag that forced the abort may still be accelerating, and a
+   comfortable 5 s abort that the prediction called clear let it pass 0.5 s TTC away in SUMO.
+   The two options (continue, abort) are ranked by the
    first predicted contact of the bodies (later is better; none is best), then by the minimum
    clearance to the areas; the current plan wins ties, so a change that has crossed far into the
    target lane is never abandoned for an abort that is no better. An abort of an abort re-targets
@@ -95,6 +101,7 @@ FloatArray = NDArray[np.float64]
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
 _MIN_SPEED = 1.0  # [m/s] below this the polynomial model (x' > 0 throughout) is not used
 _EPS = 1e-9
+_EXCURSION_TOL = 0.05  # [m] abort candidates whose excursions differ by less than this tie
 _RELAXED = "comfort limits relaxed"  # named in an abort's fallback; see manoeuvre_limits
 
 
@@ -848,19 +855,28 @@ def _abort_candidate(
     # lat polynomials are absolute y: the path starts at y0 = 0
     path = _path(lon[order], lat[order], grid[order], ego.x, 0.0, params.check_dt)
     contact, sep = _danger(path, traffic, ego, lane, params)
-    clear = np.flatnonzero(sep > 0)
-    if clear.size:
-        i = int(clear[0])
-    else:
-        # lexsort: last key first; best = latest contact, then largest clearance, then order
-        i = int(np.lexsort((np.arange(order.size), -sep, -contact))[0])
+    # an abort answers a threat from the lane being left: get out of it fast. The excursion is
+    # how much farther towards that lane the ego's centre still goes (its lateral speed carries
+    # it on until the abort reverses it); the neighbours' predicted motion cannot be trusted to
+    # leave room (the lag that forced the abort may still be accelerating), so excursions within
+    # _EXCURSION_TOL of each other tie and only then comfort, clearance and the shorter T decide
+    towards = math.copysign(1.0, obs.road.center(man.to_lane) - y_target)
+    excursion = np.where(path.valid, towards * (path.y - y), 0.0).max(axis=1)
+    excursion_bin = np.floor(np.maximum(excursion, 0.0) / _EXCURSION_TOL)
+    relaxed_rank = ~batch.feasible[order]
+    # lexsort: last key first; best = latest body contact, then the smallest excursion, then
+    # comfort limits met, then the largest clearance, then the shortest T
+    i = int(np.lexsort((np.arange(order.size), -sep, relaxed_rank, excursion_bin, -contact))[0])
     j = int(order[i])
     T = float(grid[j])
     traj = replan(
         vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
     )
-    relaxed = "" if batch.feasible[j] else f"; {_RELAXED} (none was safe within them)"
-    name = f"abort: replan from the current state, T = {T:.2f} s{relaxed}"
+    relaxed = "" if batch.feasible[j] else f"; {_RELAXED} (to get back sooner)"
+    name = (
+        f"abort: replan from the current state, T = {T:.2f} s, "
+        f"{max(float(excursion[i]), 0.0):.2f} m farther towards lane {man.to_lane}{relaxed}"
+    )
     return _Choice(
         Manoeuvre(traj, obs.time, ego.x, 0.0, man.to_lane, lane, name),
         name,

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from lcplanner.behaviour import plan, run_message, run_status
+from lcplanner.behaviour import manoeuvre_limits, plan, run_message, run_status
 from lcplanner.geometry import rectangles_overlap, vehicle_center
 from lcplanner.observation import EgoState, Observation, Phase, PlannerState, Road, VehicleState
 from lcplanner.params import PlannerParams
@@ -350,6 +350,50 @@ def test_lag_accelerating_into_the_gap_mid_change_aborts_back_to_the_home_lane_c
     np.testing.assert_allclose(ab.trajectory.lon.coeffs, ref.lon.coeffs, atol=1e-12)
     assert p.state.aborts == 1 and p.state.last_abort == p.reason
     assert run_status(p.state) == "aborted"
+
+
+def _excursion(man, t0, y0):
+    tau = np.linspace(t0, man.t_end, 400)
+    return float(man.at(tau).y.max() - y0)
+
+
+@pytest.mark.parametrize("lag_gap", [32.0, 40.0, 44.0])
+def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag_gap):
+    # SUMO's case (issue 4): B 40 m ahead at 30.6 m/s, a lag lag_gap behind at 28 m/s that
+    # accelerates at 5 m/s^2 from the start. About 2 s into the change, moving sideways, the ego
+    # aborts. The abort is the brisk one that goes least farther towards the passing lane (comfort
+    # limits relaxed, dynamic limits kept): its centre stays in the home lane. The shortest abort
+    # within the comfort limits (T = 5.25 s at 40 m) carried it across the lane line.
+    def accelerate(t, cars):
+        return [
+            dataclasses.replace(c, speed=c.speed + 5.0 * DT, acc=5.0) if c.id == "G" else c
+            for c in cars
+        ]
+
+    b = car("B", 45.0, 0, 30.558)
+    lag = car("G", -5.0 - lag_gap, 1, 28.0)
+    plans, track = drive(P, [b, lag], 10.0, hook=accelerate)
+    i = next(k for k, p in enumerate(plans) if p.state.phase is Phase.ABORT)
+    t, e = track[i][0], track[i][1]
+    ab = plans[i].state.manoeuvre
+    during = [track[k][1].y for k in range(i, len(plans)) if plans[k].state.phase is Phase.ABORT]
+    assert max(during) < 0.0  # the centre never crossed the lane line (y = 0)
+    got = _excursion(ab, t, e.y)
+    assert got < 0.6
+    # no abort on the grid that meets the same (dynamic) limits goes less far over
+    change = plans[i - 1].state.manoeuvre
+    s = change.at(t)
+    vx, ax, vy, ay, jy = (float(getattr(s, f)[0]) for f in ("vx", "ax", "vy", "ay", "jy"))
+    others = []
+    for T in np.arange(P.abort_t_min, P.t_max + 1e-9, P.t_step):
+        traj = replan(vx, ax, e.y, vy, ay, ROAD.center(0), vx, T, P.lon_order, P.lat_order, jy=jy)
+        if traj.check(manoeuvre_limits(ab, P)).ok:
+            others.append(_excursion(dataclasses.replace(ab, trajectory=traj), t, e.y))
+    assert got <= min(others) + 0.05
+    assert "m farther towards lane 1" in ab.fallback and "comfort limits relaxed" in ab.fallback
+    assert ab.trajectory.check(manoeuvre_limits(ab, P)).ok  # a_min, f_a, forward motion
+    assert ab.trajectory.duration <= 3.5
+    assert bodies_never_overlap(track)
 
 
 def test_abort_in_the_loop_returns_to_the_lane_centre_without_collision_then_keeps_lane():

@@ -41,11 +41,14 @@ def assert_constraints_met(sc, r) -> None:
     t = np.asarray(tr["time"], float)
     planned = ~np.isnan(tr["planned_x"])
     assert r.manoeuvres
-    for phase, m in r.manoeuvres:
+    ends = [m.t0 for _, m in r.manoeuvres[1:]] + [math.inf]
+    for (phase, m), cut in zip(r.manoeuvres, ends, strict=True):
         lim = manoeuvre_limits(m, sc.planner)
         report = m.trajectory.check(lim)
         assert report.ok, f"{phase} at {m.t0 - off:.2f} s: {report}"
-        rows = planned & (t > m.t0 - off + 1e-6) & (t <= m.t_end - off + 1e-6)
+        # the rows it drove: until it ended or the next manoeuvre (an abort) replaced it
+        end = min(m.t_end, cut) - off
+        rows = planned & (t > m.t0 - off + 1e-6) & (t <= end + 1e-6)
         assert rows.sum() > 10
         lon = tr["lon_acc"][rows]
         assert lon.min() >= lim.a_min - LON_TOL
@@ -110,10 +113,17 @@ def test_no_change_starts_while_the_lag_gap_is_unsafe(lag_speed):
         assert "no lag vehicle" in tr["reason"][start_rows(r, "change")[0] + 1]
 
 
-def test_lag_accelerating_into_the_gap_aborts_back_to_the_lane_centre():
-    sc, r = run("target.lag_gap=32", "target.lag_speed=28", "target.lag_accel=5")
+@pytest.mark.parametrize("lag_gap", [32.0, 40.0])
+def test_lag_accelerating_into_the_gap_aborts_back_to_the_lane_centre(lag_gap):
+    sc, r = run(f"target.lag_gap={lag_gap}", "target.lag_speed=28", "target.lag_accel=5")
     s = r.summary
     assert s["collisions"] == 0
+    # the abort gets back fast: the ego's centre stays in its home lane (y < 0) and the lag never
+    # comes critically close (with a 5.25 s comfortable abort at 40 m: y up to +0.07, TTC 0.51 s)
+    assert s["min_ttc_s"] >= sc.planner.min_ttc
+    aborting = np.asarray(r.trace["phase"]) == "abort"
+    assert aborting.sum() > 10
+    assert r.trace["y"][aborting].max() < 0.0
     assert s["aborts"] >= 1
     phases = [ph for ph, _ in r.manoeuvres]
     assert phases[:2] == ["change", "abort"]
