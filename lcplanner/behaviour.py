@@ -28,11 +28,16 @@ the speed of and the distance to B, the duration and the distance of the change)
    d from eq. 10. Otherwise the *fallback*, named in ``Manoeuvre.fallback``: the shortest T of the
    grid t_min, t_min + t_step, ..., t_max whose trajectory meets every acceleration and comfort
    limit (one batch through :func:`~lcplanner.trajectory.evaluate_candidates`) and is
-   collision-free. The end speed is v_t; if no T works at v_t, the speed of the target lane's lead
-   (if slower), then the current speed, are tried in that order. With ``lon_order = 6`` and a
+   collision-free. Every candidate must also keep the destination lane's gaps at its END
+   (neighbours at constant speed, required gaps at the end speeds; an ego ending faster than its
+   new lead must end beyond ``desire_headway``: :func:`lcplanner.safety.end_lead_gap`), since a gap
+   acceptable at the start can close during the change and car following (SUMO's IDM) then brakes
+   hard. The end speed is v_t; if no T works at v_t, the speed of the target lane's lead
+   (if slower: the ego does not end faster than a near leader), then the current speed, are
+   tried in that order. With ``lon_order = 6`` and a
    fixed a6 that breaks the limits for every T, a6 = 0 is used (named). The change back uses the
-   same search with the current speed as end speed (eq. 9 does not apply: there is no B to close
-   on).
+   same search with the current speed, then the home lane's lead's speed, as end speed (eq. 9
+   does not apply: there is no B to close on).
 4. **Optimal mode**: T x a6 (a6 on a 9-point grid in [-a6_span, a6_span] for the sextic, 0
    otherwise) at the first end speed that has a safe candidate, minimising::
 
@@ -86,7 +91,7 @@ from .geometry import sat_separation
 from .observation import EgoState, Manoeuvre, Observation, Phase, Plan, PlannerState, Road
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
-from .safety import check_lane, required_gap
+from .safety import check_lane, end_lead_gap, required_gap
 from .timing import lane_change_duration
 from .trajectory import (
     CONSTRAINTS,
@@ -351,6 +356,16 @@ def _leader(obs: Observation, lane: int, params: PlannerParams):  # -> VehicleSt
         if v.lane == lane and v.rear >= ego.x and v.rear - ego.x <= params.sensing_range
     ]
     return min(ahead, key=lambda v: v.rear, default=None)
+
+
+def _follower(obs: Observation, lane: int, params: PlannerParams):  # -> VehicleState | None
+    ego = obs.ego
+    behind = [
+        v
+        for v in obs.neighbours
+        if v.lane == lane and v.x <= ego.rear and ego.rear - v.x <= params.sensing_range
+    ]
+    return max(behind, key=lambda v: v.x, default=None)
 
 
 def _wants_overtake(obs: Observation, lead, params: PlannerParams) -> tuple[bool, str]:
@@ -655,8 +670,15 @@ def _choose_change(
             )
             traj = LaneChangeTrajectory(Polynomial(lon[0]), Polynomial(lat[0]), t9)
             report = traj.check(limits, dt=params.check_dt)
+            lag = _follower(obs, to_lane, params)
+            d9 = np.array([traj.lon(t9)])
+            end_ok, end_note = _end_gaps(
+                ego, target_lead, lag, speeds[0], np.array([t9]), d9, params
+            )
             if not report.ok:
                 fallback = f"eq9_violates: T = {t9:.2f} s breaks {report}; shortest feasible T"
+            elif not end_ok[0]:
+                fallback = f"eq9_end_gap: T = {t9:.2f} s {end_note}; shortest feasible T"
             else:
                 path = _path(lon, lat, np.array([t9]), ego.x, ego.y, params.check_dt)
                 sep, who, when = _clearance(path, traffic, ego, to_lane, params)
@@ -702,15 +724,19 @@ def _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limit
     notes: list[str] = []
     any_feasible = False
     binding = ""
+    lead, lag = _leader(obs, to_lane, params), _follower(obs, to_lane, params)
     for vt in speeds:
         lon, lat = _closed_form_batch(params, ego.speed, np.full(T.size, vt), T, a6, w)
         batch = evaluate_candidates(lon, lat, T, limits, dt=params.check_dt)
         any_feasible = any_feasible or bool(batch.feasible.any())
         if not batch.feasible.any():
             binding = _binding(batch, np.arange(T.size))
+        end_ok, end_note = _end_gaps(ego, lead, lag, vt, T, batch.distance, params)
+        if batch.feasible.any() and not end_ok[batch.feasible].any():
+            notes.append(f"at end speed {vt:.1f} m/s every feasible T {end_note}")
         for g in range(len(a6_groups)):
             members = np.flatnonzero(gid == g)
-            ok = members[batch.feasible[members]]
+            ok = members[batch.feasible[members] & end_ok[members]]
             if ok.size == 0:
                 if g == 0 and len(a6_groups) > 1 and batch.feasible.any():
                     notes.append(
@@ -748,6 +774,31 @@ def _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limit
             infeasible=True,
         )
     return _Choice(None, "no safe trajectory: " + "; ".join(dict.fromkeys(notes)))
+
+
+def _end_gaps(ego, lead, lag, v_end, T, d, params):
+    """Do the destination lane's gaps still hold when each candidate ends? ``(k,)`` and a note.
+
+    The neighbours are predicted at constant speed; the ego is at ``x + d`` at ``v_end``. The lead
+    gap must meet :func:`~lcplanner.safety.end_lead_gap`, the lag gap
+    :func:`~lcplanner.safety.required_gap` at the end speeds.
+    """
+    ok = np.ones(T.shape, bool)
+    note = ""
+    if lead is not None:
+        need, rule = end_lead_gap(v_end, lead.speed, params)
+        gap = lead.rear + lead.speed * T - (ego.x + d)
+        ok &= gap >= need
+        if not ok.any():
+            note = f"ends {gap.max():.1f} m behind {lead.id!r}, {need:.1f} m required ({rule})"
+    if lag is not None:
+        need, rule = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
+        gap = ego.rear + d - (lag.x + lag.speed * T)
+        lag_ok = gap >= need
+        if not (ok & lag_ok).any() and not note:
+            note = f"ends {gap.max():.1f} m ahead of {lag.id!r}, {need:.1f} m required ({rule})"
+        ok &= lag_ok
+    return ok, note
 
 
 def _binding(batch: CandidateBatch, members: NDArray[np.int_]) -> str:

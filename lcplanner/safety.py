@@ -21,6 +21,10 @@ with speed or with closing speed (``rear`` is the vehicle behind, ``front`` the 
 ``RSS`` (``gap_model = "rss"``)
     ``[v_r rho + a_accel rho^2 / 2 + (v_r + rho a_accel)^2 / (2 b_min) - v_f^2 / (2 b_max)]_+``,
     the safe longitudinal distance of Shalev-Shwartz et al. (2017), Definition 1.
+
+The gaps are checked at the start of a change (:func:`check_lane`) and, predicted at constant
+speed, at its end against the end speeds (:func:`end_lead_gap`; the lag's end gap by
+:func:`required_gap`): a gap acceptable now may have closed by the time the change ends.
 """
 
 from __future__ import annotations
@@ -145,6 +149,21 @@ def lag_check(ego: EgoState, lag: VehicleState | None, params: PlannerParams) ->
     return GapCheck("lag", lag.id, ego.rear - lag.x, req, rule)
 
 
+def end_lead_gap(v_end: float, v_lead: float, params: PlannerParams) -> tuple[float, str]:
+    """[m] the gap required to the destination lane's lead when a change ends, and its rule.
+
+    At the end the ego hands over to car following behind that lead, so the start rules of
+    :func:`required_gap` hold for the end speeds. An ego that ends faster than its lead must
+    moreover end beyond the ``desire_headway`` (3 s: the Highway Capacity Manual's follower), so
+    that it is not yet following and car following can shed the closing speed gently; otherwise
+    (e.g. IDM, whose desired gap grows with the closing speed) it brakes hard at once.
+    """
+    req, rule = required_gap(v_end, v_lead, params, lag=False)
+    if v_end > v_lead and params.desire_headway * v_end > req:
+        return params.desire_headway * v_end, "faster than the lead: headway"
+    return req, rule
+
+
 def check_lane(observation: Observation, lane: int, params: PlannerParams) -> GapReport:
     """Gap acceptance of ``lane`` for a change into it now (lead and lag within sensing range).
 
@@ -167,6 +186,7 @@ __all__ = [
     "GapCheck",
     "GapReport",
     "check_lane",
+    "end_lead_gap",
     "lag_check",
     "lead_check",
     "required_gap",

@@ -19,7 +19,7 @@ from lcplanner.behaviour import manoeuvre_limits, plan, run_message, run_status
 from lcplanner.geometry import rectangles_overlap, vehicle_center
 from lcplanner.observation import EgoState, Observation, Phase, PlannerState, Road, VehicleState
 from lcplanner.params import PlannerParams
-from lcplanner.safety import required_gap
+from lcplanner.safety import end_lead_gap, required_gap
 from lcplanner.timing import lane_change_duration
 from lcplanner.trajectory import replan
 
@@ -492,6 +492,76 @@ def test_phase3_waits_for_the_home_lane_lead_gap_too():
     lead = car("L", e.x + 10.0, 0, 29.0)  # just ahead in the home lane
     p = plan(obs_at(20.0, e, [b, lead]), state, P)
     assert p.state.phase is Phase.PASS and "lead gap to 'L'" in p.reason
+
+
+def _end_gap_to(man, lead):
+    """[m] predicted (constant speed) gap from the ego's front to ``lead``'s rear at the end."""
+    end = man.at(man.t_end)
+    return lead.rear + lead.speed * man.trajectory.duration - float(end.x[0]), float(end.vx[0])
+
+
+def test_change_back_holds_the_gap_at_its_end_and_ends_at_the_slower_leaders_speed():
+    # SUMO's case (issue 4): the change back was accepted on the lead gap at its start (46 m >=
+    # 34.9 m) but the ego, at 31.9 m/s, ended the 4.75 s change 18 m behind a slower home-lane car
+    # and SUMO's IDM braked at 9 m/s^2. The gap must hold at the end too, at the end speeds, and
+    # the ego must not end faster than the leader it then follows
+    state = _passing_state()
+    v = 31.9
+    e = ego_at(500.0, ROAD.center(1), v)
+    b = car("B", e.rear - 60.0, 0, 25.0)
+    lead = car("L", e.x + 46.0 + 5.0, 0, 28.0)
+    assert required_gap(v, lead.speed, P, lag=False)[0] <= 46.0  # acceptable at the start
+    p = plan(obs_at(20.0, e, [b, lead]), state, P)
+    assert p.state.phase is Phase.CHANGE_BACK, p.reason
+    man = p.state.manoeuvre
+    gap, v_end = _end_gap_to(man, lead)
+    assert v_end <= lead.speed + 1e-9
+    assert gap >= end_lead_gap(v_end, lead.speed, P)[0]
+    assert man.trajectory.check(P.limits).ok
+    assert "end speed 28.0 m/s" in man.fallback and "'L'" in man.fallback
+
+
+def test_change_out_ends_beyond_following_distance_or_at_the_leaders_speed():
+    # the passing lane's lead 32 m ahead at 30.6 m/s: ending at v_t = 36.1 m/s it would end
+    # closing at 5.5 m/s about 20 m behind it (SUMO then braked at 9 m/s^2); it ends at the lead's
+    # speed instead, the gap still at least the time gap
+    b = car("B", 45.0, 0, 30.558)
+    lead = car("L", 37.0, 1, 30.6)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, lead]), PlannerState(), P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    man = p.state.manoeuvre
+    gap, v_end = _end_gap_to(man, lead)
+    assert v_end == pytest.approx(lead.speed)
+    assert gap >= end_lead_gap(v_end, lead.speed, P)[0]
+    # a far lead leaves v_t: the ego ends beyond the following headway and closes in gently
+    far = car("L", 150.0, 1, 30.6)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, far]), PlannerState(), P)
+    man = p.state.manoeuvre
+    gap, v_end = _end_gap_to(man, far)
+    assert v_end == pytest.approx(VT)
+    assert gap >= P.desire_headway * v_end
+
+
+def test_end_lead_gap_adds_the_following_headway_only_when_closing():
+    assert end_lead_gap(30.0, 30.0, P) == required_gap(30.0, 30.0, P, lag=False)
+    assert end_lead_gap(28.0, 30.0, P) == required_gap(28.0, 30.0, P, lag=False)
+    need, rule = end_lead_gap(36.0, 30.0, P)
+    assert need == pytest.approx(P.desire_headway * 36.0) and "headway" in rule
+
+
+def test_change_refused_when_a_faster_lag_would_close_the_gap_by_the_end():
+    # the home lane's lag 40 m behind at 34 m/s, the ego at 31.9 m/s: acceptable now (37 m
+    # required), but 2.1 m/s faster it closes the gap during any change of T >= 3 s to less than
+    # the requirement at the end: no change back yet, and the reason says so
+    state = _passing_state()
+    v = 31.9
+    e = ego_at(500.0, ROAD.center(1), v)
+    lag = car("G", e.rear - 40.0, 0, 34.0)
+    assert required_gap(lag.speed, v, P, lag=True, v_ego=v)[0] <= 40.0
+    p = plan(obs_at(20.0, e, [lag]), state, P)
+    assert p.state.phase is Phase.PASS
+    assert "lag gap to 'G' 40.0 m >= 37.0 m required" in p.reason
+    assert "every feasible T ends" in p.reason and "ahead of 'G'" in p.reason
 
 
 def test_change_mode_stops_after_one_change():

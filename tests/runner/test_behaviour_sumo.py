@@ -147,3 +147,25 @@ def test_eq9_infeasible_uses_the_named_fallback():
     assert any("eq9_infeasible" in reason for reason in r.trace["reason"])
     assert s["status"] == "completed", s["message"]
     assert_constraints_met(sc, r)
+
+
+@pytest.mark.parametrize("flow, seed", [(1200, 42), (1500, 1)])
+def test_changes_end_with_a_safe_lead_gap_and_no_hard_braking_after(flow, seed):
+    # in these runs a change ended 18 to 22 m behind a slower leader, closing at 2 to 5.5 m/s,
+    # and SUMO's car following braked at 4.8 to 9 m/s^2 right after; the end gap is now checked
+    # at the end speeds, and the end speed is the leader's where it is near
+    sc = load_scenario(None, [f"traffic.flow={flow}", f"scenario.seed={seed}"])
+    r = run_scenario(sc)
+    assert r.summary["collisions"] == 0
+    tr = r.trace
+    t = np.asarray(tr["time"], float)
+    off = time_offset(r)
+    p = sc.planner
+    changes = [m for ph, m in r.manoeuvres if ph in ("change", "change_back")]
+    assert changes
+    for m in changes:
+        i = int(np.argmin(np.abs(t - (m.t_end - off))))
+        gap = tr["gap_lead"][i]
+        if not math.isnan(gap):
+            assert gap >= p.safety_distance + p.min_time_gap * tr["speed"][i] - 0.5
+    assert np.asarray(tr["lon_acc"]).min() >= p.a_min - LON_TOL
