@@ -135,6 +135,11 @@ class Manoeuvre:
         """[s] simulation time at which the manoeuvre ends."""
         return self.t0 + self.trajectory.duration
 
+    def state_at(self, time: float) -> tuple[float, ...]:
+        """World-frame ``(x, y, vx, vy, ax, ay, jx, jy)`` at one simulation time (>= t0)."""
+        x, y, *rest = self.trajectory.state_at(time - self.t0)
+        return (x + self.x0, y + self.y0, *rest)
+
     def at(self, time: float | np.ndarray) -> TrajectorySamples:
         """World-frame kinematics at simulation time(s) ``time`` (>= t0)."""
         s = self.trajectory.evaluate(np.asarray(time, dtype=float) - self.t0)

@@ -220,6 +220,23 @@ class LaneChangeTrajectory:
             v[beyond, 3] = end[3]
         return _samples(tt, v)
 
+    def state_at(self, t: float) -> tuple[float, ...]:
+        """Kinematics at one time ``t`` [s] >= 0 as plain floats:
+        ``(x, y, vx, vy, ax, ay, jx, jy)``, with the straight continuation past T.
+
+        The per-step path of a controller: a few microseconds, where :meth:`evaluate` spends
+        tens on array handling.
+        """
+        if not (t >= 0.0 and t < math.inf):
+            raise ValueError(f"t = {t!r}: must be a finite time >= 0 s")
+        T = self.duration
+        tc = t if t < T else T
+        v = (np.array([tc**j for j in range(WIDTH)]) @ self.table).tolist()
+        if t > T:
+            dt = t - T
+            return (v[0] + v[2] * dt, v[1] + v[3] * dt, v[2], v[3], 0.0, 0.0, 0.0, 0.0)
+        return tuple(v)
+
     def sample(self, dt: float) -> TrajectorySamples:
         """Kinematics at 0, dt, 2 dt, ... and at T itself."""
         t, powers = _sample_grid(self.duration, dt)

@@ -87,31 +87,32 @@ class SafetyMonitor:
         v_ego = ego.speed * ch
         near: list[VehicleState] = []
         r_ego = math.hypot(hl, hw)
+        min_gap, min_ttc = self.min_gap, self.min_ttc
         for n in neighbours:
-            if n.id == self.ego_id:
-                continue
+            nx, ny, nl, nw, nh = n.x, n.y, n.length, n.width, n.heading
             # the separating-axis test only where the circumscribed circles meet
-            ncx = n.x - 0.5 * n.length * math.cos(n.heading)
-            ncy = n.y - 0.5 * n.length * math.sin(n.heading)
-            reach = r_ego + 0.5 * math.hypot(n.length, n.width)
-            if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach:
+            if nh == 0.0:
+                ncx, ncy = nx - 0.5 * nl, ny
+            else:
+                ncx, ncy = nx - 0.5 * nl * math.cos(nh), ny - 0.5 * nl * math.sin(nh)
+            reach = r_ego + 0.5 * math.hypot(nl, nw)
+            if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach and n.id != self.ego_id:
                 near.append(n)
-            if not (n.y + 0.5 * n.width > ego_lo and n.y - 0.5 * n.width < ego_hi):
+            if not (ny + 0.5 * nw > ego_lo and ny - 0.5 * nw < ego_hi) or n.id == self.ego_id:
                 continue  # not in the ego's path: the lateral extents do not overlap
-            if n.x - 0.5 * n.length >= cx:  # ahead
-                gap = (n.x - n.length) - ego_front
+            if ncx >= cx:  # ahead
+                gap = (nx - nl) - ego_front
                 closing = v_ego - n.speed
             else:
-                gap = ego_rear - n.x
+                gap = ego_rear - nx
                 closing = n.speed - v_ego
             if gap < 0.0:
                 continue  # alongside or in contact: the overlap check below handles it
-            if not gap >= self.min_gap:
-                self.min_gap = gap
-            if closing > 1e-9:
-                ttc = gap / closing
-                if not ttc >= self.min_ttc:
-                    self.min_ttc = ttc
+            if not gap >= min_gap:
+                min_gap = gap
+            if closing > 1e-9 and not gap / closing >= min_ttc:
+                min_ttc = gap / closing
+        self.min_gap, self.min_ttc = min_gap, min_ttc
         if near:
             sep = sat_separation(
                 (cx, cy), ego.heading, ego.length, ego.width,

@@ -232,6 +232,8 @@ class _Loop:
         self.lag_start: float | None = None  # time the scripted target-lane manoeuvres start
         self.neighbours: tuple[VehicleState, ...] = ()
         self.planned: tuple[float, float] | None = None
+        self.commanded: tuple[float, tuple[float, ...]] = (math.nan, ())  # (time, state) moved to
+        self.commanded_by: Manoeuvre | None = None
         self.row_reason = ""
         self.prev_y: list[float] = []
         self.actor_rows: list[tuple[float, ...]] = []
@@ -341,11 +343,13 @@ class _Loop:
         m = self.state.manoeuvre
         now = self.now
         if self.controlled and m is not None:
-            k = m.at(now)
+            # the state the last move was planned for is the state now (moves land exactly)
+            t_k, k = self.commanded
+            if t_k != now or self.commanded_by is not m:
+                k = m.state_at(now)
             ego = EgoState(
-                x=st.x, y=st.y, speed=float(k.vx[0]), acc=float(k.ax[0]),
-                lat_speed=float(k.vy[0]), lat_acc=float(k.ay[0]), lat_jerk=float(k.jy[0]),
-                length=st.length, width=st.width, lane=st.lane,
+                x=st.x, y=st.y, speed=k[2], acc=k[4], lat_speed=k[3], lat_acc=k[5],
+                lat_jerk=k[7], length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
         else:
             ego = EgoState(
@@ -384,9 +388,11 @@ class _Loop:
         self._script_target_actors(now + self.dt)
         m = self.state.manoeuvre
         if m is not None and now < m.t_end - 1e-9:
-            k = m.at(now + self.dt)
-            sim.move_to_xy(EGO_ID, float(k.x[0]), float(k.y[0]), float(k.heading[0]))
-            self.planned = (float(k.x[0]), float(k.y[0]))
+            t_next = now + self.dt
+            k = m.state_at(t_next)
+            sim.move_to_xy(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]))
+            self.planned = (k[0], k[1])
+            self.commanded, self.commanded_by = (t_next, k), m
             self.controlled = True
         else:
             self.planned = None
@@ -417,6 +423,8 @@ class _Loop:
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
+        if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
+            self.passed_at = t_run
         self.monitor.update(t_run, st, neighbours, sim.collisions())
         lane = st.lane
         self.prev_y.append(st.y)
@@ -425,10 +433,6 @@ class _Loop:
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
-        if math.isnan(self.passed_at):
-            b = next((v for v in neighbours if v.id == LEAD_ID), None)
-            if b is not None and st.x - st.length > b.x:
-                self.passed_at = t_run
         gaps = _gaps(st, neighbours, lane)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((

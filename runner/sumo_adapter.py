@@ -85,6 +85,7 @@ class SumoAdapter:
         self._step_length = 0.0
         self._min_gap: dict[str, float] = {}
         self._context: dict[str, float] = {}
+        self._subscribed: set[str] = set()
 
     # ------------------------------------------------------------------ life cycle
     def start(
@@ -176,6 +177,7 @@ class SumoAdapter:
         self._step_length = float(step_length)
         self._min_gap = {}
         self._context = {}
+        self._subscribed = set()
 
     def close(self) -> None:
         """End the simulation (does nothing if none is running)."""
@@ -329,9 +331,15 @@ class SumoAdapter:
         """State of one vehicle after the last step.
 
         Raises ``ValueError`` for a vehicle that is not on the road (libsumo would return
-        placeholder numbers for one still waiting to be inserted).
+        placeholder numbers for one still waiting to be inserted). The first call subscribes to
+        the vehicle's variables, so that later calls read them in one go.
         """
-        v = self._s.vehicle
+        s = self._s
+        if veh_id in self._subscribed:
+            values = s.vehicle.getSubscriptionResults(veh_id)
+            if values and values[tc.VAR_LANE_INDEX] >= 0:
+                return _state_from(veh_id, values)
+        v = s.vehicle
         lane = v.getLaneIndex(veh_id)
         if lane < 0:
             raise ValueError(f"vehicle {veh_id!r} is not on the road (not inserted yet?)")
@@ -344,6 +352,8 @@ class SumoAdapter:
             tc.VAR_LENGTH: v.getLength(veh_id),
             tc.VAR_WIDTH: v.getWidth(veh_id),
         }
+        v.subscribe(veh_id, list(_STATE_VARS))
+        self._subscribed.add(veh_id)
         return _state_from(veh_id, values)
 
     def neighbours(self, ego_id: str, radius: float) -> list[VehicleState]:
@@ -452,15 +462,13 @@ def rear_point(state: VehicleState) -> tuple[float, float]:
 
 
 def _state_from(veh_id: str, values: dict[int, Any]) -> VehicleState:
-    x, y = values[tc.VAR_POSITION]
+    x, y = values[_POS]
     return VehicleState(
-        id=veh_id,
-        x=float(x),
-        y=float(y),
-        speed=float(values[tc.VAR_SPEED]),
-        acc=float(values[tc.VAR_ACCELERATION]),
-        length=float(values[tc.VAR_LENGTH]),
-        width=float(values[tc.VAR_WIDTH]),
-        lane=int(values[tc.VAR_LANE_INDEX]),
-        heading=math.radians(90.0 - float(values[tc.VAR_ANGLE])),
-    )
+        veh_id, x, y, values[_SPEED], values[_ACC], values[_LENGTH], values[_WIDTH],
+        values[_LANE], (90.0 - values[_ANGLE]) * _DEG,
+    )  # fmt: skip
+
+
+_POS, _SPEED, _ACC, _ANGLE = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE
+_LANE, _LENGTH, _WIDTH = tc.VAR_LANE_INDEX, tc.VAR_LENGTH, tc.VAR_WIDTH
+_DEG = math.pi / 180.0
