@@ -4,12 +4,13 @@ Run by hand::
 
     python bench/bench_sim.py [--repeat 5]
 
-Measured side by side in one invocation, alternating, each run in a fresh process pinned to one
-core: (1) the default scenario with the ego driven by the planner (observe, plan, apply, record
-every step), (2) the same scenario, seed and traffic with the ego driven by SUMO alone and no
-Python in the loop but ``simulationStep``; and (3) the default run through traci instead of
-libsumo. Target: (1) / (2) <= 1.30. Wall times include SUMO's start-up and the background's
-warm-up, which both variants share.
+Measured side by side in one invocation, interleaved, each run in a fresh process pinned to one
+core; the best of the repeats is compared (the figure least disturbed by other load):
+(1) the default scenario with the ego driven by the planner (observe, plan, apply, record every
+step), (2) the same scenario, seed and traffic with the ego driven by SUMO alone and no Python in
+the loop but ``simulationStep``, and (3) the default run through traci instead of libsumo.
+Target: (1) / (2) <= 1.30. Wall times include SUMO's start-up and the background's warm-up,
+which both variants share.
 """
 
 from __future__ import annotations
@@ -61,18 +62,27 @@ def main() -> None:
             times[k].append(t)
             if k == "planner":
                 status = st
+    best = {k: min(v) for k, v in times.items()}
     med = {k: statistics.median(v) for k, v in times.items()}
-    ratio = med["planner"] / med["sumo"]
     print(
-        f"default scenario ({' '.join(args.overrides) or 'no overrides'}), "
-        f"{args.repeat} runs each, median wall time per run; planner run status: {status}"
+        f"default scenario ({' '.join(args.overrides) or 'no overrides'}), {args.repeat} runs "
+        f"of each, interleaved; wall time per run, best and median; planner status: {status}; "
+        f"load average {os.getloadavg()[0]:.2f}"
     )
-    print(f"  SUMO alone (ego driven by SUMO, no controller) {med['sumo']:7.3f} s")
-    print(f"  planner in the loop, libsumo                   {med['planner']:7.3f} s")
-    print(f"  planner in the loop, traci                     {med['traci']:7.3f} s")
+    rows = (
+        ("sumo", "SUMO alone (ego driven by SUMO, no controller)"),
+        ("planner", "planner in the loop, libsumo"),
+        ("traci", "planner in the loop, traci"),
+    )
+    for k, label in rows:
+        print(f"  {label:48s} {best[k]:7.3f} s  {med[k]:7.3f} s")
+    ratio = best["planner"] / best["sumo"]
     verdict = "PASS" if ratio <= 1.30 else "FAIL"
-    print(f"  controller overhead: {ratio:.3f}x SUMO's own time (target <= 1.30x): {verdict}")
-    print(f"  traci / libsumo: {med['traci'] / med['planner']:.2f}x")
+    print(
+        f"  controller overhead (best / best): {ratio:.3f}x SUMO's own time, median / median "
+        f"{med['planner'] / med['sumo']:.3f}x (target <= 1.30x): {verdict}"
+    )
+    print(f"  traci / libsumo (best): {best['traci'] / best['planner']:.2f}x")
 
 
 if __name__ == "__main__":
