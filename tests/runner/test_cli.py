@@ -77,3 +77,24 @@ def test_scenario_reference_in_docs_is_current():
 
     committed = Path(__file__).parents[2] / "docs" / "scenario.md"
     assert committed.read_text(encoding="utf-8") == scenario_markdown()
+
+
+@pytest.mark.sumo
+def test_lcsim_run_writes_identical_traces_for_the_same_seed_and_fcd(tmp_path):
+    common = ["--set", "scenario.duration=8", "--set", "traffic.flow=1500", "--quiet"]
+    a = lcsim("run", "--out", str(tmp_path / "a"), "--fcd", *common)
+    b = lcsim("run", "--out", str(tmp_path / "b"), *common)
+    c = lcsim("run", "--out", str(tmp_path / "c"), "--set", "scenario.seed=43", *common)
+    assert (a.returncode, b.returncode, c.returncode) == (0, 0, 0), a.stderr + b.stderr + c.stderr
+    assert a.stdout == ""  # --quiet
+    trace_a = (tmp_path / "a" / "trace.csv").read_bytes()
+    assert trace_a == (tmp_path / "b" / "trace.csv").read_bytes()
+    assert trace_a != (tmp_path / "c" / "trace.csv").read_bytes()
+    header = trace_a.split(b"\n", 1)[0].decode()
+    assert header.split(",")[:5] == ["time", "x", "y", "speed", "lane"]
+    # 8 s at 0.05 s: 160 rows and the header
+    assert trace_a.count(b"\n") == 161
+    fcd = (tmp_path / "a" / "fcd.xml").read_text()
+    assert '<vehicle id="ego"' in fcd and "<timestep" in fcd
+    summary = (tmp_path / "a" / "summary.csv").read_text().splitlines()
+    assert len(summary) == 2 and summary[0].startswith("run_id,seed,status,message")
