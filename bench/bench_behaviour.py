@@ -10,7 +10,9 @@ in a pool of worker processes (spawn context, one simulation per process at a ti
 OpenMP single-threaded). Reported: collisions (target 0), runs per status, the share completed,
 constraint violations (target 0: manoeuvres whose trajectory fails its limits, and executed
 manoeuvre rows of the trace beyond them), and the planner's decision time per step over all steps
-of all runs (target p99 < 1 ms).
+of all runs (target p99 < 1 ms): wall time as the runner measures it, and the planner thread's CPU
+time, which leaves out the time the process was preempted (on a loaded 2-core machine a preempted
+step shows as a 4 ms wall-time outlier although it computed for 0.05 ms).
 """
 
 from __future__ import annotations
@@ -37,15 +39,30 @@ def _one(args: tuple[int, list[str]]) -> dict:
     seed, overrides = args
     import numpy as np
 
-    from lcplanner.behaviour import manoeuvre_limits
+    from lcplanner.behaviour import manoeuvre_limits, plan
     from runner.config import load_scenario
     from runner.simulation import run_scenario
 
+    cpu: list[float] = []
+
+    def timed(obs, state, params):
+        # CPU time of this thread: the planner's own cost, without preemption by other processes
+        t0 = time.thread_time()
+        out = plan(obs, state, params)
+        cpu.append(time.thread_time() - t0)
+        return out
+
     sc = load_scenario(None, [f"scenario.seed={seed}", "traffic.flow=1500", *overrides])
     try:
-        r = run_scenario(sc)
+        r = run_scenario(sc, planner=timed)
     except Exception as exc:  # a failed run is reported, not fatal to the benchmark
-        return {"seed": seed, "status": "error", "message": repr(exc), "decision": np.zeros(0)}
+        return {
+            "seed": seed,
+            "status": "error",
+            "message": repr(exc),
+            "decision": np.zeros(0),
+            "cpu": np.zeros(0),
+        }
     s = r.summary
     tr = r.trace
     p = sc.planner
@@ -92,6 +109,7 @@ def _one(args: tuple[int, list[str]]) -> dict:
         "min_lon_acc": float(lon.min(initial=0.0)),
         "aborts": int(s["aborts"]),
         "decision": np.asarray(r.decision_times, float),
+        "cpu": np.asarray(cpu, float),
     }
 
 
@@ -123,7 +141,9 @@ def main() -> None:
     bad_rows = sum(o.get("bad_rows", 0) for o in out)
     hard = [o for o in out if o.get("hard_brake_rows", 0)]
     d = np.concatenate([o["decision"] for o in out]) * 1e3
+    c = np.concatenate([o["cpu"] for o in out]) * 1e3
     med, p99 = (np.median(d), np.percentile(d, 99)) if d.size else (np.nan, np.nan)
+    c_med, c_p99 = (np.median(c), np.percentile(c, 99)) if c.size else (np.nan, np.nan)
     share = status["completed"] / n
 
     def verdict(ok: bool) -> str:
@@ -140,7 +160,12 @@ def main() -> None:
         ("share completed", f"{share:.1%}", "", ""),
         ("decision time per step, median [ms]", f"{med:.3f}", "", ""),
         ("decision time per step, p99 [ms]", f"{p99:.3f}", "< 1", verdict(p99 < 1.0)),
+        ("decision time per step, p99.9 [ms]", f"{np.percentile(d, 99.9):.3f}", "", ""),
         ("decision time per step, max [ms]", f"{d.max(initial=0):.3f}", "", ""),
+        ("decision CPU time per step, median [ms]", f"{c_med:.3f}", "", ""),
+        ("decision CPU time per step, p99 [ms]", f"{c_p99:.3f}", "< 1", verdict(c_p99 < 1.0)),
+        ("decision CPU time per step, max [ms]", f"{c.max(initial=0):.3f}", "", ""),
+        ("steps with CPU time > 1 ms", f"{(c > 1.0).mean():.2%}", "", ""),
         ("runs with SUMO braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
     ]  # fmt: skip
     for r in rows:

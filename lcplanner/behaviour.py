@@ -96,7 +96,6 @@ from .timing import lane_change_duration
 from .trajectory import (
     CONSTRAINTS,
     WIDTH,
-    CandidateBatch,
     LaneChangeTrajectory,
     evaluate_candidates,
     replan,
@@ -723,24 +722,47 @@ def _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limit
     gid = np.concatenate([np.full(grid.size * len(a6s), g) for g, a6s in enumerate(a6_groups)])
     notes: list[str] = []
     any_feasible = False
+    gap_blocked = False  # some end speed was refused on its end gaps alone
     binding = ""
     lead, lag = _leader(obs, to_lane, params), _follower(obs, to_lane, params)
-    for vt in speeds:
-        lon, lat = _closed_form_batch(params, ego.speed, np.full(T.size, vt), T, a6, w)
-        batch = evaluate_candidates(lon, lat, T, limits, dt=params.check_dt)
-        any_feasible = any_feasible or bool(batch.feasible.any())
-        if not batch.feasible.any():
-            binding = _binding(batch, np.arange(T.size))
-        end_ok, end_note = _end_gaps(ego, lead, lag, vt, T, batch.distance, params)
-        if batch.feasible.any() and not end_ok[batch.feasible].any():
-            notes.append(f"at end speed {vt:.1f} m/s every feasible T {end_note}")
+    n = T.size
+    # the coefficients of every end speed in one batch (cheap), and each candidate's distance
+    # d = x(T): the end gaps are checked first, so that the costly sampling of the limits is
+    # spent only on candidates that can be accepted, and speeds are evaluated one at a time
+    lon_all, lat_all = _closed_form_batch(
+        params, ego.speed, np.repeat(np.asarray(speeds, float), n), np.tile(T, len(speeds)),
+        np.tile(a6, len(speeds)), w,
+    )  # fmt: skip
+    d_all = (lon_all * np.power.outer(np.tile(T, len(speeds)), np.arange(WIDTH))).sum(axis=1)
+    for s_i, vt in enumerate(speeds):
+        lon, lat, d = (
+            lon_all[s_i * n : (s_i + 1) * n],
+            lat_all[s_i * n : (s_i + 1) * n],
+            d_all[s_i * n : (s_i + 1) * n],
+        )
+        end_ok, end_note = _end_gaps(ego, lead, lag, vt, T, d, params)
+        if not end_ok.any():
+            notes.append(f"at end speed {vt:.1f} m/s every T {end_note}")
+            gap_blocked = True
+            continue
+        idx = np.flatnonzero(end_ok)
+        batch = evaluate_candidates(lon[idx], lat[idx], T[idx], limits, dt=params.check_dt)
+        feasible = np.zeros(n, bool)
+        feasible[idx] = batch.feasible
+        excess = np.full((n, batch.excess.shape[1]), np.inf)
+        excess[idx] = batch.excess
+        any_feasible = any_feasible or bool(feasible.any())
+        if not feasible.any():
+            binding = _binding(excess, T, idx)
         for g in range(len(a6_groups)):
             members = np.flatnonzero(gid == g)
-            ok = members[batch.feasible[members] & end_ok[members]]
+            ok = members[feasible[members]]
             if ok.size == 0:
-                if g == 0 and len(a6_groups) > 1 and batch.feasible.any():
+                if g == 0 and len(a6_groups) > 1 and feasible.any():
+                    tried = members[end_ok[members]]
                     notes.append(
-                        f"a6 = {params.a6:g} breaks {_binding(batch, members)} for every T: a6 = 0"
+                        f"a6 = {params.a6:g} breaks {_binding(excess, T, tried)} for every T: "
+                        "a6 = 0"
                     )
                 continue
             if optimal:
@@ -762,11 +784,11 @@ def _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limit
             name = "; ".join([how, *notes]) + speed_note
             return _Choice(
                 anchor(traj, name),
-                f"T = {T[i]:.2f} s{a6_note}, d = {batch.distance[i]:.1f} m ({name}), "
+                f"T = {T[i]:.2f} s{a6_note}, d = {d[i]:.1f} m ({name}), "
                 f"all limits met, {_clear_text(sep)}",
                 clearance=sep,
             )
-    if not any_feasible:
+    if not any_feasible and not gap_blocked:
         return _Choice(
             None,
             f"no trajectory in T = [{params.t_min:g}, {params.t_max:g}] s meets the limits "
@@ -801,12 +823,12 @@ def _end_gaps(ego, lead, lag, v_end, T, d, params):
     return ok, note
 
 
-def _binding(batch: CandidateBatch, members: NDArray[np.int_]) -> str:
+def _binding(excess: FloatArray, T: FloatArray, members: NDArray[np.int_]) -> str:
     """The constraint whose breach is smallest for the least-bad candidate among ``members``."""
-    excess = batch.excess[members]
-    i = int(np.argmin(excess.max(axis=1)))
-    j = int(np.argmax(excess[i]))
-    return f"{CONSTRAINTS[j]} by {excess[i, j]:.3g} at best (T = {batch.T[members[i]]:.2f} s)"
+    ex = excess[members]
+    i = int(np.argmin(ex.max(axis=1)))
+    j = int(np.argmax(ex[i]))
+    return f"{CONSTRAINTS[j]} by {ex[i, j]:.3g} at best (T = {T[members[i]]:.2f} s)"
 
 
 def _first_clear(order, lon, lat, T, traffic, ego, to_lane, params, chunk: int = 8):
@@ -901,7 +923,8 @@ def _abort_candidate(
     if order.size == 0:
         return _Choice(
             None,
-            f"no abort trajectory meets the limits ({_binding(batch, np.arange(grid.size))})",
+            f"no abort trajectory meets the limits "
+            f"({_binding(batch.excess, grid, np.arange(grid.size))})",
         )
     # lat polynomials are absolute y: the path starts at y0 = 0
     path = _path(lon[order], lat[order], grid[order], ego.x, 0.0, params.check_dt)

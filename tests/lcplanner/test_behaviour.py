@@ -561,7 +561,7 @@ def test_change_refused_when_a_faster_lag_would_close_the_gap_by_the_end():
     p = plan(obs_at(20.0, e, [lag]), state, P)
     assert p.state.phase is Phase.PASS
     assert "lag gap to 'G' 40.0 m >= 37.0 m required" in p.reason
-    assert "every feasible T ends" in p.reason and "ahead of 'G'" in p.reason
+    assert "every T ends" in p.reason and "ahead of 'G'" in p.reason
 
 
 def test_change_mode_stops_after_one_change():
