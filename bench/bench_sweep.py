@@ -91,15 +91,18 @@ def main(argv: list[str] | None = None) -> int:
             ones.append(_timed_sweep(args.runs, 1, folder))
             twos.append(_timed_sweep(args.runs, 2, folder))
         wall1, own1 = min(ones)
-        wall2, _ = min(twos)
+        wall2, own2 = min(twos)
         results["load_average"] = os.getloadavg()
         results["runs_per_s_1_worker"] = args.runs / wall1
         results["runs_per_s_2_workers"] = args.runs / wall2
         results["speedup_2_workers"] = wall1 / wall2
+        # Runs in flight on average: 2 when the pool keeps both workers busy, whatever the load.
+        results["concurrency_2_workers"] = own2 / wall2
         print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
         print(f"throughput: 1 worker {args.runs / wall1:.3f} runs/s, 2 workers "
               f"{args.runs / wall2:.3f} runs/s, speed-up {wall1 / wall2:.2f}x "
-              "(target >= 1.8x)")  # fmt: skip
+              f"(target >= 1.8x); runs in flight with 2 workers {own2 / wall2:.2f} on "
+              "average")  # fmt: skip
 
         # A bare run: the run function called here, no process, pipe, CSV or progress.
         default = load_scenario(None)
