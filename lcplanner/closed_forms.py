@@ -95,7 +95,7 @@ def longitudinal_quartic(vi: float, vt: float, T: float) -> Polynomial:
     a3 = (vt - vi) / T^2 and a4 = (vi - vt) / (2 T^3) (the paper prints T^2 in a4). Its distance
     x(T) = T (vi + vt) / 2 is eq. 10's.
     """
-    _check_lon_scalars(4, vi, vt, T, 0.0, None)
+    check_lon_scalars(4, vi, vt, T, 0.0, None)
     return _closed_form(lon_terms, T, 4, vi, vt, T, 0.0, None)
 
 
@@ -105,7 +105,7 @@ def longitudinal_quintic(vi: float, vt: float, T: float, d: float) -> Polynomial
     With D = d - vi T and V = (vt - vi) T: a3 = (10 D - 4 V) / T^3, a4 = (-15 D + 7 V) / T^4,
     a5 = (6 D - 3 V) / T^5. The paper's coefficients are the special case vt = vi (V = 0).
     """
-    _check_lon_scalars(5, vi, vt, T, 0.0, d)
+    check_lon_scalars(5, vi, vt, T, 0.0, d)
     return _closed_form(lon_terms, T, 5, vi, vt, T, 0.0, d)
 
 
@@ -118,11 +118,11 @@ def longitudinal_sextic(
     trajectory without touching any boundary condition. ``d`` defaults to eq. 10's distance, for
     which the quintic part reduces to the quartic.
     """
-    _check_lon_scalars(6, vi, vt, T, a6, d)
+    check_lon_scalars(6, vi, vt, T, a6, d)
     return _closed_form(lon_terms, T, 6, vi, vt, T, a6, d)
 
 
-def _check_lon_scalars(
+def check_lon_scalars(
     order: int, vi: float, vt: float, T: float, a6: float, d: float | None
 ) -> None:
     """Scalar twin of the array checks, in plain Python: cheap enough for one trajectory."""
@@ -199,7 +199,7 @@ def lateral_quintic(w: float, T: float) -> Polynomial:
 
     b3 = 10 w / T^3, b4 = -15 w / T^4, b5 = 6 w / T^5 (the paper prints T^4 in b3).
     """
-    _check_lat_scalars(w, T)
+    check_lat_scalars(w, T)
     return _closed_form(lat_terms, T, 5, w, T)
 
 
@@ -209,11 +209,11 @@ def lateral_septic(w: float, T: float) -> Polynomial:
     b4 = 35 w / T^4, b5 = -84 w / T^5, b6 = 70 w / T^6, b7 = -20 w / T^7 (the paper prints
     10 w / T^4 for b4, which breaks y(T) = w).
     """
-    _check_lat_scalars(w, T)
+    check_lat_scalars(w, T)
     return _closed_form(lat_terms, T, 7, w, T)
 
 
-def _check_lat_scalars(w: float, T: float) -> None:
+def check_lat_scalars(w: float, T: float) -> None:
     if not (isinstance(T, int | float) and 0 < T < math.inf):
         check_positive("T", T, "s")
     if not (isinstance(w, int | float) and 0 < abs(w) < math.inf):

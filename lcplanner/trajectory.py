@@ -19,15 +19,15 @@ from .closed_forms import (
     LAT_WIDTH,
     LON_ORDERS,
     LON_WIDTH,
+    _overflow_message,
     check_finite,
+    check_lat_scalars,
+    check_lon_scalars,
     check_order,
     check_positive,
     check_speed,
-    lateral_quintic,
-    lateral_septic,
-    longitudinal_quartic,
-    longitudinal_quintic,
-    longitudinal_sextic,
+    lat_terms,
+    lon_terms,
 )
 from .params import Limits
 from .polynomial import Polynomial, derivative_matrix, solve_boundary_value
@@ -140,27 +140,46 @@ def _violations(
 
     ``v`` holds the rows of ``_CHECK_COLS`` (-x', x'', -x'', y'', -y'', x''', -x''', y''' and
     -y''') at the grid times k dt and ``end`` the same at T: the samples of :meth:`sample`.
+    One reduction locates every row's peak; f_a, not a row, is computed only when it is broken.
     """
-    quantities = {
-        "a_min": (lambda: v[1], end[1], limits.a_min, -1),
-        "f_a": (lambda: np.hypot(v[1], v[3]), math.hypot(end[1], end[3]), limits.a_max, +1),
-        "forward": (lambda: -v[0], -end[0], limits.min_speed, -1),
-        "lat_acc": (lambda: np.abs(v[3]), abs(end[3]), limits.lat_acc_max, +1),
-        "lat_jerk": (lambda: np.abs(v[7]), abs(end[7]), limits.lat_jerk_max, +1),
-        "lon_jerk": (lambda: np.abs(v[5]), abs(end[5]), limits.lon_jerk_max, +1),
-    }
+    peak = v.max(axis=1).tolist()
+    where = v.argmax(axis=1).tolist()
+
+    def worst_of(*rows: int) -> tuple[float, float]:
+        """(largest value, its time) over the given rows, the end sample last."""
+        value, time = max((peak[r], where[r] * dt) for r in rows)
+        e = max(end[r] for r in rows)
+        return (e, T) if e > value else (value, time)
+
     out = []
     for name in names:
-        values_of, end_value, bound, sign = quantities[name]
-        values = values_of()
-        i = int(values.argmax() if sign > 0 else values.argmin())  # where the excess peaks
-        value, time = float(values[i]), i * dt
-        worst = sign * (value - bound)
-        if sign * (end_value - bound) > worst:  # the end sample comes last: ties stay on the grid
-            worst, value, time = sign * (end_value - bound), end_value, T
+        if name == "f_a":
+            fa = np.hypot(v[1], v[3])
+            i = int(fa.argmax())
+            value, time = float(fa[i]), i * dt
+            e = math.hypot(end[1], end[3])
+            if e > value:
+                value, time = e, T
+            bound, excess = limits.a_max, value - limits.a_max
+        elif name == "a_min":  # the peak of -x''
+            neg, time = worst_of(2)
+            value, bound = -neg, limits.a_min
+            excess = bound - value
+        elif name == "forward":  # the peak of -x'
+            neg, time = worst_of(0)
+            value, bound = -neg, limits.min_speed
+            excess = bound - value
+        else:
+            rows, bound = {
+                "lat_acc": ((3, 4), limits.lat_acc_max),
+                "lat_jerk": ((7, 8), limits.lat_jerk_max),
+                "lon_jerk": ((5, 6), limits.lon_jerk_max),
+            }[name]
+            value, time = worst_of(*rows)
+            excess = value - bound
         # motion must be strictly forward, so x' equal to its bound is a breach as well
-        if (worst >= 0) if name == "forward" else (worst > _TOL):
-            out.append(Violation(name, time, value, bound, max(worst, 0.0)))
+        if (excess >= 0) if name == "forward" else (excess > _TOL):
+            out.append(Violation(name, time, value, bound, max(excess, 0.0)))
     return tuple(out)
 
 
@@ -178,25 +197,66 @@ class LaneChangeTrajectory:
         T [s], the end of the manoeuvre; beyond it the motion continues straight at x'(T).
     """
 
-    __slots__ = ("lon", "lat", "duration", "_table")
+    __slots__ = ("_lon", "_lat", "_sizes", "_packed", "duration", "_table")
 
     def __init__(self, lon: Polynomial, lat: Polynomial, duration: float) -> None:
         if not (isinstance(duration, int | float) and 0 < duration < math.inf):
             check_positive("duration", duration, "s")
         if lon.coeffs.size > WIDTH or lat.coeffs.size > WIDTH:
             raise ValueError(f"polynomial orders above {WIDTH - 1} are not supported")
-        self.lon = lon
-        self.lat = lat
-        self.duration = float(duration)
+        packed = np.zeros(2 * WIDTH)
+        packed[: lon.coeffs.size] = lon.coeffs
+        packed[WIDTH : WIDTH + lat.coeffs.size] = lat.coeffs
+        self._init(packed, (lon.coeffs.size, lat.coeffs.size), float(duration))
+        self._lon, self._lat = lon, lat
+
+    def _init(self, packed: FloatArray, sizes: tuple[int, int], duration: float) -> None:
+        self._packed = packed  # [x coefficients, padded to WIDTH | y coefficients, padded]
+        self._sizes = sizes
+        self.duration = duration
         self._table: FloatArray | None = None
+        self._lon: Polynomial | None = None
+        self._lat: Polynomial | None = None
+
+    @classmethod
+    def from_coefficients(
+        cls, lon: list[float], lat: list[float], duration: float
+    ) -> LaneChangeTrajectory:
+        """A trajectory from plain coefficient lists (ascending powers), without building the
+        polynomial objects until they are asked for: the cheap path of one closed-form plan."""
+        nx, ny = len(lon), len(lat)
+        if nx > WIDTH or ny > WIDTH:
+            raise ValueError(f"polynomial orders above {WIDTH - 1} are not supported")
+        if not (isinstance(duration, int | float) and 0 < duration < math.inf):
+            check_positive("duration", duration, "s")
+        # a finite plain-Python sum has only finite terms (inf and NaN propagate) and costs a
+        # tenth of NumPy's check; only a sum of finite terms that overflows needs them one by one
+        if not (math.isfinite(sum(lon) + sum(lat)) or all(map(math.isfinite, [*lon, *lat]))):
+            raise ValueError("coefficients must be finite")
+        packed = np.array([*lon, *_ZEROS[: WIDTH - nx], *lat, *_ZEROS[: WIDTH - ny]], float)
+        self = cls.__new__(cls)
+        self._init(packed, (nx, ny), float(duration))
+        return self
+
+    @property
+    def lon(self) -> Polynomial:
+        """x(t) [m], the longitudinal polynomial."""
+        if self._lon is None:
+            self._lon = Polynomial(self._packed[: self._sizes[0]])
+        return self._lon
+
+    @property
+    def lat(self) -> Polynomial:
+        """y(t) [m], the lateral polynomial."""
+        if self._lat is None:
+            self._lat = Polynomial(self._packed[WIDTH : WIDTH + self._sizes[1]])
+        return self._lat
 
     @property
     def table(self) -> FloatArray:
         """(WIDTH, 8): coefficients of x, y, x', y', x'', y'', x''', y''' as columns."""
         if self._table is None:
-            c = np.zeros((WIDTH, 2))
-            c[: self.lon.coeffs.size, 0] = self.lon.coeffs
-            c[: self.lat.coeffs.size, 1] = self.lat.coeffs
+            c = self._packed.reshape(2, WIDTH).T
             # (4, W, 2) -> (W, 4, 2) -> (W, 8)
             self._table = (_derivatives_stack(WIDTH) @ c).transpose(1, 0, 2).reshape(WIDTH, 8)
         return self._table
@@ -250,10 +310,7 @@ class LaneChangeTrajectory:
         # every checked quantity, one more their samples, one row-wise reduction every extreme.
         T = self.duration
         powers_t = _sample_grid_t(T, dt)
-        c = np.zeros(2 * WIDTH)
-        c[: self.lon.coeffs.size] = self.lon.coeffs
-        c[WIDTH : WIDTH + self.lat.coeffs.size] = self.lat.coeffs
-        rows = (c @ _CHECK_MAP).reshape(len(_CHECK_COLS), WIDTH)
+        rows = (self._packed @ _CHECK_MAP).reshape(len(_CHECK_COLS), WIDTH)
         v = rows @ powers_t  # one row per checked quantity: contiguous, cheap to reduce
         end = rows @ (T**_POWERS)
         m = np.maximum(v.max(axis=1), end).tolist()
@@ -281,6 +338,7 @@ class LaneChangeTrajectory:
 
 
 _POWERS = np.arange(WIDTH, dtype=float)
+_ZEROS = (0.0,) * WIDTH
 _ALL_MET = ConstraintReport(())
 # (axis, derivative, sign) of each quantity the fast check reduces with one max: -vx, +ax, -ax,
 # +ay, -ay, +jx, -jx, +jy, -jy
@@ -382,14 +440,19 @@ def plan_lane_change(
     """
     check_order("lon_order", lon_order, LON_ORDERS)
     check_order("lat_order", lat_order, LAT_ORDERS)
-    if lon_order == 4:
-        x = longitudinal_quartic(vi, vt, T)
-    elif lon_order == 5:
-        x = longitudinal_quintic(vi, vt, T, lane_change_distance(T, vi, vt) if d is None else d)
-    else:
-        x = longitudinal_sextic(vi, vt, T, a6, d)
-    y = lateral_quintic(w, T) if lat_order == 5 else lateral_septic(w, T)
-    return LaneChangeTrajectory(x, y, T)
+    if lon_order == 5 and d is None:
+        d = lane_change_distance(T, vi, vt)
+    if lon_order != 6:
+        a6 = 0.0
+    # the closed forms' own checks and formulas, without building Polynomial objects
+    check_lon_scalars(lon_order, vi, vt, T, a6, d)
+    check_lat_scalars(w, T)
+    try:
+        x = lon_terms(lon_order, vi, vt, T, a6, d)
+        y = lat_terms(lat_order, w, T)
+        return LaneChangeTrajectory.from_coefficients(x, y, T)
+    except (ArithmeticError, ValueError):
+        raise ValueError(_overflow_message(T)) from None
 
 
 # --- replanning from an arbitrary state -------------------------------------------------------
