@@ -52,7 +52,8 @@ class Bounds:
 
 
 def _fmt(x: float) -> str:
-    return f"{x:g}"
+    # whole numbers in full (2**31 - 1, not 2.14748e+09), others in their shortest form
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
 def param(default: Any, doc: str, **bounds: Any) -> Any:
