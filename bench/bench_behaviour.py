@@ -119,6 +119,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--csv", help="also write one row per run (seed, status, message, ...) here")
     args = ap.parse_args()
     import numpy as np
 
@@ -179,6 +180,16 @@ def main() -> None:
     for o in hard[:10]:
         print(f"  seed {o['seed']}: {o['status']}, SUMO braked to {o['min_lon_acc']:.2f} m/s^2 "
               "outside a manoeuvre")  # fmt: skip
+    if args.csv:
+        import csv
+
+        with open(args.csv, "w", newline="") as f:
+            w = csv.writer(f)
+            cols = ["seed", "status", "aborts", "collisions", "min_ttc", "min_lon_acc", "message"]
+            w.writerow(cols)
+            for o in out:
+                w.writerow([o["seed"], o["status"], o.get("aborts"), o.get("collisions"),
+                            o.get("min_ttc"), o.get("min_lon_acc"), o["message"]])  # fmt: skip
     other = [o for o in out if o["status"] not in ("completed",)]
     for o in other[:15]:
         print(f"  seed {o['seed']}: {o['status']}: {o['message'][:200]}")

@@ -68,7 +68,10 @@ the speed of and the distance to B, the duration and the distance of the change)
    first predicted contact of the bodies (later is better; none is best), then by the minimum
    clearance to the areas; the current plan wins ties, so a change that has crossed far into the
    target lane is never abandoned for an abort that is no better. An abort of an abort re-targets
-   the lane the abort left.
+   the lane the abort left. A clear plan of CHANGE or CHANGE_BACK that would end faster than and
+   too close behind the destination lane's current lead (one that cut in, or B changing lane
+   alongside) is replanned from the current state to end at that lead's speed (every limit met,
+   collision-free), if that ends farther behind it.
 7. **Phase 3** starts when the ego's rear is ahead of B's front by the lag-gap requirement with B
    as the lag vehicle (:func:`lcplanner.safety.required_gap`) and the home lane's gaps (B or
    whatever is behind as lag, whatever is ahead as lead) are acceptable.
@@ -91,7 +94,7 @@ from .geometry import sat_separation
 from .observation import EgoState, Manoeuvre, Observation, Phase, Plan, PlannerState, Road
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
-from .safety import check_lane, end_lead_gap, required_gap
+from .safety import CLOSING_TOL, check_lane, end_lead_gap, required_gap
 from .timing import lane_change_duration
 from .trajectory import (
     CONSTRAINTS,
@@ -291,6 +294,12 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     clear, who, path = _remaining_clearance(obs, man, traffic, params)
     label = state.phase.value
     if clear > 0.0:
+        if state.phase is not Phase.ABORT:
+            # a vehicle that cut in ahead in the destination lane may leave the plan's end too
+            # close behind it: the end speed is then lowered to its speed (rule 6)
+            adj = _slow_end(obs, man, path, traffic, params)
+            if adj is not None and adj.manoeuvre is not None:
+                return Plan(dataclasses.replace(state, manoeuvre=adj.manoeuvre), adj.reason)
         return Plan(state, f"{label}: remaining plan clear ({_clear_text(clear)})")
     # the plan has become unsafe: build the alternative and keep the better of the two, ranked
     # by the first predicted body contact (later is better), then by the clearance to the areas
@@ -831,12 +840,17 @@ def _binding(excess: FloatArray, T: FloatArray, members: NDArray[np.int_]) -> st
     return f"{CONSTRAINTS[j]} by {ex[i, j]:.3g} at best (T = {T[members[i]]:.2f} s)"
 
 
-def _first_clear(order, lon, lat, T, traffic, ego, to_lane, params, chunk: int = 8):
-    """The first candidate in ``order`` that enters no safety-critical area (chunks of 8)."""
+def _first_clear(order, lon, lat, T, traffic, ego, to_lane, params, chunk: int = 8, y0=None):
+    """The first candidate in ``order`` that enters no safety-critical area (chunks of 8).
+
+    ``y0``: the lateral offset of the ``lat`` polynomials (default the ego's y: they are
+    displacements; 0 for the absolute y of a replan from the current state).
+    """
     blocker = ""
+    y_off = ego.y if y0 is None else y0
     for start in range(0, order.size, chunk):
         ids = order[start : start + chunk]
-        path = _path(lon[ids], lat[ids], T[ids], ego.x, ego.y, params.check_dt)
+        path = _path(lon[ids], lat[ids], T[ids], ego.x, y_off, params.check_dt)
         sep, who, when = _clearance(path, traffic, ego, to_lane, params)
         good = np.flatnonzero(sep > params.clearance_buffer)
         if good.size:
@@ -890,6 +904,73 @@ def _solve_from_state(
     out[:, :s] = known
     out[:, s : order + 1] = sol
     return out
+
+
+def _slow_end(obs, man, path, traffic, params) -> _Choice | None:
+    """Rule 6, a new leader: the rest of ``man`` replanned to end at the destination lane lead's
+    speed, if the current plan ends faster than it and too close behind it
+    (:func:`~lcplanner.safety.end_lead_gap`): a vehicle cut in ahead, or changed lane alongside.
+
+    Among the replans from the current state (T from the remaining time up, every limit met,
+    collision-free, the lag's end gap kept) the shortest that keeps the lead's end gap, else
+    the one ending farthest behind the lead, if that is better than the current plan's end.
+    ``None`` when the plan's end holds (or there is no lead); a choice without a manoeuvre when no
+    replan is better.
+    """
+    lead = _leader(obs, man.to_lane, params)
+    if lead is None or lead.speed < _MIN_SPEED:
+        return None
+    rem = float(path.tau[-1])
+    x_end, v_end = float(path.x[0, -1]), float(path.vx[0, -1])
+    need, rule = end_lead_gap(v_end, lead.speed, params)
+    gap = lead.rear + lead.speed * rem - x_end
+    if gap >= need or v_end <= lead.speed + CLOSING_TOL:
+        return None
+    why = f"ends {gap:.1f} m behind {lead.id!r}, {need:.1f} m required ({rule})"
+    ego = obs.ego
+    now = man.at(obs.time)
+    vx, ax = float(now.vx[0]), float(now.ax[0])
+    vy, ay, jy = float(now.vy[0]), float(now.ay[0]), float(now.jy[0])
+    y, y_target = ego.y, obs.road.center(man.to_lane)
+    vt = lead.speed
+    grid = np.arange(max(rem, params.abort_t_min), params.t_max + _EPS, params.t_step)
+    if grid.size == 0:
+        return _Choice(None, why)
+    lon = _solve_from_state(4, [0.0, vx, ax], [None, vt, 0.0], grid)
+    if params.lat_order == 5:
+        lat = _solve_from_state(5, [y, vy, ay], [y_target, 0.0, 0.0], grid)
+    else:
+        lat = _solve_from_state(7, [y, vy, ay, jy], [y_target, 0.0, 0.0, 0.0], grid)
+    d = (lon * np.power.outer(grid, np.arange(WIDTH))).sum(axis=1)
+    new_need = end_lead_gap(vt, lead.speed, params)[0]
+    margin = lead.rear + lead.speed * grid - (ego.x + d) - new_need
+    lag_ok, _ = _end_gaps(ego, None, _follower(obs, man.to_lane, params), vt, grid, d, params)
+    batch = evaluate_candidates(lon, lat, grid, params.limits, dt=params.check_dt)
+    # better than the current end: a larger margin to what the end speed requires
+    ok = np.flatnonzero(batch.feasible & lag_ok & (margin > gap - need))
+    if ok.size == 0:
+        return _Choice(None, why)
+    kept = ok[margin[ok] >= 0.0]
+    order = kept if kept.size else ok[np.argsort(-margin[ok], kind="stable")]
+    i, sep, _ = _first_clear(order, lon, lat, grid, traffic, ego, man.to_lane, params, y0=0.0)
+    if i is None:
+        return _Choice(None, why)
+    T = float(grid[i])
+    traj = replan(
+        vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
+    )
+    end_gap = margin[i] + new_need
+    name = f"replan from the current state to end at the new lead's speed {vt:.1f} m/s"
+    label = "change back" if man.to_lane == obs.home_lane else "change"
+    reason = (
+        f"{label}: the plan {why}; {name}, T = {T:.2f} s, ending {end_gap:.1f} m behind it "
+        f"({new_need:.1f} m required), all limits met, {_clear_text(sep)}"
+    )
+    return _Choice(
+        Manoeuvre(traj, obs.time, ego.x, 0.0, man.from_lane, man.to_lane, f"{name} ({why})"),
+        reason,
+        clearance=sep,
+    )
 
 
 def _abort_candidate(

@@ -149,17 +149,24 @@ def lag_check(ego: EgoState, lag: VehicleState | None, params: PlannerParams) ->
     return GapCheck("lag", lag.id, ego.rear - lag.x, req, rule)
 
 
+#: [m/s] an ego ending at most this much faster than its new lead counts as matching its speed
+#: (car following absorbs it without braking noticeably; it also keeps the rule continuous in
+#: the lead's measured speed, which varies by a few cm/s from step to step)
+CLOSING_TOL = 0.5
+
+
 def end_lead_gap(v_end: float, v_lead: float, params: PlannerParams) -> tuple[float, str]:
     """[m] the gap required to the destination lane's lead when a change ends, and its rule.
 
     At the end the ego hands over to car following behind that lead, so the start rules of
-    :func:`required_gap` hold for the end speeds. An ego that ends faster than its lead must
-    moreover end beyond the ``desire_headway`` (3 s: the Highway Capacity Manual's follower), so
-    that it is not yet following and car following can shed the closing speed gently; otherwise
-    (e.g. IDM, whose desired gap grows with the closing speed) it brakes hard at once.
+    :func:`required_gap` hold for the end speeds. An ego that ends faster than its lead (by more
+    than ``CLOSING_TOL``) must moreover end beyond the ``desire_headway`` (3 s: the Highway
+    Capacity Manual's follower), so that it is not yet following and car following can shed the
+    closing speed gently; otherwise (e.g. IDM, whose desired gap grows with the closing speed) it
+    brakes hard at once.
     """
     req, rule = required_gap(v_end, v_lead, params, lag=False)
-    if v_end > v_lead and params.desire_headway * v_end > req:
+    if v_end > v_lead + CLOSING_TOL and params.desire_headway * v_end > req:
         return params.desire_headway * v_end, "faster than the lead: headway"
     return req, rule
 
@@ -183,6 +190,7 @@ def check_lane(observation: Observation, lane: int, params: PlannerParams) -> Ga
 
 
 __all__ = [
+    "CLOSING_TOL",
     "GapCheck",
     "GapReport",
     "check_lane",

@@ -549,6 +549,43 @@ def test_end_lead_gap_adds_the_following_headway_only_when_closing():
     assert need == pytest.approx(P.desire_headway * 36.0) and "headway" in rule
 
 
+def test_a_slower_car_cutting_in_ahead_mid_change_lowers_the_end_speed():
+    # SUMO (flow 1500, seed 82): B itself changed into the passing lane alongside the ego, 33 m
+    # ahead at 26.4 m/s; the ego's plan still ended at 34 m/s 20 m behind it and SUMO braked at
+    # 9 m/s^2. Here a car cuts in 50 m ahead (its safety area is not reached: no abort): the rest
+    # of the change is replanned to end at the new lead's speed
+    state, b, lag = _started_change()
+    man = state.manoeuvre
+    t = 0.5 * man.trajectory.duration
+    e = manoeuvre_ego(man, t)
+    cut_in = car("C", e.x + 50.0 + 5.0, 1, 26.4)
+    p = plan(obs_at(t, e, [cut_in]), state, P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    new = p.state.manoeuvre
+    assert new is not man and "new lead's speed 26.4 m/s" in p.reason and "'C'" in p.reason
+    assert new.trajectory.check(P.limits).ok
+    start, before = new.at(t), man.at(t)
+    for f in ("x", "y", "vx", "ax", "vy", "ay"):
+        assert getattr(start, f)[0] == pytest.approx(getattr(before, f)[0], abs=1e-9)
+    end = new.at(new.t_end)
+    assert end.y[0] == pytest.approx(ROAD.center(1), abs=1e-9)
+    assert end.vx[0] == pytest.approx(26.4)
+    # it ends farther behind the new lead than the old plan did, and closing no more
+    old_gap, _ = _end_gap_to(man, cut_in_at(cut_in, t, man))
+    new_gap = cut_in.rear + cut_in.speed * (new.t_end - t) - float(end.x[0])
+    assert new_gap > old_gap
+    # the next step keeps the new plan
+    e2 = manoeuvre_ego(new, t + DT)
+    c2 = dataclasses.replace(cut_in, x=cut_in.x + cut_in.speed * DT)
+    p2 = plan(obs_at(t + DT, e2, [c2]), p.state, P)
+    assert p2.state.manoeuvre is new, p2.reason
+
+
+def cut_in_at(c, t, man):
+    """``c`` moved back to the manoeuvre's start time at its constant speed."""
+    return dataclasses.replace(c, x=c.x - c.speed * (t - man.t0))
+
+
 def test_change_refused_when_a_faster_lag_would_close_the_gap_by_the_end():
     # the home lane's lag 40 m behind at 34 m/s, the ego at 31.9 m/s: acceptable now (37 m
     # required), but 2.1 m/s faster it closes the gap during any change of T >= 3 s to less than
