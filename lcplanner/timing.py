@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -58,6 +60,15 @@ def lane_change_distance(T: ArrayLike, vi: ArrayLike, vt: ArrayLike) -> np.ndarr
 
     Raises ``ValueError`` for a non-positive or non-finite T or a speed outside (0, 100] m/s.
     """
+    if (
+        isinstance(T, float | int)
+        and isinstance(vi, float | int)
+        and isinstance(vt, float | int)
+        and 0 < T < math.inf
+        and 0 < vi <= 100
+        and 0 < vt <= 100
+    ):
+        return float(T * (vt + vi) / 2)  # valid scalars: plain Python, no array round trip
     T_ = np.asarray(T, dtype=float)
     if not np.all(np.isfinite(T_) & (T_ > 0)):
         raise ValueError(f"T = {T!r}: must be a finite duration > 0 s")
