@@ -555,7 +555,7 @@ def evaluate_candidates(
     T: ArrayLike,
     limits: Limits,
     dt: float = 0.05,
-    chunk: int = 2048,
+    chunk: int = 256,
 ) -> CandidateBatch:
     """Sample and check many candidates at once.
 
@@ -579,12 +579,18 @@ def evaluate_candidates(
     if not (lon_c.shape[0] == lat_c.shape[0] == T_.size):
         raise ValueError("lon, lat and T must describe the same number of candidates")
     check_positive("T", T_, "s")
+    # A chunk is sampled up to its longest T: chunks of similar durations waste no samples, so
+    # the candidates are taken in order of T and the results put back in the callers' order.
+    order = np.argsort(T_, kind="stable")
+    lon_s, lat_s, T_s = lon_c[order], lat_c[order], T_[order]
     parts = [
-        _evaluate_chunk(lon_c[i : i + chunk], lat_c[i : i + chunk], T_[i : i + chunk], limits, dt)
+        _evaluate_chunk(lon_s[i : i + chunk], lat_s[i : i + chunk], T_s[i : i + chunk], limits, dt)
         for i in range(0, T_.size, chunk)
     ]
+    back = np.empty_like(order)
+    back[order] = np.arange(order.size)
     fields = {
-        f.name: np.concatenate([getattr(p, f.name) for p in parts])
+        f.name: np.concatenate([getattr(p, f.name) for p in parts])[back]
         for f in dataclasses.fields(CandidateBatch)
     }
     return CandidateBatch(**fields)
