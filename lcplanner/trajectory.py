@@ -133,30 +133,38 @@ class ConstraintReport:
         return "; ".join(str(v) for v in self.violations)
 
 
-def _violations(
-    v: FloatArray, end: list[float], T: float, dt: float, limits: Limits, names: list[str]
-) -> tuple[Violation, ...]:
-    """Worst excess of each constraint in ``names``, from the rows :meth:`check` computed.
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Rows:
+    """What :meth:`LaneChangeTrajectory.check` has computed: the rows of ``_CHECK_COLS`` at the
+    grid times k dt, their maxima over the grid, the same quantities at T, and x''^2 + y''^2 on
+    the grid where it was needed."""
 
-    ``v`` holds the rows of ``_CHECK_COLS`` (-x', x'', -x'', y'', -y'', x''', -x''', y''' and
-    -y''') at the grid times k dt and ``end`` the same at T: the samples of :meth:`sample`.
-    One reduction locates every row's peak; f_a, not a row, is computed only when it is broken.
-    """
-    peak = v.max(axis=1).tolist()
+    v: FloatArray
+    peak: list[float]
+    end: list[float]
+    fa_sq: FloatArray | None
+
+
+def _violations(
+    rows: _Rows, T: float, dt: float, limits: Limits, names: list[str]
+) -> tuple[Violation, ...]:
+    """Worst excess of each constraint in ``names``, from the rows :meth:`check` computed:
+    one row-wise argmax locates every peak; f_a, not a row, from its squares."""
+    v, peak, end = rows.v, rows.peak, rows.end
     where = v.argmax(axis=1).tolist()
 
-    def worst_of(*rows: int) -> tuple[float, float]:
+    def worst_of(*rs: int) -> tuple[float, float]:
         """(largest value, its time) over the given rows, the end sample last."""
-        value, time = max((peak[r], where[r] * dt) for r in rows)
-        e = max(end[r] for r in rows)
+        value, time = max((peak[r], where[r] * dt) for r in rs)
+        e = max(end[r] for r in rs)
         return (e, T) if e > value else (value, time)
 
     out = []
     for name in names:
         if name == "f_a":
-            fa = np.hypot(v[1], v[3])
-            i = int(fa.argmax())
-            value, time = float(fa[i]), i * dt
+            fa_sq = rows.fa_sq if rows.fa_sq is not None else v[1] * v[1] + v[3] * v[3]
+            i = int(fa_sq.argmax())
+            value, time = math.sqrt(float(fa_sq[i])), i * dt
             e = math.hypot(end[1], end[3])
             if e > value:
                 value, time = e, T
@@ -170,12 +178,12 @@ def _violations(
             value, bound = -neg, limits.min_speed
             excess = bound - value
         else:
-            rows, bound = {
+            rs, bound = {
                 "lat_acc": ((3, 4), limits.lat_acc_max),
                 "lat_jerk": ((7, 8), limits.lat_jerk_max),
                 "lon_jerk": ((5, 6), limits.lon_jerk_max),
             }[name]
-            value, time = worst_of(*rows)
+            value, time = worst_of(*rs)
             excess = value - bound
         # motion must be strictly forward, so x' equal to its bound is a breach as well
         if (excess >= 0) if name == "forward" else (excess > _TOL):
@@ -313,13 +321,16 @@ class LaneChangeTrajectory:
         rows = (self._packed @ _CHECK_MAP).reshape(len(_CHECK_COLS), WIDTH)
         v = rows @ powers_t  # one row per checked quantity: contiguous, cheap to reduce
         end = rows @ (T**_POWERS)
-        m = np.maximum(v.max(axis=1), end).tolist()
+        peak = v.max(axis=1)
+        m = np.maximum(peak, end).tolist()
         neg_vx, ax_hi, ax_lo, ay_hi, ay_lo, jx_hi, jx_lo, jy_hi, jy_lo = m
         fa_broken = False
+        fa_sq = None
         if max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2 > (limits.a_max + _TOL) ** 2:
             # the bound max|x''|^2 + max|y''|^2 is not enough: compute f_a where it peaks
-            fa_sq = max(float((v[1] * v[1] + v[3] * v[3]).max()), end[1] ** 2 + end[3] ** 2)
-            fa_broken = math.sqrt(fa_sq) > limits.a_max + _TOL
+            fa_sq = v[1] * v[1] + v[3] * v[3]
+            peak_sq = max(float(fa_sq.max()), end[1] ** 2 + end[3] ** 2)
+            fa_broken = math.sqrt(peak_sq) > limits.a_max + _TOL
         broken = (
             -ax_lo < limits.a_min - _TOL,
             fa_broken,
@@ -331,7 +342,8 @@ class LaneChangeTrajectory:
         if not any(broken):
             return _ALL_MET
         names = [name for name, hit in zip(CONSTRAINTS, broken, strict=True) if hit]
-        return ConstraintReport(_violations(v, end.tolist(), T, dt, limits, names))
+        found = _Rows(v, peak.tolist(), end.tolist(), fa_sq)
+        return ConstraintReport(_violations(found, T, dt, limits, names))
 
     def __repr__(self) -> str:
         return f"LaneChangeTrajectory(lon={self.lon!r}, lat={self.lat!r}, duration={self.duration})"
