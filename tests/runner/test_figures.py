@@ -4,23 +4,13 @@ from __future__ import annotations
 
 import math
 
-import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from png_support import assert_png
 
 from runner import figures
 from runner.cli import main
 from runner.config import load_scenario
-
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def assert_png(path) -> None:
-    """A PNG file that is not blank: its pixels vary."""
-    assert path.read_bytes()[:8] == PNG_SIGNATURE, path
-    img = mpimg.imread(path)
-    assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
-    assert float(np.var(img[..., :3])) > 1e-3, f"{path} looks blank"
 
 
 def test_setup_is_the_planners_choice_for_the_paper_scenario():
