@@ -417,7 +417,8 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
 
 
 def test_dask_local_cluster_gives_the_same_file(tmp_path):
-    pytest.importorskip("distributed")
+    import distributed  # noqa: F401  (dask[distributed] is in the test extra)
+
     sweep = load_sweep(write(tmp_path / "s.toml", SWEEP))
     quiet_run(sweep, tmp_path / "pool.csv", workers=2, run_fn=killing_run)
     quiet_run(sweep, tmp_path / "dask.csv", workers=2, scheduler="local", run_fn=killing_run)

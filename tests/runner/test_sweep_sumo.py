@@ -8,7 +8,6 @@ driven by SUMO's LC2013 model), so the sweep machinery is checked against SUMO e
 from __future__ import annotations
 
 import csv
-import importlib.util
 import os
 import signal
 import subprocess
@@ -58,8 +57,6 @@ def sumo_failing(scenario):
 
 
 def _planner_run():
-    if importlib.util.find_spec("lcplanner.behaviour") is None:
-        pytest.skip("lcplanner.behaviour (the planner of run_summary) does not exist yet")
     return "runner.sweep:simulate"
 
 
@@ -125,7 +122,7 @@ def test_eight_runs_on_two_workers_have_the_contract_columns(reference):
 
 def test_one_or_two_workers_or_dask_give_the_same_rows(sweep_file, run_function, reference,
                                                        tmp_path):  # fmt: skip
-    pytest.importorskip("distributed")
+    # dask[distributed] is part of the test extra: this runs in CI
     expected = without_wall(read_rows(reference))
     assert sweep(sweep_file, tmp_path / "one.csv", run_function, "--workers", "1") == 0
     assert without_wall(read_rows(tmp_path / "one.csv")) == expected
