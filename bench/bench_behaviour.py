@@ -145,13 +145,18 @@ def main() -> None:
     c = np.concatenate([o["cpu"] for o in out]) * 1e3
     med, p99 = (np.median(d), np.percentile(d, 99)) if d.size else (np.nan, np.nan)
     c_med, c_p99 = (np.median(c), np.percentile(c, 99)) if c.size else (np.nan, np.nan)
+    # the runner times the same calls (around the CPU-timing wrapper), step for step
+    preempted = float(((d - c) > 0.5).mean()) if c.size == d.size and d.size else np.nan
+    load = os.getloadavg()
     share = status["completed"] / n
 
     def verdict(ok: bool) -> str:
         return "PASS" if ok else "FAIL"
 
     print(f"{n} runs (seeds {jobs[0][0]}..{jobs[-1][0]}, flow 1500/lane), {args.workers} workers, "
-          f"{wall:.0f} s wall; overrides: {' '.join(args.overrides) or 'none'}")  # fmt: skip
+          f"{wall:.0f} s wall; overrides: {' '.join(args.overrides) or 'none'}; "
+          f"load average at the end {load[0]:.2f} (1 min), {load[1]:.2f} (5 min), "
+          f"{os.cpu_count()} CPUs")  # fmt: skip
     print(f"{'measure':<44} {'value':>12} {'target':>10}  result")
     rows = [
         ("collisions", f"{collisions}", "0", verdict(collisions == 0)),
@@ -167,6 +172,7 @@ def main() -> None:
         ("decision CPU time per step, p99 [ms]", f"{c_p99:.3f}", "< 1", verdict(c_p99 < 1.0)),
         ("decision CPU time per step, max [ms]", f"{c.max(initial=0):.3f}", "", ""),
         ("steps with CPU time > 1 ms", f"{(c > 1.0).mean():.2%}", "", ""),
+        ("steps preempted (wall - CPU > 0.5 ms)", f"{preempted:.2%}", "", ""),
         ("runs with SUMO braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
     ]  # fmt: skip
     for r in rows:

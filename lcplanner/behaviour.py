@@ -53,7 +53,9 @@ the speed of and the distance to B, the duration and the distance of the change)
    the ego is leaving gets no front growth (it is its duty to keep its distance; its body is still
    checked). The check is :func:`lcplanner.geometry.sat_separation` (separating axes).
 6. **Re-checking while acting**: every step of CHANGE, CHANGE_BACK and ABORT the remaining plan is
-   checked against the fresh observation. If it now enters an area, the alternative is built: an
+   checked against the fresh observation (the manoeuvre is sampled once; a neighbour that its
+   extreme speeds rule out along the road is skipped without arrays, and only the others go
+   to the exact check). If it now enters an area, the alternative is built: an
    abort, :func:`~lcplanner.trajectory.replan` from the ego's current state (lateral state from
    the manoeuvre at this instant) back to the centre of the lane it left, end speed the current
    speed, T on the grid from ``abort_t_min`` meeting at least the dynamic limits (a_min, f_a,
@@ -290,16 +292,21 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         return Plan(dataclasses.replace(state, phase=Phase.KEEP_LANE), "no manoeuvre to follow")
     if obs.time >= man.t_end - _EPS:
         return _finish(obs, state, params)
-    traffic = _Traffic.of(obs, params)
-    clear, who, path = _remaining_clearance(obs, man, traffic, params)
+    prof = _profile(man, params.check_dt)
     label = state.phase.value
+    if state.phase is not Phase.ABORT and obs.time >= state.hold_until:
+        # a vehicle that cut in ahead in the destination lane may leave the plan's end too close
+        # behind it: the end speed is then lowered to its speed (rule 6)
+        adj = _slow_end(obs, man, prof, params)
+        if adj is not None and adj.manoeuvre is not None:
+            return Plan(dataclasses.replace(state, manoeuvre=adj.manoeuvre), adj.reason)
+        if adj is not None:  # no better end from here: not again before retry_interval
+            state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
+    if _nobody_near(obs, man, prof, params):  # the common case, without arrays
+        return Plan(state, f"{label}: remaining plan clear (nobody near)")
+    traffic = _Traffic.of(obs, params)
+    clear, who, path = _remaining_clearance(obs, man, prof, traffic, params)
     if clear > 0.0:
-        if state.phase is not Phase.ABORT:
-            # a vehicle that cut in ahead in the destination lane may leave the plan's end too
-            # close behind it: the end speed is then lowered to its speed (rule 6)
-            adj = _slow_end(obs, man, path, traffic, params)
-            if adj is not None and adj.manoeuvre is not None:
-                return Plan(dataclasses.replace(state, manoeuvre=adj.manoeuvre), adj.reason)
         return Plan(state, f"{label}: remaining plan clear ({_clear_text(clear)})")
     # the plan has become unsafe: build the alternative and keep the better of the two, ranked
     # by the first predicted body contact (later is better), then by the clearance to the areas
@@ -562,14 +569,93 @@ def _who(traffic: _Traffic, i: int, t: float) -> str:
     return f"{traffic.ids[i]!r}'s safety area reached at +{t:.1f} s"
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Profile:
+    """A manoeuvre sampled once at ``t0 + k check_dt`` and at its end (SUMO times)."""
+
+    t: FloatArray
+    x: FloatArray
+    y: FloatArray
+    vx: FloatArray
+    vy: FloatArray
+    vx_max: FloatArray  # [m/s] max of vx over samples k.. (suffix maximum)
+    vx_min: FloatArray
+
+
+#: profiles of the latest manoeuvres, by identity: a manoeuvre is fixed once made, and its
+#: re-check runs every step of its life, so it is sampled once instead of every step
+_PROFILES: dict[int, tuple[Manoeuvre, float, _Profile]] = {}
+
+
+def _profile(man: Manoeuvre, dt: float) -> _Profile:
+    hit = _PROFILES.get(id(man))
+    if hit is not None and hit[0] is man and hit[1] == dt:
+        return hit[2]
+    t = np.append(man.t0 + np.arange(0.0, man.trajectory.duration, dt), man.t_end)
+    s = man.at(t)
+    prof = _Profile(
+        t,
+        s.x,
+        s.y,
+        s.vx,
+        s.vy,
+        np.maximum.accumulate(s.vx[::-1])[::-1],
+        np.minimum.accumulate(s.vx[::-1])[::-1],
+    )
+    if len(_PROFILES) >= 8:
+        _PROFILES.clear()
+    _PROFILES[id(man)] = (man, dt, prof)
+    return prof
+
+
+def _nobody_near(obs: Observation, man: Manoeuvre, prof: _Profile, params: PlannerParams) -> bool:
+    """True when no neighbour's safety-critical area can come within 1 m of the ego's body
+    along the road during the rest of ``man`` (plain floats; constant-speed prediction only).
+
+    Conservative: the ego's x is bounded by its extreme speeds over the rest, each neighbour's
+    growth by the largest speed difference. Anything it cannot rule out goes to the exact check.
+    """
+    if params.prediction != "cv":
+        return False
+    ego = obs.ego
+    rem = man.t_end - obs.time
+    k = min(int(np.searchsorted(prof.t, obs.time, side="right")), prof.t.size - 1)
+    v_hi = max(ego.speed, float(prof.vx_max[k]))
+    v_lo = min(ego.speed, float(prof.vx_min[k]))
+    ds, tg, rng = params.safety_distance, params.min_time_gap, params.sensing_range
+    front, rear = ego.x, ego.rear
+    for v in obs.neighbours:
+        if abs(v.x - front) > rng:
+            continue
+        if v.rear >= front:  # ahead: the gap shrinks at most at v_hi - v
+            gap = v.rear - front + min(0.0, (v.speed - v_hi) * rem)
+            grow = ds + tg * max(v_hi - v.speed, 0.0)
+        elif v.x <= rear:  # behind: it closes at most at v - v_lo
+            gap = rear - v.x + min(0.0, (v_lo - v.speed) * rem)
+            grow = ds + tg * max(v.speed - v_lo, 0.0)
+        else:
+            return False
+        if gap <= grow + 1.0:
+            return False
+    return True
+
+
 def _remaining_clearance(
-    obs: Observation, man: Manoeuvre, traffic: _Traffic, params: PlannerParams
+    obs: Observation, man: Manoeuvre, prof: _Profile, traffic: _Traffic, params: PlannerParams
 ) -> tuple[float, str, _EgoPath]:
-    """Minimum clearance of the rest of ``man`` from now, who limits it, and the sampled path."""
-    remaining = man.t_end - obs.time
-    tau = np.append(np.arange(0.0, remaining, params.check_dt), remaining)
-    s = man.at(obs.time + tau)
-    path = _EgoPath(tau, s.x[None], s.y[None], s.vx[None], s.vy[None], np.ones((1, tau.size), bool))
+    """Minimum clearance of the rest of ``man`` from now, who limits it, and the sampled path:
+    the ego now, then the manoeuvre's own samples after now."""
+    ego = obs.ego
+    k = int(np.searchsorted(prof.t, obs.time + 1e-9, side="right"))
+    tau = np.concatenate(([0.0], prof.t[k:] - obs.time))
+    path = _EgoPath(
+        tau,
+        np.concatenate(([ego.x], prof.x[k:]))[None],
+        np.concatenate(([ego.y], prof.y[k:]))[None],
+        np.concatenate(([ego.speed], prof.vx[k:]))[None],
+        np.concatenate(([ego.lat_speed], prof.vy[k:]))[None],
+        np.ones((1, tau.size), bool),
+    )
     sep, who, when = _clearance(path, traffic, obs.ego, man.to_lane, params)
     if not np.isfinite(sep[0]):
         return math.inf, "nobody near", path
@@ -906,7 +992,7 @@ def _solve_from_state(
     return out
 
 
-def _slow_end(obs, man, path, traffic, params) -> _Choice | None:
+def _slow_end(obs, man, prof, params) -> _Choice | None:
     """Rule 6, a new leader: the rest of ``man`` replanned to end at the destination lane lead's
     speed, if the current plan ends faster than it and too close behind it
     (:func:`~lcplanner.safety.end_lead_gap`): a vehicle cut in ahead, or changed lane alongside.
@@ -920,8 +1006,8 @@ def _slow_end(obs, man, path, traffic, params) -> _Choice | None:
     lead = _leader(obs, man.to_lane, params)
     if lead is None or lead.speed < _MIN_SPEED:
         return None
-    rem = float(path.tau[-1])
-    x_end, v_end = float(path.x[0, -1]), float(path.vx[0, -1])
+    rem = man.t_end - obs.time
+    x_end, v_end = float(prof.x[-1]), float(prof.vx[-1])
     need, rule = end_lead_gap(v_end, lead.speed, params)
     gap = lead.rear + lead.speed * rem - x_end
     if gap >= need or v_end <= lead.speed + CLOSING_TOL:
@@ -952,6 +1038,7 @@ def _slow_end(obs, man, path, traffic, params) -> _Choice | None:
         return _Choice(None, why)
     kept = ok[margin[ok] >= 0.0]
     order = kept if kept.size else ok[np.argsort(-margin[ok], kind="stable")]
+    traffic = _Traffic.of(obs, params)
     i, sep, _ = _first_clear(order, lon, lat, grid, traffic, ego, man.to_lane, params, y0=0.0)
     if i is None:
         return _Choice(None, why)

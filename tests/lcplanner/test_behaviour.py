@@ -454,6 +454,34 @@ def test_recheck_keeps_a_clear_plan_and_costs_little():
     assert p.state is state and "remaining plan clear" in p.reason
 
 
+def test_recheck_fast_path_only_skips_plans_the_exact_check_finds_clear():
+    # the per-step re-check first rules neighbours out along the road with plain floats; it may
+    # only answer "nobody near" where the exact check (areas, separating axes) finds the whole
+    # rest of the plan clear
+    from lcplanner import behaviour as bh
+
+    state, _, _ = _started_change()
+    man = state.manoeuvre
+    rng = np.random.default_rng(7)
+    fast = 0
+    for _ in range(400):
+        t = float(rng.uniform(0.0, man.trajectory.duration - 0.1))
+        e = manoeuvre_ego(man, t)
+        cars = [
+            car(f"n{i}", e.x + float(rng.uniform(-90, 90)), int(rng.integers(0, 2)),
+                float(rng.uniform(20, 40)))
+            for i in range(int(rng.integers(1, 4)))
+        ]  # fmt: skip
+        obs = obs_at(t, e, cars)
+        prof = bh._profile(man, P.check_dt)
+        if bh._nobody_near(obs, man, prof, P):
+            fast += 1
+            traffic = bh._Traffic.of(obs, P)
+            clear, _, _ = bh._remaining_clearance(obs, man, prof, traffic, P)
+            assert clear > 1.0, (t, cars)
+    assert fast > 50  # the fast path is taken often enough to matter
+
+
 # --- phase 3 ------------------------------------------------------------------------------
 
 
