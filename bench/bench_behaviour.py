@@ -94,8 +94,10 @@ def _one(args: tuple[int, list[str]]) -> dict:
             worst["lat"] = max(worst["lat"], float(la_ex.max(initial=-np.inf)))
         worst["lon"] = max(worst["lon"], float(lo_ex.max(initial=-np.inf)))
         bad_rows += int(over.sum())
-    # hard braking by SUMO's car following outside the manoeuvres (informational)
-    hard = int(((lon < p.a_min - LON_TOL) & ~planned).sum())
+    # hard braking by SUMO's car following outside the manoeuvres (informational), from 1 s on:
+    # the first steps are SUMO inserting the actors the runner places, before any decision
+    hard = int(((lon < p.a_min - LON_TOL) & ~planned & (t >= 1.0)).sum())
+    first = float(lon[t < 1.0].min(initial=0.0))
     return {
         "seed": seed,
         "status": s["status"],
@@ -106,7 +108,8 @@ def _one(args: tuple[int, list[str]]) -> dict:
         "bad_rows": bad_rows,
         "worst": worst,
         "hard_brake_rows": hard,
-        "min_lon_acc": float(lon.min(initial=0.0)),
+        "min_lon_acc": float(lon[t >= 1.0].min(initial=0.0)),
+        "first_second_hard": first < p.a_min - LON_TOL,
         "aborts": int(s["aborts"]),
         "decision": np.asarray(r.decision_times, float),
         "cpu": np.asarray(cpu, float),
@@ -141,6 +144,7 @@ def main() -> None:
     bad_plans = sum(len(o.get("bad_plans", ())) for o in out)
     bad_rows = sum(o.get("bad_rows", 0) for o in out)
     hard = [o for o in out if o.get("hard_brake_rows", 0)]
+    n_first = sum(bool(o.get("first_second_hard")) for o in out)
     d = np.concatenate([o["decision"] for o in out]) * 1e3
     c = np.concatenate([o["cpu"] for o in out]) * 1e3
     med, p99 = (np.median(d), np.percentile(d, 99)) if d.size else (np.nan, np.nan)
@@ -174,6 +178,7 @@ def main() -> None:
         ("steps with CPU time > 1 ms", f"{(c > 1.0).mean():.2%}", "", ""),
         ("steps preempted (wall - CPU > 0.5 ms)", f"{preempted:.2%}", "", ""),
         ("runs with SUMO braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
+        ("  ... in the first 1 s (actors' insertion)", f"{n_first}", "", ""),
     ]  # fmt: skip
     for r in rows:
         print(f"{r[0]:<44} {r[1]:>12} {r[2]:>10}  {r[3]}")
