@@ -582,15 +582,12 @@ class _Profile:
     vx_min: FloatArray
 
 
-#: profiles of the latest manoeuvres, by identity: a manoeuvre is fixed once made, and its
-#: re-check runs every step of its life, so it is sampled once instead of every step
-_PROFILES: dict[int, tuple[Manoeuvre, float, _Profile]] = {}
-
-
 def _profile(man: Manoeuvre, dt: float) -> _Profile:
-    hit = _PROFILES.get(id(man))
-    if hit is not None and hit[0] is man and hit[1] == dt:
-        return hit[2]
+    """The manoeuvre sampled every ``dt``: computed once and kept with the manoeuvre (it is
+    fixed once made, and its re-check runs every step of its life)."""
+    prof = man.memo.get(("profile", dt))
+    if prof is not None:
+        return prof
     t = np.append(man.t0 + np.arange(0.0, man.trajectory.duration, dt), man.t_end)
     s = man.at(t)
     prof = _Profile(
@@ -602,9 +599,7 @@ def _profile(man: Manoeuvre, dt: float) -> _Profile:
         np.maximum.accumulate(s.vx[::-1])[::-1],
         np.minimum.accumulate(s.vx[::-1])[::-1],
     )
-    if len(_PROFILES) >= 8:
-        _PROFILES.clear()
-    _PROFILES[id(man)] = (man, dt, prof)
+    man.memo[("profile", dt)] = prof
     return prof
 
 

@@ -129,6 +129,9 @@ class Manoeuvre:
     from_lane: int
     to_lane: int
     fallback: str = ""  # how T was chosen when eq. 9 was not used ('' when it was)
+    # derived samples a planner keeps with the manoeuvre (it is fixed once made, and re-checked
+    # every step of its life); not part of its value
+    memo: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def t_end(self) -> float:
