@@ -136,20 +136,20 @@ class ConstraintReport:
 @dataclasses.dataclass(frozen=True, slots=True)
 class _Rows:
     """What :meth:`LaneChangeTrajectory.check` has computed: the rows of ``_CHECK_COLS`` at the
-    grid times k dt, their maxima over the grid, the same quantities at T, and x''^2 + y''^2 on
-    the grid where it was needed."""
+    grid times k dt, their maxima over the grid, the same quantities at T, and f_a on the grid
+    where it was needed."""
 
     v: FloatArray
     peak: list[float]
     end: list[float]
-    fa_sq: FloatArray | None
+    fa: FloatArray | None
 
 
 def _violations(
     rows: _Rows, T: float, dt: float, limits: Limits, names: list[str]
 ) -> tuple[Violation, ...]:
     """Worst excess of each constraint in ``names``, from the rows :meth:`check` computed:
-    one row-wise argmax locates every peak; f_a, not a row, from its squares."""
+    one row-wise argmax locates every peak; f_a, not a row, from the screen's samples."""
     v, peak, end = rows.v, rows.peak, rows.end
     where = v.argmax(axis=1).tolist()
 
@@ -162,9 +162,9 @@ def _violations(
     out = []
     for name in names:
         if name == "f_a":
-            fa_sq = rows.fa_sq if rows.fa_sq is not None else v[1] * v[1] + v[3] * v[3]
-            i = int(fa_sq.argmax())
-            value, time = math.sqrt(float(fa_sq[i])), i * dt
+            fa = rows.fa if rows.fa is not None else np.hypot(v[1], v[3])
+            i = int(fa.argmax())
+            value, time = float(fa[i]), i * dt
             e = math.hypot(end[1], end[3])
             if e > value:
                 value, time = e, T
@@ -325,12 +325,11 @@ class LaneChangeTrajectory:
         m = np.maximum(peak, end).tolist()
         neg_vx, ax_hi, ax_lo, ay_hi, ay_lo, jx_hi, jx_lo, jy_hi, jy_lo = m
         fa_broken = False
-        fa_sq = None
+        fa = None
         if max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2 > (limits.a_max + _TOL) ** 2:
             # the bound max|x''|^2 + max|y''|^2 is not enough: compute f_a where it peaks
-            fa_sq = v[1] * v[1] + v[3] * v[3]
-            peak_sq = max(float(fa_sq.max()), end[1] ** 2 + end[3] ** 2)
-            fa_broken = math.sqrt(peak_sq) > limits.a_max + _TOL
+            fa = np.hypot(v[1], v[3])
+            fa_broken = max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL
         broken = (
             -ax_lo < limits.a_min - _TOL,
             fa_broken,
@@ -342,7 +341,7 @@ class LaneChangeTrajectory:
         if not any(broken):
             return _ALL_MET
         names = [name for name, hit in zip(CONSTRAINTS, broken, strict=True) if hit]
-        found = _Rows(v, peak.tolist(), end.tolist(), fa_sq)
+        found = _Rows(v, peak.tolist(), end.tolist(), fa)
         return ConstraintReport(_violations(found, T, dt, limits, names))
 
     def __repr__(self) -> str:
@@ -450,7 +449,7 @@ def plan_lane_change(
     d
         [m] distance of the quintic and sextic; default eq. 10.
     """
-    check_order("lon_order", lon_order, LON_ORDERS)
+    check_order("lon_order", lon_order, LON_ORDERS)  # before it selects a formula below
     check_order("lat_order", lat_order, LAT_ORDERS)
     if lon_order == 5 and d is None:
         d = lane_change_distance(T, vi, vt)
