@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402 - after selecting the backend
 
-from .config import ConfigError  # noqa: E402
+from .results import make_out_dir  # noqa: E402
 
 STYLE = {
     "font.size": 9,
@@ -73,13 +73,7 @@ def save(fig: Figure, path: Path) -> Path:
 
 def out_dir(path: Path) -> Path:
     """Create the output folder, or a one-line ConfigError naming ``--out``."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ConfigError(
-            f"--out {path}: cannot create the folder ({e.strerror})", key="--out"
-        ) from None
-    return path
+    return make_out_dir(path)
 
 
 def limit_line(ax, value: float, label: str, **kw) -> None:

@@ -61,6 +61,19 @@ def cell(value: Any) -> str:
     return " ".join(str(value).split())
 
 
+def make_out_dir(path: Path) -> Path:
+    """Create an output folder (``--out``), or raise a one-line ConfigError naming ``--out``."""
+    from .config import ConfigError
+
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(
+            f"--out {path}: cannot create the folder ({e.strerror})", key="--out"
+        ) from None
+    return path
+
+
 def write_rows(
     path: str | os.PathLike[str], header: Sequence[str], rows: Iterable[Mapping[str, Any]]
 ) -> Path:

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, load_scenario
-from .results import SUMMARY_COLUMNS, TRACE_COLUMNS, write_columns, write_rows
+from .results import SUMMARY_COLUMNS, TRACE_COLUMNS, make_out_dir, write_columns, write_rows
 
 DEFAULT_OUT = Path("results/run")
 
@@ -75,13 +75,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.scenario}: no such scenario file", key="SCENARIO.toml")
     scenario = load_scenario(args.scenario, args.overrides)
     backend = "traci" if args.gui else args.backend
-    out: Path = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ConfigError(
-            f"--out {out}: cannot create the folder ({e.strerror})", key="--out"
-        ) from None
+    out = make_out_dir(args.out)
     from .simulation import run_scenario
 
     try:
