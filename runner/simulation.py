@@ -263,58 +263,26 @@ class _Loop:
             sim.remove_vehicles_between(min(lo, x0 - ALONGSIDE), hi, lanes=[other])
         else:
             sim.remove_vehicles_between(x0 - length - ALONGSIDE, x0 + ALONGSIDE, lanes=[other])
-        ego_lc = self.driver != "planner"
-        sim.add_vehicle(
-            EGO_ID,
-            EGO_TYPE,
-            own,
-            x0,
-            sc.ego.speed,
-            max_speed=sc.ego.target_speed,
-            lane_changes=ego_lc,
-            force=True,
-        )
-        sim.add_vehicle(
-            LEAD_ID,
-            LEAD_TYPE,
-            own,
-            b_front,
-            sc.lead.speed,
-            max_speed=sc.lead.speed,
-            lane_changes=False,
-            force=True,
-        )
-        actors = [EGO_ID, LEAD_ID]
+        # (id, type, lane, front x, speed, held at that speed); SUMO's checks would delay some
+        # scenario gaps forever, so every actor is forced in at its exact place
+        actors = [(EGO_ID, EGO_TYPE, own, x0, sc.ego.speed, False)]
+        actors.append((LEAD_ID, LEAD_TYPE, own, b_front, sc.lead.speed, True))
         if t.has_lead:
-            sim.add_vehicle(
-                TARGET_LEAD_ID,
-                ACTOR_TYPE,
-                other,
-                x0 + t.lead_gap + length,
-                t.lead_speed,
-                max_speed=t.lead_speed,
-                lane_changes=False,
-                force=True,
-            )
-            actors.append(TARGET_LEAD_ID)
+            actors.append((TARGET_LEAD_ID, ACTOR_TYPE, other, ahead[1], t.lead_speed, True))
         if t.has_lag:
+            actors.append((TARGET_LAG_ID, ACTOR_TYPE, other, lag_front, t.lag_speed, True))
+        for vid, vtype, lane, pos, speed, _held in actors:
+            ego_by_sumo = vid == EGO_ID and self.driver != "planner"
             sim.add_vehicle(
-                TARGET_LAG_ID,
-                ACTOR_TYPE,
-                other,
-                lag_front,
-                t.lag_speed,
-                max_speed=t.lag_speed,
-                lane_changes=False,
-                force=True,
-            )
-            actors.append(TARGET_LAG_ID)
+                vid, vtype, lane, pos, speed,
+                max_speed=sc.ego.target_speed if vid == EGO_ID else speed,
+                lane_changes=ego_by_sumo, force=True,
+            )  # fmt: skip
         sim.step()
-        sim.check_inserted(actors)
-        sim.hold_speed(LEAD_ID, sc.lead.speed)
-        for vid, v in ((TARGET_LEAD_ID, t.lead_speed), (TARGET_LAG_ID, t.lag_speed)):
-            if v is not None:
-                sim.hold_speed(vid, v)
+        sim.check_inserted([a[0] for a in actors])
+        for vid, _, _, _, speed, held in actors:
+            if held:
+                sim.hold_speed(vid, speed)
         if self.driver != "planner":
             sim.release(EGO_ID)
         self.t_start = self.now = sim.time
