@@ -116,16 +116,53 @@ _QUANTITY = {
 CONSTRAINTS = tuple(_QUANTITY)
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
 class ConstraintReport:
-    """Outcome of checking a trajectory against :class:`~lcplanner.params.Limits`."""
+    """Outcome of checking a trajectory against :class:`~lcplanner.params.Limits`.
 
-    violations: tuple[Violation, ...]
+    ``ok`` and ``broken`` (the names of the broken constraints) are decided by the check itself;
+    ``violations`` (where and by how much each one is broken) is worked out from the check's own
+    samples when first asked for, since a planner screening candidates mostly needs only ``ok``.
+    """
+
+    __slots__ = ("broken", "_violations", "_pending")
+
+    def __init__(self, violations: tuple[Violation, ...] = ()) -> None:
+        self._violations: tuple[Violation, ...] | None = tuple(violations)
+        self.broken: tuple[str, ...] = tuple(v.constraint for v in violations)
+        self._pending: tuple | None = None
+
+    @classmethod
+    def _deferred(cls, names: list[str], *args: object) -> ConstraintReport:
+        report = cls()
+        report.broken = tuple(names)
+        report._violations = None
+        report._pending = args
+        return report
 
     @property
     def ok(self) -> bool:
         """True when no constraint is broken."""
-        return not self.violations
+        return not self.broken
+
+    @property
+    def violations(self) -> tuple[Violation, ...]:
+        """The worst breach of each broken constraint: where, and by how much."""
+        if self._violations is None:
+            v, peak, end, fa, T, dt, limits = self._pending
+            rows = _Rows(v, peak.tolist(), end.tolist(), fa)
+            self._violations = _violations(rows, T, dt, limits, list(self.broken))
+            self._pending = None
+        return self._violations
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ConstraintReport):
+            return NotImplemented
+        return self.violations == other.violations
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"ConstraintReport({self.violations!r})"
 
     def __str__(self) -> str:
         if self.ok:
@@ -341,8 +378,7 @@ class LaneChangeTrajectory:
         if not any(broken):
             return _ALL_MET
         names = [name for name, hit in zip(CONSTRAINTS, broken, strict=True) if hit]
-        found = _Rows(v, peak.tolist(), end.tolist(), fa)
-        return ConstraintReport(_violations(found, T, dt, limits, names))
+        return ConstraintReport._deferred(names, v, peak, end, fa, T, dt, limits)
 
     def __repr__(self) -> str:
         return f"LaneChangeTrajectory(lon={self.lon!r}, lat={self.lat!r}, duration={self.duration})"

@@ -462,3 +462,17 @@ def test_paper_a6_with_the_eq9_duration_of_its_scenario_is_absurd():
     assert plan_lane_change(27.778, 36.111, T, lon_order=4).check(LIMITS).ok
     short = plan_lane_change(27.778, 28.5, 4.6, lon_order=6, a6=0.01).sample(0.05)
     assert np.all(np.diff(short.x) > 0) and np.max(np.abs(short.ax)) < 2.0
+
+
+def test_report_names_what_it_breaks_before_and_after_the_details_are_read():
+    """``broken`` comes from the check; ``violations`` (worked out when read) agree with it."""
+    from lcplanner import PlannerParams, plan_lane_change
+
+    limits = PlannerParams().limits
+    report = plan_lane_change(27.778, 36.111, 3.0, lon_order=6, a6=0.01).check(limits)
+    assert not report.ok
+    assert report.broken == ("f_a", "lat_acc", "lat_jerk")
+    assert tuple(v.constraint for v in report.violations) == report.broken
+    assert all(v.excess > 0 for v in report.violations)
+    met = plan_lane_change(27.778, 36.111, 8.0, lon_order=4).check(limits)
+    assert met.ok and met.broken == () and met.violations == ()
