@@ -119,38 +119,57 @@ CONSTRAINTS = tuple(_QUANTITY)
 class ConstraintReport:
     """Outcome of checking a trajectory against :class:`~lcplanner.params.Limits`.
 
-    ``ok`` and ``broken`` (the names of the broken constraints) are decided by the check itself;
-    ``violations`` (where and by how much each one is broken) is worked out from the check's own
-    samples when first asked for, since a planner screening candidates mostly needs only ``ok``.
+    ``ok`` is decided by the check itself. ``broken`` (the names of the broken constraints) and
+    ``violations`` (where and by how much each one is broken) are worked out from the check's own
+    samples when first asked for: a planner screening candidates mostly needs only ``ok``.
     """
 
-    __slots__ = ("broken", "_violations", "_pending")
+    __slots__ = ("_ok", "_broken", "_violations", "_pending")
 
     def __init__(self, violations: tuple[Violation, ...] = ()) -> None:
         self._violations: tuple[Violation, ...] | None = tuple(violations)
-        self.broken: tuple[str, ...] = tuple(v.constraint for v in violations)
+        self._broken: tuple[str, ...] | None = tuple(v.constraint for v in violations)
+        self._ok = not self._broken
         self._pending: tuple | None = None
 
     @classmethod
-    def _deferred(cls, names: list[str], *args: object) -> ConstraintReport:
-        report = cls()
-        report.broken = tuple(names)
+    def _deferred(cls, *pending: object) -> ConstraintReport:
+        """A failed check whose details are worked out later from ``pending``: (flags of the
+        constraints other than f_a, the rows, their grid maxima, the end values, f_a on the
+        grid or None if not computed, T, dt, limits)."""
+        report = cls.__new__(cls)
+        report._ok = False
+        report._broken = None
         report._violations = None
-        report._pending = args
+        report._pending = pending
         return report
 
     @property
     def ok(self) -> bool:
         """True when no constraint is broken."""
-        return not self.broken
+        return self._ok
+
+    @property
+    def broken(self) -> tuple[str, ...]:
+        """Names of the broken constraints, in the order of ``CONSTRAINTS``."""
+        if self._broken is None:
+            flags, v, _, end, fa, _, _, limits = self._pending
+            if fa is None:
+                fa = np.hypot(v[1], v[3])
+                self._pending = (*self._pending[:4], fa, *self._pending[5:])
+            fa_broken = max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL
+            hits = (flags[0], fa_broken, *flags[1:])
+            self._broken = tuple(n for n, hit in zip(CONSTRAINTS, hits, strict=True) if hit)
+        return self._broken
 
     @property
     def violations(self) -> tuple[Violation, ...]:
         """The worst breach of each broken constraint: where, and by how much."""
         if self._violations is None:
-            v, peak, end, fa, T, dt, limits = self._pending
+            names = list(self.broken)
+            _, v, peak, end, fa, T, dt, limits = self._pending
             rows = _Rows(v, peak.tolist(), end.tolist(), fa)
-            self._violations = _violations(rows, T, dt, limits, list(self.broken))
+            self._violations = _violations(rows, T, dt, limits, names)
             self._pending = None
         return self._violations
 
@@ -361,24 +380,26 @@ class LaneChangeTrajectory:
         peak = v.max(axis=1)
         m = np.maximum(peak, end).tolist()
         neg_vx, ax_hi, ax_lo, ay_hi, ay_lo, jx_hi, jx_lo, jy_hi, jy_lo = m
-        fa_broken = False
-        fa = None
-        if max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2 > (limits.a_max + _TOL) ** 2:
-            # the bound max|x''|^2 + max|y''|^2 is not enough: compute f_a where it peaks
-            fa = np.hypot(v[1], v[3])
-            fa_broken = max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL
-        broken = (
+        # every constraint but f_a, from the extremes (in CONSTRAINTS order, f_a left out)
+        flags = (
             -ax_lo < limits.a_min - _TOL,
-            fa_broken,
             -neg_vx <= limits.min_speed,
             _over(max(ay_hi, ay_lo), limits.lat_acc_max),
             _over(max(jy_hi, jy_lo), limits.lat_jerk_max),
             _over(max(jx_hi, jx_lo), limits.lon_jerk_max),
         )
-        if not any(broken):
+        fa = None
+        if max(ax_hi, ax_lo) ** 2 + max(ay_hi, ay_lo) ** 2 > (limits.a_max + _TOL) ** 2:
+            if any(flags):
+                # already infeasible: whether f_a is broken too is worked out when asked
+                return ConstraintReport._deferred(flags, v, peak, end, None, T, dt, limits)
+            # the bound max|x''|^2 + max|y''|^2 is not enough: compute f_a where it peaks
+            fa = np.hypot(v[1], v[3])
+            if max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL:
+                return ConstraintReport._deferred(flags, v, peak, end, fa, T, dt, limits)
+        if not any(flags):
             return _ALL_MET
-        names = [name for name, hit in zip(CONSTRAINTS, broken, strict=True) if hit]
-        return ConstraintReport._deferred(names, v, peak, end, fa, T, dt, limits)
+        return ConstraintReport._deferred(flags, v, peak, end, fa, T, dt, limits)
 
     def __repr__(self) -> str:
         return f"LaneChangeTrajectory(lon={self.lon!r}, lat={self.lat!r}, duration={self.duration})"
