@@ -1,0 +1,26 @@
+"""The code stays lint-clean: ruff (configured in pyproject.toml) over the whole repository."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _ruff() -> list[str]:
+    exe = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
+    return [exe] if exe else [sys.executable, "-m", "ruff"]
+
+
+def test_ruff_check_passes():
+    p = subprocess.run([*_ruff(), "check", "."], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
+def test_ruff_format_is_applied():
+    p = subprocess.run([*_ruff(), "format", "--check", "."], cwd=ROOT, capture_output=True,
+                       text=True)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
