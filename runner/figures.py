@@ -359,7 +359,13 @@ def fig7(s: Setup):
     right.spines["right"].set_visible(True)
     right.set_ylim(0, 1.25 * float(k.vy.max()))
     lines = ax.get_lines()[:1] + right.get_lines()
-    ax.legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=7.5)
+    ax.legend(
+        lines,
+        [ln.get_label() for ln in lines],
+        loc="upper left",
+        bbox_to_anchor=(0.0, 0.8),
+        fontsize=7.5,
+    )
     ax.set_title(
         "Fig. 7 – Lateral displacement against time, 6th-order x(t), 5th-order y(t)\n"
         f"{s.scenario_text()}\ny(t) does not depend on $a_6$; {s.t_note()}"
