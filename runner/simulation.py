@@ -11,6 +11,7 @@ executed and the planned position for that same instant.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import tempfile
@@ -235,7 +236,7 @@ class _Loop:
         self.commanded: tuple[float, tuple[float, ...]] = (math.nan, ())  # (time, state) moved to
         self.commanded_by: Manoeuvre | None = None
         self.row_reason = ""
-        self.prev_y: list[float] = []
+        self.prev_y: collections.deque[float] = collections.deque(maxlen=3)  # last three y
         self.actor_rows: list[tuple[float, ...]] = []
         self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
 
@@ -397,7 +398,7 @@ class _Loop:
         lane = st.lane
         self.prev_y.append(st.y)
         if len(self.prev_y) >= 3:
-            y2, y1, y0 = self.prev_y[-3:]
+            y2, y1, y0 = self.prev_y
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
