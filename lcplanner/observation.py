@@ -171,8 +171,12 @@ class Plan:
 
     ``state.manoeuvre`` is the trajectory to follow now (``None``: drive by car-following in the
     current lane); ``reason`` says in words why this decision was taken (for the trace and for a
-    run's ``message``).
+    run's ``message``). ``emergency`` is True while the command of this step is emergency
+    braking: harder than ``a_min`` allows (down to ``a_emergency``), decided because nothing
+    within ``a_min`` avoids contact. Consecutive emergency steps are one episode (the summary's
+    ``emergency_brakes`` counts episodes from this flag, never from the text).
     """
 
     state: PlannerState
     reason: str = ""
+    emergency: bool = False

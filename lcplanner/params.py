@@ -71,6 +71,9 @@ class PlannerParams:
       Scalable Self-driving Cars", arXiv:1708.06374 (2017), Definition 1. The paper fixes the form,
       not the values; the defaults (0.5 s, 2 m/s^2 = the paper's a_max, 4 and 8 m/s^2) are of the
       order used in RSS evaluations, an assumption of this project, not a regulation.
+    - ``a_emergency``: -8 m/s^2, about the full braking of a passenger car on dry asphalt
+      (0.8 g; SUMO's own emergency deceleration of a passenger car is 9 m/s^2); used only where
+      no trajectory within ``a_min`` avoids contact, and named and counted when it is.
     - ``desire_headway``: a vehicle within a 3 s time headway counts as following (the Highway
       Capacity Manual's definition of a follower on two-lane highways); a slower B that close makes
       the ego want to overtake. ``speed_gain_min`` (1 m/s) keeps it from overtaking a B that is
@@ -98,6 +101,14 @@ class PlannerParams:
     )
     a_max: float = param(2.0, "[m/s^2] bound of f_a (paper)", lo=0.0, hi=10.0, lo_open=True)
     a_min: float = param(-3.0, "[m/s^2] bound of x'' (paper)", lo=-10.0, hi=0.0, hi_open=True)
+    a_emergency: float = param(
+        -8.0,
+        "[m/s^2] hardest braking the planner may command (< a_min), only when no trajectory "
+        "within a_min avoids contact",
+        lo=-20.0,
+        hi=0.0,
+        hi_open=True,
+    )
     comfort: bool = param(True, "check the comfort limits below", choices=(True, False))
     lat_acc_max: float = param(1.0, "[m/s^2] |y''| bound (UN R79)", lo=0.0, hi=10.0, lo_open=True)
     lat_jerk_max: float = param(5.0, "[m/s^3] |y'''| bound (UN R79)", lo=0.0, hi=50.0, lo_open=True)
@@ -178,6 +189,11 @@ class PlannerParams:
         if self.t_min > self.t_max:
             raise ValueError(
                 f"planner.t_min = {self.t_min!r}: must be <= planner.t_max = {self.t_max!r}"
+            )
+        if not self.a_emergency < self.a_min:
+            raise ValueError(
+                f"planner.a_emergency = {self.a_emergency!r}: must be < planner.a_min = "
+                f"{self.a_min!r}"
             )
 
     @property

@@ -30,6 +30,7 @@ speed, at its end against the end speeds (:func:`end_lead_gap`; the lag's end ga
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from .observation import EgoState, Observation, VehicleState
 from .params import PlannerParams
@@ -171,6 +172,46 @@ def end_lead_gap(v_end: float, v_lead: float, params: PlannerParams) -> tuple[fl
     return req, rule
 
 
+def braking_to_avoid(gap: float, v_rear: float, v_front: float, a_front: float = 0.0) -> float:
+    """[m/s^2] the constant deceleration (>= 0) a rear vehicle needs from now on to never touch
+    the vehicle ahead of it; ``inf`` when the bodies already touch (``gap <= 0``).
+
+    Kinematics: both vehicles move along one line; the rear one brakes at once at a constant
+    deceleration b until it stops (no reaction time, no jerk: the least any braking needs); the
+    front one keeps its acceleration ``a_front`` (a value > 0 is taken as 0, so a leader that
+    accelerates is not counted on), stopping at zero speed. With the closing speed
+    ``w = v_rear - v_front`` and the front's deceleration ``d = -a_front >= 0``, contact is avoided
+    iff both hold:
+
+    - at the instant the speeds match, if that comes while the front still moves, the gap
+      ``gap - w^2 / (2 (b - d))`` is >= 0, i.e. ``b >= d + w^2 / (2 gap)`` (w > 0);
+    - the rear stops behind the front's stopping point:
+      ``v_rear^2 / (2 b) <= gap + v_front^2 / (2 d)`` (only where d > 0).
+
+    Parameters
+    ----------
+    gap
+        [m] bumper to bumper.
+    v_rear, v_front
+        [m/s] speeds (>= 0).
+    a_front
+        [m/s^2] the front vehicle's acceleration (< 0: braking).
+    """
+    if gap <= 0.0:
+        return math.inf
+    w = v_rear - v_front
+    d = max(-a_front, 0.0)
+    need = 0.0
+    if w > 0.0:
+        b1 = d + w * w / (2.0 * gap)
+        # the speeds match at t = w / (b1 - d) = 2 gap / w; the front is still moving then?
+        if d == 0.0 or v_front - d * (2.0 * gap / w) >= 0.0:
+            need = b1
+    if d > 0.0:
+        need = max(need, v_rear * v_rear / (2.0 * (gap + v_front * v_front / (2.0 * d))))
+    return need
+
+
 def check_lane(observation: Observation, lane: int, params: PlannerParams) -> GapReport:
     """Gap acceptance of ``lane`` for a change into it now (lead and lag within sensing range).
 
@@ -193,6 +234,7 @@ __all__ = [
     "CLOSING_TOL",
     "GapCheck",
     "GapReport",
+    "braking_to_avoid",
     "check_lane",
     "end_lead_gap",
     "lag_check",

@@ -27,6 +27,73 @@ class CollisionEvent:
     overlap_m: float  # [m] penetration along the best separating axis (own check), or 0
     by_sumo: bool  # SUMO reported it
     by_geometry: bool  # the project's overlap check found it
+    kind: str = ""  # 'ego_front', 'ego_rear' or 'side' (see contact_kind)
+
+
+#: collision kinds of the summary's ``collision_kind`` (shared/CONTRACT.md)
+COLLISION_KINDS = ("ego_front", "ego_rear", "side")
+
+
+def _axis_gaps(ego: VehicleState, other: VehicleState) -> tuple[float, float, float]:
+    """Gaps [m] between the two bodies along the ego's own axes (< 0: the projections overlap)
+    and the other's centre ahead of the ego's centre along the ego's heading [m].
+
+    Both footprints are projected on the ego's longitudinal axis u and lateral axis n: the
+    ego's on [-L/2, L/2] and [-W/2, W/2], the other's from its four corners.
+    """
+    ch, sh = math.cos(ego.heading), math.sin(ego.heading)
+    ecx, ecy = ego.x - 0.5 * ego.length * ch, ego.y - 0.5 * ego.length * sh
+    oh = other.heading
+    oc, os_ = math.cos(oh), math.sin(oh)
+    ocx, ocy = other.x - 0.5 * other.length * oc, other.y - 0.5 * other.length * os_
+    dx, dy = ocx - ecx, ocy - ecy
+    du = dx * ch + dy * sh  # the other's centre in the ego's frame
+    dn = -dx * sh + dy * ch
+    rel = oh - ego.heading
+    cr, sr = abs(math.cos(rel)), abs(math.sin(rel))
+    hl, hw = 0.5 * other.length, 0.5 * other.width
+    half_u = hl * cr + hw * sr  # half extent of the other's projection on u
+    half_n = hl * sr + hw * cr
+    gap_u = abs(du) - half_u - 0.5 * ego.length
+    gap_n = abs(dn) - half_n - 0.5 * ego.width
+    return gap_u, gap_n, du
+
+
+def contact_kind(
+    ego: VehicleState,
+    other: VehicleState,
+    ego_before: VehicleState | None = None,
+    other_before: VehicleState | None = None,
+) -> str:
+    """Which parts of the two bodies touch at a first contact: ``'ego_front'`` (the ego's front
+    runs into the other), ``'ego_rear'`` (the other strikes the ego's rear) or ``'side'``.
+
+    Two rectangles touch once their projections overlap on both of the ego's axes; the contact
+    is through the faces of the axis whose projections came to overlap *last*. That axis is
+    found from the states one step ``before`` the contact (its gap then was positive and closed
+    latest, the gaps taken to close linearly over the step); without them, it is the axis of the
+    smaller overlap now. Along the ego's length axis the contact is the ego's front if the other
+    is ahead of it, else its rear; along the width axis it is a side contact.
+    """
+    gap_u, gap_n, du = _axis_gaps(ego, other)
+    if ego_before is not None and other_before is not None:
+        pu, pn, _ = _axis_gaps(ego_before, other_before)
+
+        def entered(before: float, now: float) -> float:
+            # fraction of the step at which this axis's projections began to overlap
+            if before < 0.0:
+                return -math.inf  # they overlapped already before the step
+            return before / max(before - now, 1e-12)
+
+        fu, fn = entered(pu, gap_u), entered(pn, gap_n)
+        # a tie (both overlapped before: rotated bodies the separating axes kept apart)
+        # falls back to the smaller penetration now
+        longitudinal = fu > fn if fu != fn else gap_u >= gap_n
+    else:
+        longitudinal = gap_u >= gap_n  # the smaller penetration is the face just crossed
+    if not longitudinal:
+        return "side"
+    return "ego_front" if du > 0.0 else "ego_rear"
 
 
 class SafetyMonitor:
@@ -42,6 +109,9 @@ class SafetyMonitor:
         self.min_gap = math.nan  # [m]
         self.min_ttc = math.nan  # [s]
         self.events: dict[str, CollisionEvent] = {}
+        # the previous step's states (for the kind of a first contact)
+        self._before_ego: VehicleState | None = None
+        self._before_list: tuple[VehicleState, ...] = ()
 
     @property
     def collided(self) -> bool:
@@ -52,6 +122,11 @@ class SafetyMonitor:
     def collision_count(self) -> int:
         """Number of vehicles the ego touched."""
         return len(self.events)
+
+    @property
+    def first(self) -> CollisionEvent | None:
+        """The earliest collision (``None`` if none)."""
+        return min(self.events.values(), key=lambda ev: ev.time, default=None)
 
     def describe(self) -> str:
         """One line about the first collision."""
@@ -77,6 +152,7 @@ class SafetyMonitor:
         sumo_collisions: Iterable[tuple[str, str]] = (),
     ) -> None:
         """Take one step's states (after the step) into account."""
+        neighbours = tuple(neighbours)
         ch, sh = math.cos(ego.heading), math.sin(ego.heading)
         hl, hw = 0.5 * ego.length, 0.5 * ego.width
         cx, cy = ego.x - hl * ch, ego.y - hl * sh
@@ -122,18 +198,35 @@ class SafetyMonitor:
                 np.array([n.width for n in near]),
             )  # fmt: skip
             for n, s in zip(near, np.atleast_1d(sep), strict=True):
-                if s < 0.0:
+                if s < 0.0 and n.id not in self.events:
+                    self._hit(time, n.id, -float(s), geometry=True, kind=self._kind(ego, n))
+                elif s < 0.0:
                     self._hit(time, n.id, -float(s), geometry=True)
         for a, b in sumo_collisions:
             if self.ego_id in (a, b):
-                self._hit(time, b if a == self.ego_id else a, 0.0, sumo=True)
+                other = b if a == self.ego_id else a
+                # SUMO's collisions are within one lane: the collider is the follower
+                kind = "ego_front" if a == self.ego_id else "ego_rear"
+                self._hit(time, other, 0.0, sumo=True, kind=kind)
+        self._before_ego, self._before_list = ego, neighbours
+
+    def _kind(self, ego: VehicleState, other: VehicleState) -> str:
+        before = next((n for n in self._before_list if n.id == other.id), None)
+        return contact_kind(ego, other, self._before_ego, before)
 
     def _hit(
-        self, time: float, other: str, depth: float, *, geometry: bool = False, sumo: bool = False
+        self,
+        time: float,
+        other: str,
+        depth: float,
+        *,
+        geometry: bool = False,
+        sumo: bool = False,
+        kind: str = "",
     ) -> None:
         old = self.events.get(other)
         if old is None:
-            self.events[other] = CollisionEvent(time, other, depth, sumo, geometry)
+            self.events[other] = CollisionEvent(time, other, depth, sumo, geometry, kind)
         else:
             self.events[other] = dataclasses.replace(
                 old, by_sumo=old.by_sumo or sumo, by_geometry=old.by_geometry or geometry,

@@ -34,6 +34,7 @@ from lcplanner.observation import (
     VehicleState,
 )
 from lcplanner.params import PlannerParams
+from lcplanner.safety import braking_to_avoid
 from sumo_net import NET_FILE
 
 from .config import Scenario
@@ -239,6 +240,9 @@ class _Loop:
         self.prev_y: collections.deque[float] = collections.deque(maxlen=3)  # last three y
         self.actor_rows: list[tuple[float, ...]] = []
         self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
+        self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
+        self.emergency_now = False
+        self.start_unavoidable = False
 
     # -- set-up -----------------------------------------------------------------------------
     def warm_up(self, warm: float) -> None:
@@ -289,6 +293,7 @@ class _Loop:
         self.t_start = self.now = sim.time
         self.ego_now = sim.state(EGO_ID)
         self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.start_unavoidable = start_unavoidable(self.ego_now, self.neighbours, self.params)
 
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
@@ -346,6 +351,9 @@ class _Loop:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason
+        if plan.emergency and not self.emergency_now:
+            self.emergency_brakes += 1
+        self.emergency_now = plan.emergency
         # the trace shows the reason where the decision changes the phase
         self.row_reason = plan.reason if new.phase is not self.state.phase else ""
         self.state = new
@@ -430,6 +438,7 @@ class _Loop:
         lon_jerk = np.abs(np.diff(lon_acc)) / dt if lon_acc.size > 1 else np.zeros(1)
         lat_jerk = np.abs(np.diff(lat_acc[2:])) / dt if lat_acc.size > 3 else np.zeros(1)
         m = self.first_change
+        first = self.monitor.first
         status, message = self._status()
         p = self.params
         if m is not None:
@@ -460,6 +469,10 @@ class _Loop:
             "min_ttc_s": self.monitor.min_ttc,
             "ssm_min_ttc_s": self.ssm_min_ttc(),
             "collisions": self.monitor.collision_count,
+            "emergency_brakes": self.emergency_brakes,
+            "collision_with": first.other if first is not None else "",
+            "collision_kind": first.kind if first is not None else "",
+            "start_unavoidable": self.start_unavoidable,
             "fallback": self.fallbacks[0] if self.fallbacks else "",
             "aborts": self.state.aborts,
             "time_to_pass_s": self.passed_at,
@@ -482,6 +495,27 @@ class _Loop:
         """SUMO's SSM device's smallest TTC of the ego (same-lane conflicts only), or NaN."""
         ttc = self.sim.ssm_min_ttc(EGO_ID)
         return ttc if math.isfinite(ttc) else math.nan
+
+
+def start_unavoidable(
+    ego: VehicleState, neighbours: tuple[VehicleState, ...], params: PlannerParams
+) -> bool:
+    """Whether at t = 0 avoiding a vehicle ahead in the ego's lane needs harder braking than
+    ``params.a_emergency`` (the summary's ``start_unavoidable``).
+
+    For each vehicle ahead whose body overlaps the ego's lane, the braking needed is
+    :func:`lcplanner.safety.braking_to_avoid` of the bumper-to-bumper gap and the two speeds,
+    the vehicle ahead keeping its speed (B is held at its scripted speed; the target-lane pair's
+    scripted accelerations begin only with the ego's first lane change): the ego braking at once
+    at a constant deceleration, without reaction time or jerk limit, the least braking that can
+    avoid it. A lane change might still avoid it.
+    """
+    need = 0.0
+    for v in neighbours:
+        if v.lane == ego.lane and v.x - v.length >= ego.x:
+            gap = v.x - v.length - ego.x
+            need = max(need, braking_to_avoid(gap, ego.speed, v.speed))
+    return need > -params.a_emergency
 
 
 def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:

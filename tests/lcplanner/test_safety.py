@@ -95,3 +95,49 @@ def test_empty_lane_and_far_vehicles_are_accepted():
     rep = check_lane(Observation(0.0, e, (far,), ROAD), 1, P)
     assert rep.ok
     assert rep.lead.vehicle == "" and rep.lag.vehicle == ""
+
+
+# --- braking needed to avoid a vehicle ahead --------------------------------------------------
+
+
+def _min_gap_braking(gap, v_rear, v_front, a_front, b, dt=1e-3, horizon=60.0):
+    """Smallest gap over time when the rear brakes at b from now (both stop at zero speed)."""
+    import numpy as np
+
+    t = np.arange(0.0, horizon, dt)
+    tr = np.minimum(t, v_rear / b) if b > 0 else t
+    xr = v_rear * tr - 0.5 * b * tr * tr
+    d = max(-a_front, 0.0)
+    tf = np.minimum(t, v_front / d) if d > 0 else t
+    xf = gap + v_front * tf - 0.5 * d * tf * tf
+    return float((xf - xr).min())
+
+
+@pytest.mark.parametrize(
+    "gap, v_rear, v_front, a_front",
+    [
+        (40.0, 30.0, 0.0, 0.0),  # a standing obstacle: v^2 / (2 gap)
+        (40.0, 30.0, 20.0, 0.0),  # a slower leader at constant speed
+        (10.0, 20.0, 20.0, -6.0),  # equal speeds, the leader brakes hard until it stops
+        (30.0, 30.0, 25.0, -2.0),  # the speeds match while the leader still moves
+        (25.0, 30.0, 8.0, -4.0),  # the leader stops before the speeds match
+    ],
+)
+def test_braking_to_avoid_is_just_enough(gap, v_rear, v_front, a_front):
+    from lcplanner.safety import braking_to_avoid
+
+    b = braking_to_avoid(gap, v_rear, v_front, a_front)
+    assert b > 0.0
+    # braking at b keeps the bodies apart (to the sampling step), 3 % less does not
+    assert _min_gap_braking(gap, v_rear, v_front, a_front, b) >= -0.01
+    assert _min_gap_braking(gap, v_rear, v_front, a_front, 0.97 * b) < 0.0
+
+
+def test_braking_to_avoid_closed_forms():
+    from lcplanner.safety import braking_to_avoid
+
+    assert braking_to_avoid(40.0, 30.0, 0.0) == pytest.approx(30.0**2 / 80.0)
+    assert braking_to_avoid(40.0, 30.0, 20.0) == pytest.approx(10.0**2 / 80.0)
+    assert braking_to_avoid(40.0, 20.0, 30.0) == 0.0  # opening: nothing to do
+    assert braking_to_avoid(40.0, 20.0, 30.0, a_front=1.5) == 0.0  # acceleration not counted on
+    assert braking_to_avoid(0.0, 20.0, 30.0) == float("inf")  # already touching

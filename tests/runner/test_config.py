@@ -214,6 +214,15 @@ def test_cross_field_rule_of_planner_params_is_a_config_error(tmp_path):
     assert "planner.t_max" in message
 
 
+def test_a_emergency_must_brake_harder_than_a_min():
+    assert load_scenario(None).planner.a_emergency == -8.0
+    message = error_of(None, ("planner.a_emergency=-2.5",))
+    assert message == "--set: planner.a_emergency = -2.5: must be < planner.a_min = -3.0"
+    message = error_of(None, ("planner.a_emergency=1",))
+    assert message.startswith("--set: planner.a_emergency = 1: must be a number in [-20, 0)")
+    assert load_scenario(None, ["planner.a_min=-2", "planner.a_emergency=-2.5"])
+
+
 # --- unknown names --------------------------------------------------------------------------------
 
 

@@ -6,6 +6,7 @@ own simulation (libsumo allows one at a time).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -182,3 +183,45 @@ def test_ego_state_is_read_after_the_move_is_applied(sim, tmp_path):
     sim.step()
     st = sim.state(EGO_ID)
     assert (st.x, st.y, st.heading) == pytest.approx((101.5, -1.5, 0.1))
+
+
+def test_emergency_brakes_counts_episodes_of_the_plans_flag():
+    # the real planner, its plans flagged as emergency braking in two separate intervals: the
+    # summary counts two episodes, from the flag alone (the reasons are untouched)
+    from lcplanner.behaviour import plan as real_plan
+
+    def flagged(obs, state, params):
+        p = real_plan(obs, state, params)
+        t = obs.time - flagged.t0 if hasattr(flagged, "t0") else 0.0
+        if not hasattr(flagged, "t0"):
+            flagged.t0 = obs.time
+        return dataclasses.replace(p, emergency=0.5 <= t < 1.0 or 2.0 <= t < 2.2)
+
+    r = run_scenario(scenario("traffic.flow=0", "scenario.duration=3"), planner=flagged)
+    assert r.summary["emergency_brakes"] == 2
+    assert r.summary["collision_with"] == "" and r.summary["collision_kind"] == ""
+
+
+def test_start_unavoidable_from_the_initial_gap_and_speeds():
+    # B 30 m ahead at 5 m/s, the ego at 30 m/s: braking needs 25^2 / 60 = 10.4 m/s^2 > 8
+    hard = scenario("traffic.flow=0", "scenario.duration=1", "lead.gap=30", "lead.speed=5",
+                    "ego.speed=30")  # fmt: skip
+    assert run_scenario(hard, planner=keep_lane).summary["start_unavoidable"] is True
+    # with a_emergency = -11 it is avoidable; so is the default scenario
+    soft = hard.with_values({"planner.a_emergency": -11.0})
+    assert run_scenario(soft, planner=keep_lane).summary["start_unavoidable"] is False
+    assert run_scenario(scenario("scenario.duration=1")).summary["start_unavoidable"] is False
+
+
+def test_blind_change_into_a_lag_alongside_is_attributed_as_a_side_contact():
+    sc = scenario(
+        "traffic.flow=0", "target.lag_gap=1.0", "target.lag_speed=31.0", "ego.speed=28.0",
+        "scenario.duration=10",
+    )  # fmt: skip
+    s = run_scenario(sc, planner=change_now(3.0)).summary
+    assert (s["status"], s["collision_with"], s["collision_kind"]) == (
+        "collision",
+        "target_lag",
+        "side",
+    )
+    assert s["start_unavoidable"] is False

@@ -1,0 +1,68 @@
+"""Collision attribution from the geometry of the first contact (no SUMO needed)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from lcplanner.observation import VehicleState
+from runner.safety_monitor import SafetyMonitor, contact_kind
+
+
+def car(id, x, y, v=30.0, heading=0.0):
+    return VehicleState(id, x, y, v, 0.0, 5.0, 1.8, 0, heading)
+
+
+def first_kind(ego_path, other_path, other_id="o"):
+    """Run the monitor over matched (x, y, heading) paths; the kind of the first contact."""
+    mon = SafetyMonitor("ego")
+    for k, (e, o) in enumerate(zip(ego_path, other_path, strict=True)):
+        mon.update(
+            0.05 * k, car("ego", *e[:2], heading=e[2]), [car(other_id, *o[:2], heading=o[2])]
+        )
+        if mon.collided:
+            return mon.first
+    raise AssertionError("no contact")
+
+
+def test_rear_end_into_a_car_ahead_is_ego_front():
+    # the ego closes at 5 m/s on a car 1 m ahead in its lane, slightly offset laterally
+    ego = [(100.0 + 1.5 * k, -1.8, 0.0) for k in range(20)]
+    other = [(106.0 + 1.25 * k, -1.5, 0.0) for k in range(20)]
+    ev = first_kind(ego, other)
+    assert ev.kind == "ego_front" and ev.other == "o"
+
+
+def test_struck_from_behind_is_ego_rear():
+    ego = [(100.0 + 1.5 * k, -1.8, 0.0) for k in range(20)]
+    other = [(94.5 + 1.75 * k, -2.0, 0.0) for k in range(20)]
+    assert first_kind(ego, other).kind == "ego_rear"
+
+
+def test_sideswipe_while_changing_lane_is_side():
+    # the ego moves left into a car beside it (the other's centre 1 m ahead of the ego's)
+    h = math.atan2(0.5, 30.0)
+    ego = [(100.0 + 1.5 * k, -1.8 + 0.1 * k, h) for k in range(30)]
+    other = [(101.0 + 1.5 * k, 1.8, 0.0) for k in range(30)]
+    assert first_kind(ego, other).kind == "side"
+
+
+def test_corner_contact_is_named_by_the_face_crossed_last():
+    # the ego's front-left corner meets the other's rear-right corner; its lateral overlap came
+    # first (while 2 m behind), the longitudinal one last: the ego's front ran into it
+    ego_before, ego_now = car("ego", 100.0, 0.0), car("ego", 101.0, 0.0)
+    other_before, other_now = car("o", 105.5, 1.7), car("o", 105.95, 1.7)
+    assert contact_kind(ego_now, other_now, ego_before, other_before) == "ego_front"
+    # the reverse: longitudinal overlap first, then the ego moved sideways into it
+    ego_before, ego_now = car("ego", 100.0, 0.0), car("ego", 100.0, 0.3)
+    other_before, other_now = car("o", 103.0, 2.0), car("o", 103.0, 2.0)
+    assert contact_kind(ego_now, other_now, ego_before, other_before) == "side"
+
+
+@pytest.mark.parametrize("collider, kind", [("ego", "ego_front"), ("o", "ego_rear")])
+def test_sumo_report_alone_names_the_kind_from_collider_and_victim(collider, kind):
+    mon = SafetyMonitor("ego")
+    victim = "o" if collider == "ego" else "ego"
+    mon.update(0.0, car("ego", 100.0, -1.8), [car("o", 150.0, -1.8)], [(collider, victim)])
+    assert mon.first.kind == kind and mon.first.other == "o"
