@@ -25,7 +25,7 @@ def lane_change_duration(Dr: float, Ds: float, vi: float, vt: float, vB: float) 
     vi, vt
         [m/s] initial and target speed of the ego.
     vB
-        [m/s] speed of B, held constant.
+        [m/s] speed of B, held constant; 0 (a stopped B) is allowed.
 
     Raises
     ------
@@ -33,11 +33,14 @@ def lane_change_duration(Dr: float, Ds: float, vi: float, vt: float, vB: float) 
         If ``Dr <= Ds`` (already too close: no positive duration) or ``vt + vi <= 2 vB`` (the ego
         never closes on B, so the formula has no positive finite answer).
     ValueError
-        If an input is not finite, a speed is outside (0, 100] m/s, or ``Ds < 0``.
+        If an input is not finite, vi or vt is outside (0, 100] m/s, vB outside [0, 100] m/s,
+        or ``Ds < 0``.
     """
-    for name, v in (("vi", vi), ("vt", vt), ("vB", vB)):
+    for name, v in (("vi", vi), ("vt", vt)):
         if not (np.isfinite(v) and 0 < v <= 100):
             raise ValueError(f"{name} = {v!r}: must be a speed in (0, 100] m/s")
+    if not (np.isfinite(vB) and 0 <= vB <= 100):
+        raise ValueError(f"vB = {vB!r}: must be a speed in [0, 100] m/s")
     if not (np.isfinite(Dr) and np.isfinite(Ds)):
         raise ValueError(f"Dr = {Dr!r}, Ds = {Ds!r}: must be finite distances in m")
     if Ds < 0:

@@ -86,13 +86,26 @@ def test_infeasible_maneuver_is_a_value_error():
     assert issubclass(InfeasibleManeuver, ValueError)
 
 
-@pytest.mark.parametrize("v", [0.0, -1.0, 100.5, math.nan, math.inf])
-@pytest.mark.parametrize("which", ["vi", "vt", "vB"])
+_BAD = [0.0, -1.0, 100.5, math.nan, math.inf]
+
+
+@pytest.mark.parametrize(
+    ("which", "v"),
+    [("vi", v) for v in _BAD] + [("vt", v) for v in _BAD] + [("vB", v) for v in _BAD[1:]],
+)
 def test_eq9_refuses_bad_speeds_with_a_plain_value_error(which, v):
     kw = {"vi": 27.778, "vt": 36.111, "vB": 30.558, which: v}
-    with pytest.raises(ValueError, match=rf"^{which} = .*: must be a speed in \(0, 100\] m/s") as e:
+    lo = r"\[" if which == "vB" else r"\("  # vB = 0, a stopped B, is valid
+    match = rf"^{which} = .*: must be a speed in {lo}0, 100\] m/s"
+    with pytest.raises(ValueError, match=match) as e:
         lane_change_duration(40.0, 3.0, **kw)
     assert not isinstance(e.value, InfeasibleManeuver)  # bad input, not an impossible manoeuvre
+
+
+def test_eq9_with_a_stopped_b():
+    """A stopped B (lead.speed = 0 is a valid scenario) is closed on at the mean speed."""
+    T = lane_change_duration(40.0, 3.0, 20.0, 30.0, 0.0)
+    assert T == pytest.approx(2 * 37.0 / 50.0)
 
 
 @pytest.mark.parametrize(
