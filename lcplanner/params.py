@@ -79,7 +79,7 @@ class PlannerParams:
       ``clearance_buffer``, ``abort_t_min``: engineering choices of this project, each explained
       in its field; none comes from the paper, which checks one trajectory of a fixed scenario.
     - ``a6_span``, ``cost_w_acc``, ``cost_w_time`` (``mode = "optimal"``): the paper's future work
-      (optimising a6 and T) made concrete; see :mod:`lcplanner.behaviour` for the cost.
+      (optimising a6 and T) made concrete; see docs/planner.md for the cost.
     """
 
     lon_order: int = param(6, "order of x(t): 4, 5 or 6", choices=(4, 5, 6))

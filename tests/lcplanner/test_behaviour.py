@@ -206,7 +206,7 @@ def test_paper_a6_is_kept_where_it_is_feasible():
 
 
 def test_optimal_mode_minimises_the_stated_cost_subject_to_the_limits():
-    from lcplanner.behaviour import _cost
+    from lcplanner.candidates import _cost
 
     params = dataclasses.replace(P, mode="optimal")
     b = car("B", 45.0, 0, 25.0)
@@ -458,7 +458,7 @@ def test_recheck_fast_path_only_skips_plans_the_exact_check_finds_clear():
     # the per-step re-check first rules neighbours out along the road with plain floats; it may
     # only answer "nobody near" where the exact check (areas, separating axes) finds the whole
     # rest of the plan clear
-    from lcplanner import behaviour as bh
+    from lcplanner import clearance as cl
 
     state, _, _ = _started_change()
     man = state.manoeuvre
@@ -473,11 +473,11 @@ def test_recheck_fast_path_only_skips_plans_the_exact_check_finds_clear():
             for i in range(int(rng.integers(1, 4)))
         ]  # fmt: skip
         obs = obs_at(t, e, cars)
-        prof = bh._profile(man, P.check_dt)
-        if bh._nobody_near(obs, man, prof, P):
+        prof = cl.profile(man, P.check_dt)
+        if cl.nobody_near(obs, man, prof, P):
             fast += 1
-            traffic = bh._Traffic.of(obs, P)
-            clear, _, _ = bh._remaining_clearance(obs, man, prof, traffic, P)
+            traffic = cl.Traffic.of(obs, P)
+            clear, _, _ = cl.remaining_clearance(obs, man, prof, traffic, P)
             assert clear > 1.0, (t, cars)
     assert fast > 50  # the fast path is taken often enough to matter
 

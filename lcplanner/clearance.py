@@ -1,0 +1,317 @@
+"""Clearance of ego paths from the neighbours' safety-critical areas (docs/planner.md, rules 5, 6).
+
+The neighbours within sensing range as arrays and their predicted motion (:class:`Traffic`), the
+sampled ego paths of candidates (:class:`EgoPath`), the signed separations of the ego's body from
+the neighbours' grown rectangles (:func:`min_clearance`) and from their bodies
+(:func:`first_contact`), and the per-step re-check of a manoeuvre being driven (:func:`profile`,
+:func:`nobody_near`, :func:`remaining_clearance`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import sat_separation
+from .observation import EgoState, Manoeuvre, Observation
+from .params import PlannerParams
+
+FloatArray = NDArray[np.float64]
+
+
+EPS = 1e-9  # [s] and [m]: tolerance of time and position comparisons
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Traffic:
+    """The neighbours within sensing range as arrays (one entry per vehicle)."""
+
+    ids: tuple[str, ...]
+    x: FloatArray  # [m] front bumper
+    y: FloatArray
+    v: FloatArray
+    a: FloatArray
+    length: FloatArray
+    width: FloatArray
+    heading: FloatArray
+    lane: NDArray[np.int_]
+
+    @staticmethod
+    def of(obs: Observation, params: PlannerParams) -> Traffic:
+        ex = obs.ego.x
+        seen = [v for v in obs.neighbours if abs(v.x - ex) <= params.sensing_range]
+        cols = (
+            list(
+                zip(
+                    *((v.x, v.y, v.speed, v.acc, v.length, v.width, v.heading) for v in seen),
+                    strict=True,
+                )
+            )
+            or [()] * 7
+        )
+        arr = [np.asarray(c, dtype=float) for c in cols]
+        return Traffic(
+            tuple(v.id for v in seen), *arr, np.asarray([v.lane for v in seen], dtype=int)
+        )
+
+    def predict(self, tau: FloatArray, mode: str) -> tuple[FloatArray, FloatArray]:
+        """Front x and speed ``(n, m)`` at times ``tau`` from now."""
+        v = self.v[:, None]
+        t = tau[None, :]
+        if mode == "cv":
+            return self.x[:, None] + v * t, np.broadcast_to(v, (v.shape[0], t.shape[1]))
+        a = self.a[:, None]
+        # stop at zero speed when braking
+        t_stop = np.where(a < 0, v / np.maximum(-a, EPS), np.inf)
+        te = np.minimum(t, t_stop)
+        return self.x[:, None] + v * te + 0.5 * a * te * te, np.maximum(v + a * te, 0.0)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class EgoPath:
+    """Ego kinematics of k candidates at m times ``tau`` from now (world frame)."""
+
+    tau: FloatArray  # (m,)
+    x: FloatArray  # (k, m) front bumper
+    y: FloatArray
+    vx: FloatArray
+    vy: FloatArray
+    valid: NDArray[np.bool_]  # (k, m) inside the candidate's duration
+
+
+def min_clearance(
+    path: EgoPath, traffic: Traffic, ego: EgoState, dest_lane: int, params: PlannerParams
+) -> tuple[FloatArray, NDArray[np.int_], NDArray[np.int_]]:
+    """Smallest signed separation [m] of each candidate from every safety-critical area.
+
+    Parameters
+    ----------
+    path
+        The k candidates' sampled paths.
+    traffic
+        The neighbours and their prediction.
+    ego
+        The ego now (its body's length and width, its rear).
+    dest_lane
+        The lane the candidates drive to: a vehicle behind the ego in any other lane gets no
+        front growth.
+    params
+        Safety distance, time gap, lateral margin and prediction mode.
+
+    Returns
+    -------
+    tuple
+        ``(k,)`` minimum separations (inf when nothing is near) and the neighbour and time
+        indices where each is reached.
+    """
+    k, m = path.x.shape
+    out = _separations(path, traffic, ego, dest_lane, params, bare=False)
+    if out is None:
+        return np.full(k, np.inf), np.zeros(k, int), np.zeros(k, int)
+    sep, idx = out
+    flat = sep.reshape(k, -1)
+    arg = flat.argmin(axis=1)
+    best = flat[np.arange(k), arg]
+    return best, idx[arg // m], arg % m
+
+
+def first_contact(
+    path: EgoPath, traffic: Traffic, ego: EgoState, dest_lane: int, params: PlannerParams
+) -> FloatArray:
+    """[s] for each candidate, the first time its body touches a neighbour's body (inf: never).
+
+    Parameters as for :func:`min_clearance`; the bodies are not grown.
+    """
+    k, m = path.x.shape
+    out = _separations(path, traffic, ego, dest_lane, params, bare=True)
+    if out is None:
+        return np.full(k, np.inf)
+    hit = out[0].min(axis=1) <= 0.0  # (k, m)
+    return np.where(hit.any(axis=1), path.tau[hit.argmax(axis=1)], np.inf)
+
+
+def danger(
+    path: EgoPath, traffic: Traffic, ego: EgoState, dest_lane: int, params: PlannerParams
+) -> tuple[FloatArray, FloatArray]:
+    """Ranking keys of candidates in a conflict: (first body contact time, area clearance).
+
+    A later body contact (inf: none predicted) is better; between equals, the larger clearance.
+    Parameters as for :func:`min_clearance`; returns two ``(k,)`` arrays, [s] and [m].
+    """
+    sep, _, _ = min_clearance(path, traffic, ego, dest_lane, params)
+    return first_contact(path, traffic, ego, dest_lane, params), sep
+
+
+def _separations(
+    path: EgoPath,
+    traffic: Traffic,
+    ego: EgoState,
+    dest_lane: int,
+    params: PlannerParams,
+    bare: bool,
+) -> tuple[FloatArray, NDArray[np.int_]] | None:
+    """Signed separations ``(k, n', m)`` from the areas (or, ``bare``, the bodies) of the
+    neighbours that can come near, with their indices; ``None`` when none can."""
+    k, m = path.x.shape
+    n = len(traffic.ids)
+    if n == 0:
+        return None
+    xf, vn = traffic.predict(path.tau, params.prediction)  # (n, m)
+    ds, tg = (0.0, 0.0) if bare else (params.safety_distance, params.min_time_gap)
+    # prune neighbours whose grown area cannot reach the ego's longitudinal envelope
+    ve_hi = np.where(path.valid, path.vx, -np.inf).max(axis=0)
+    ve_lo = np.where(path.valid, path.vx, np.inf).min(axis=0)
+    ex_hi = np.where(path.valid, path.x, -np.inf).max(axis=0)
+    ex_lo = np.where(path.valid, path.x, np.inf).min(axis=0) - ego.length
+    rear_hi = ds + tg * np.maximum(ve_hi[None, :] - vn, 0.0)
+    front_hi = ds + tg * np.maximum(vn - ve_lo[None, :], 0.0)
+    n_rear = xf - traffic.length[:, None] - rear_hi
+    n_front = xf + front_hi
+    near = ((n_rear <= ex_hi[None, :] + 1.0) & (n_front >= ex_lo[None, :] - 1.0)).any(axis=1)
+    idx = np.flatnonzero(near)
+    if idx.size == 0:
+        return None
+    xf, vn = xf[idx], vn[idx]  # (n', m)
+    ln = traffic.length[idx][:, None]
+    wn = traffic.width[idx][:, None]
+    hn = traffic.heading[idx][:, None]
+    # a vehicle behind the ego in a lane the ego is leaving: no front growth
+    exempt = ((traffic.lane[idx] != dest_lane) & (traffic.x[idx] <= ego.rear))[:, None]
+    ve = path.vx[:, None, :]  # (k, 1, m)
+    m_rear = ds + tg * np.maximum(ve - vn, 0.0)  # (k, n', m)
+    m_front = np.where(exempt, 0.0, ds + tg * np.maximum(vn - ve, 0.0))
+    cos_n, sin_n = np.cos(hn), np.sin(hn)
+    # centre of the grown rectangle: body centre shifted by half the difference of the growths
+    shift = 0.5 * (m_front - m_rear) - 0.5 * ln
+    ncx = xf + shift * cos_n
+    ncy = traffic.y[idx][:, None] + shift * sin_n
+    nlen = ln + m_rear + m_front
+    nwid = wn + (0.0 if bare else 2 * params.lateral_margin)
+    he = np.arctan2(path.vy, path.vx)  # (k, m)
+    half = 0.5 * ego.length
+    ecx = path.x - half * np.cos(he)
+    ecy = path.y - half * np.sin(he)
+    sep = sat_separation(
+        np.stack((ecx, ecy), axis=-1)[:, None],
+        he[:, None],
+        ego.length,
+        ego.width,
+        np.stack(np.broadcast_arrays(ncx, ncy), axis=-1),
+        hn,
+        nlen,
+        nwid,
+    )  # (k, n', m)
+    return np.where(path.valid[:, None, :], sep, np.inf), idx
+
+
+def clear_text(sep: float) -> str:
+    """``sep`` [m], a minimum clearance, for a reason: ``"nobody near"`` when it is inf."""
+    return "nobody near" if math.isinf(sep) else f"min clearance {sep:.1f} m"
+
+
+def reach_text(traffic: Traffic, i: int, t: float) -> str:
+    """Which neighbour's (index ``i`` in ``traffic``) area is reached ``t`` [s] from now."""
+    return f"{traffic.ids[i]!r}'s safety area reached at +{t:.1f} s"
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Profile:
+    """A manoeuvre sampled once at ``t0 + k check_dt`` and at its end (SUMO times)."""
+
+    t: FloatArray
+    x: FloatArray
+    y: FloatArray
+    vx: FloatArray
+    vy: FloatArray
+    vx_max: FloatArray  # [m/s] max of vx over samples k.. (suffix maximum)
+    vx_min: FloatArray
+
+
+def profile(man: Manoeuvre, dt: float) -> Profile:
+    """The manoeuvre sampled every ``dt`` [s]: computed once and kept with the manoeuvre (it is
+    fixed once made, and its re-check runs every step of its life).
+
+    Returns
+    -------
+    Profile
+        Samples at ``t0 + k dt`` and at ``t_end`` (simulation times).
+    """
+    prof = man.memo.get(("profile", dt))
+    if prof is not None:
+        return prof
+    t = np.append(man.t0 + np.arange(0.0, man.trajectory.duration, dt), man.t_end)
+    s = man.at(t)
+    prof = Profile(
+        t,
+        s.x,
+        s.y,
+        s.vx,
+        s.vy,
+        np.maximum.accumulate(s.vx[::-1])[::-1],
+        np.minimum.accumulate(s.vx[::-1])[::-1],
+    )
+    man.memo[("profile", dt)] = prof
+    return prof
+
+
+def nobody_near(obs: Observation, man: Manoeuvre, prof: Profile, params: PlannerParams) -> bool:
+    """True when no neighbour's safety-critical area can come within 1 m of the ego's body
+    along the road during the rest of ``man`` (plain floats; constant-speed prediction only).
+
+    Conservative: the ego's x is bounded by its extreme speeds over the rest, each neighbour's
+    growth by the largest speed difference. Anything it cannot rule out goes to the exact check.
+    """
+    if params.prediction != "cv":
+        return False
+    ego = obs.ego
+    rem = man.t_end - obs.time
+    k = min(int(np.searchsorted(prof.t, obs.time, side="right")), prof.t.size - 1)
+    v_hi = max(ego.speed, float(prof.vx_max[k]))
+    v_lo = min(ego.speed, float(prof.vx_min[k]))
+    ds, tg, rng = params.safety_distance, params.min_time_gap, params.sensing_range
+    front, rear = ego.x, ego.rear
+    for v in obs.neighbours:
+        if abs(v.x - front) > rng:
+            continue
+        if v.rear >= front:  # ahead: the gap shrinks at most at v_hi - v
+            gap = v.rear - front + min(0.0, (v.speed - v_hi) * rem)
+            grow = ds + tg * max(v_hi - v.speed, 0.0)
+        elif v.x <= rear:  # behind: it closes at most at v - v_lo
+            gap = rear - v.x + min(0.0, (v_lo - v.speed) * rem)
+            grow = ds + tg * max(v.speed - v_lo, 0.0)
+        else:
+            return False
+        if gap <= grow + 1.0:
+            return False
+    return True
+
+
+def remaining_clearance(
+    obs: Observation, man: Manoeuvre, prof: Profile, traffic: Traffic, params: PlannerParams
+) -> tuple[float, str, EgoPath]:
+    """Minimum clearance of the rest of ``man`` from now, who limits it, and the sampled path.
+
+    Returns
+    -------
+    tuple
+        ``(clearance [m], who limits it, path)``; the path is the ego now, then the manoeuvre's
+        own samples (``prof``) after now.
+    """
+    ego = obs.ego
+    k = int(np.searchsorted(prof.t, obs.time + 1e-9, side="right"))
+    tau = np.concatenate(([0.0], prof.t[k:] - obs.time))
+    path = EgoPath(
+        tau,
+        np.concatenate(([ego.x], prof.x[k:]))[None],
+        np.concatenate(([ego.y], prof.y[k:]))[None],
+        np.concatenate(([ego.speed], prof.vx[k:]))[None],
+        np.concatenate(([ego.lat_speed], prof.vy[k:]))[None],
+        np.ones((1, tau.size), bool),
+    )
+    sep, who, when = min_clearance(path, traffic, obs.ego, man.to_lane, params)
+    if not np.isfinite(sep[0]):
+        return math.inf, "nobody near", path
+    return float(sep[0]), reach_text(traffic, int(who[0]), float(tau[when[0]])), path
