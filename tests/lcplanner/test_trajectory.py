@@ -101,8 +101,9 @@ def test_beyond_T_the_motion_continues_straight_at_the_final_speed():
     np.testing.assert_allclose(after.x, end.x + 33.0 * np.array([1.5, 4.0]), rtol=1e-12)
     np.testing.assert_allclose(after.y, 3.6, rtol=1e-12)
     np.testing.assert_allclose(after.vx, 33.0, rtol=1e-12)
+    # y'(T) = 0 holds to rounding (about 4e-15 m/s with numpy 2.4), not to the last bit
     for f in (after.vy, after.ax, after.ay, after.jx, after.jy):
-        assert not f.any()
+        np.testing.assert_allclose(f, 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("t", [-0.1, math.nan, [[1.0]]])
