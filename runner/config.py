@@ -106,6 +106,13 @@ class LeadSection:
 
     speed: float = param(30.558, "[m/s] v_B", **_HELD_SPEED)
     gap: float = param(40.0, "[m] D_r, bumper to bumper at the start", **_GAP)
+    accel: float = param(
+        0.0,
+        "[m/s^2] B's acceleration from the ego's first lane change on (< 0: brakes), like the "
+        "target-lane pair's",
+        lo=-10.0,
+        hi=5.0,
+    )
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -243,6 +243,7 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
 
     # -- set-up -----------------------------------------------------------------------------
     def warm_up(self, warm: float) -> None:
@@ -378,18 +379,23 @@ class _Loop:
                 self.controlled = False
 
     def _script_target_actors(self, t_next: float) -> None:
-        """Scripted accelerations of the target-lane pair from the ego's first change on."""
+        """Scripted accelerations of B and the target-lane pair from the ego's first change on."""
         if self.lag_start is None:
             return
         tgt = self.sc.target
         for vid, v0, acc in (
             (TARGET_LAG_ID, tgt.lag_speed, tgt.lag_accel),
             (TARGET_LEAD_ID, tgt.lead_speed, tgt.lead_accel),
+            (LEAD_ID, self.sc.lead.speed, self.sc.lead.accel),
         ):
             if v0 is None or acc == 0.0:
                 continue
             v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
             self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
+            if acc < 0.0 and vid not in self.hard_braking:
+                # scripted braking beyond the type's decel (4.5 m/s^2) is applied as asked
+                self.sim.allow_hard_braking(vid)
+                self.hard_braking.add(vid)
             self.sim.hold_speed(vid, v)
 
     def record(self) -> None:

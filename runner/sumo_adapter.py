@@ -439,6 +439,14 @@ class SumoAdapter:
         """
         self._s.vehicle.setSpeed(veh_id, float(speed))
 
+    def allow_hard_braking(self, veh_id: str) -> None:
+        """Let :meth:`hold_speed` brake the vehicle harder than its type's ``decel``.
+
+        Speed mode 27: SUMO's default 31 without bit 2 (regard the maximum deceleration); the
+        safe speed (bit 0: do not run into the leader SUMO knows) and the acceleration limit stay.
+        """
+        self._s.vehicle.setSpeedMode(veh_id, _DEFAULT_SPEED_MODE & ~4)
+
     def release(self, veh_id: str) -> None:
         """Hand the vehicle back to SUMO's car following, from its current speed."""
         self._s.vehicle.setSpeed(veh_id, -1.0)
