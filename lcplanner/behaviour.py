@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from .braking import respond
 from .candidates import MIN_SPEED, choose_change
 from .clearance import (
     EPS,
@@ -50,7 +51,11 @@ def plan(observation: Observation, state: PlannerState, params: PlannerParams) -
     """
     phase = state.phase
     if phase in _ACTING:
-        return _acting(observation, state, params)
+        out = _acting(observation, state, params)
+        m = out.state.manoeuvre
+        if m is not None and m.emergency and not out.emergency and out.state.phase in _ACTING:
+            out = dataclasses.replace(out, emergency=True)  # still driving an emergency braking
+        return out
     if phase is Phase.KEEP_LANE:
         return _keep_lane(observation, state, params)
     if phase is Phase.PASS:
@@ -93,6 +98,8 @@ def manoeuvre_limits(manoeuvre: Manoeuvre, params: PlannerParams) -> Limits:
     ``params.limits``, except for an abort that had to relax the comfort limits (rule 6): it meets
     only the dynamic limits a_min, f_a <= a_max and forward motion.
     """
+    if manoeuvre.limits is not None:  # a slow-down or an emergency braking (lcplanner.braking)
+        return manoeuvre.limits
     if RELAXED in manoeuvre.fallback:
         return Limits(
             a_max=params.a_max,
@@ -218,29 +225,33 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
     if clear > 0.0:
         return Plan(state, f"{label}: remaining plan clear ({clear_text(clear)})")
-    # the plan has become unsafe: build the alternative and keep the better of the two, ranked
-    # by the first predicted body contact (later is better), then by the clearance to the areas
+    # the plan has become unsafe: continue or abort, each at the planned speed or slowed down,
+    # and emergency braking only where none of those avoids contact (lcplanner.braking)
     contact = float(first_contact(path, traffic, obs.ego, man.to_lane, params)[0])
     cur = f"{who} (clearance {clear:.1f} m{_contact_text(contact)})"
     back_to = man.from_lane
     alt = abort_candidate(obs, man, back_to, traffic, params)
-    if alt.manoeuvre is None or (alt.contact, alt.clearance) <= (contact, clear):
-        why = (
-            alt.reason
-            if alt.manoeuvre is None
-            else f"an abort (clearance {alt.clearance:.1f} m{_contact_text(alt.contact)})"
-        )
-        return Plan(state, f"{label}: continuing although {cur}: {why} is not better")
+    pick, kinds = respond(obs, man, alt.manoeuvre, traffic, params)
+    others = "; ".join(o.describe() for o in kinds if o is not pick)
+    if pick.manoeuvre is None:
+        why = alt.reason if alt.manoeuvre is None else others or "no alternative"
+        return Plan(state, f"{label}: continuing although {cur}: not better: {why}")
+    if not pick.abort:
+        what = "emergency braking" if pick.emergency else "slowing down"
+        reason = f"{label}: {what}: {cur}; {pick.describe()} instead of: {others}"
+        new = dataclasses.replace(state, manoeuvre=pick.manoeuvre)
+        return Plan(new, reason, emergency=pick.emergency)
     # an abort of an abort heads back to the lane the abort left, and counts once
     n_aborts = state.aborts + (state.phase is not Phase.ABORT)
+    what = "; emergency braking" if pick.emergency else ""
     reason = (
-        f"abort {label} to lane {back_to}: {cur}; back to the lane centre instead "
-        f"(clearance {clear_text(alt.clearance)}{_contact_text(alt.contact)}); {alt.reason}"
+        f"abort {label} to lane {back_to}{what}: {cur}; back to the lane centre instead: "
+        f"{pick.describe()}; {alt.reason}; instead of: {others}"
     )
     new = dataclasses.replace(
-        state, phase=Phase.ABORT, manoeuvre=alt.manoeuvre, aborts=n_aborts, last_abort=reason
+        state, phase=Phase.ABORT, manoeuvre=pick.manoeuvre, aborts=n_aborts, last_abort=reason
     )
-    return Plan(new, reason)
+    return Plan(new, reason, emergency=pick.emergency)
 
 
 def _contact_text(t: float) -> str:

@@ -38,6 +38,8 @@ class Traffic:
     width: FloatArray
     heading: FloatArray
     lane: NDArray[np.int_]
+    # ahead of the ego's front and braking: predicted braking whatever the prediction mode
+    braking: NDArray[np.bool_] = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
 
     @staticmethod
     def of(obs: Observation, params: PlannerParams) -> Traffic:
@@ -53,17 +55,25 @@ class Traffic:
             or [()] * 7
         )
         arr = [np.asarray(c, dtype=float) for c in cols]
+        braking = np.asarray([v.x > ex and v.acc < 0.0 for v in seen], dtype=bool)
         return Traffic(
-            tuple(v.id for v in seen), *arr, np.asarray([v.lane for v in seen], dtype=int)
-        )
+            tuple(v.id for v in seen), *arr, np.asarray([v.lane for v in seen], dtype=int),
+            braking,
+        )  # fmt: skip
 
     def predict(self, tau: FloatArray, mode: str) -> tuple[FloatArray, FloatArray]:
-        """Front x and speed ``(n, m)`` at times ``tau`` from now."""
+        """Front x and speed ``(n, m)`` at times ``tau`` from now.
+
+        ``"cv"``: constant speed, except for a vehicle ahead of the ego that is braking
+        (``braking``), predicted at its constant deceleration until it stops, as in ``"ca"``
+        (a leader that brakes must be predicted as braking: issue 9).
+        """
         v = self.v[:, None]
         t = tau[None, :]
-        if mode == "cv":
+        brakes = self.braking.size == self.v.size and bool(self.braking.any())
+        if mode == "cv" and not brakes:
             return self.x[:, None] + v * t, np.broadcast_to(v, (v.shape[0], t.shape[1]))
-        a = self.a[:, None]
+        a = (self.a if mode != "cv" else np.where(self.braking, self.a, 0.0))[:, None]
         # stop at zero speed when braking
         t_stop = np.where(a < 0, v / np.maximum(-a, EPS), np.inf)
         te = np.minimum(t, t_stop)
@@ -259,7 +269,8 @@ def profile(man: Manoeuvre, dt: float) -> Profile:
 
 def nobody_near(obs: Observation, man: Manoeuvre, prof: Profile, params: PlannerParams) -> bool:
     """True when no neighbour's safety-critical area can come within 1 m of the ego's body
-    along the road during the rest of ``man`` (plain floats; constant-speed prediction only).
+    along the road during the rest of ``man`` (plain floats; constant-speed prediction only,
+    a braking vehicle ahead at its constant deceleration until it stops).
 
     Conservative: the ego's x is bounded by its extreme speeds over the rest, each neighbour's
     growth by the largest speed difference. Anything it cannot rule out goes to the exact check.
@@ -276,7 +287,13 @@ def nobody_near(obs: Observation, man: Manoeuvre, prof: Profile, params: Planner
     for v in obs.neighbours:
         if abs(v.x - front) > rng:
             continue
-        if v.rear >= front:  # ahead: the gap shrinks at most at v_hi - v
+        if v.rear >= front and v.acc < 0.0:  # ahead and braking, predicted braking
+            # its travel s(t) is concave, the ego's at most v_hi t: the gap is least at 0 or rem
+            t_e = min(rem, v.speed / -v.acc)
+            travel = v.speed * t_e + 0.5 * v.acc * t_e * t_e
+            gap = v.rear - front + min(0.0, travel - v_hi * rem)
+            grow = ds + tg * max(v_hi - max(v.speed + v.acc * rem, 0.0), 0.0)
+        elif v.rear >= front:  # ahead: the gap shrinks at most at v_hi - v
             gap = v.rear - front + min(0.0, (v.speed - v_hi) * rem)
             grow = ds + tg * max(v_hi - v.speed, 0.0)
         elif v.x <= rear:  # behind: it closes at most at v - v_lo

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .params import Limits
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
 
 
@@ -129,6 +130,10 @@ class Manoeuvre:
     from_lane: int
     to_lane: int
     fallback: str = ""  # how T was chosen when eq. 9 was not used ('' when it was)
+    # the limits it was planned to meet where they are not the planner's (a slow-down, an
+    # emergency braking: lcplanner.braking); None: params.limits
+    limits: Limits | None = None
+    emergency: bool = False  # emergency braking: x'' may go below a_min, down to a_emergency
     # derived samples a planner keeps with the manoeuvre (it is fixed once made, and re-checked
     # every step of its life); not part of its value
     memo: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)

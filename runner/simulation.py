@@ -352,11 +352,15 @@ class _Loop:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason
+        was_emergency = self.emergency_now
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
-        # the trace shows the reason where the decision changes the phase
-        self.row_reason = plan.reason if new.phase is not self.state.phase else ""
+        # the trace shows the reason where the decision changes the phase or the manoeuvre
+        # (a slow-down, an emergency braking) or starts emergency braking
+        changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
+        started = plan.emergency and not was_emergency
+        self.row_reason = plan.reason if changed or started else ""
         self.state = new
 
     def apply(self, now: float) -> None:

@@ -385,12 +385,15 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
     s = change.at(t)
     vx, ax, vy, ay, jy = (float(getattr(s, f)[0]) for f in ("vx", "ax", "vy", "ay", "jy"))
     others = []
+    # the abort's lateral profile met the dynamic limits (a slow-down may keep it, braking)
+    dynamic = dataclasses.replace(P.limits, lat_acc_max=None, lat_jerk_max=None, lon_jerk_max=None)
     for T in np.arange(P.abort_t_min, P.t_max + 1e-9, P.t_step):
         traj = replan(vx, ax, e.y, vy, ay, ROAD.center(0), vx, T, P.lon_order, P.lat_order, jy=jy)
-        if traj.check(manoeuvre_limits(ab, P)).ok:
+        if traj.check(dynamic).ok:
             others.append(_excursion(dataclasses.replace(ab, trajectory=traj), t, e.y))
     assert got <= min(others) + 0.05
     assert "m farther towards lane 1" in ab.fallback and "comfort limits relaxed" in ab.fallback
+    assert ab.limits is None or ab.limits.a_min == P.a_min  # a slowed abort: a_min still kept
     assert ab.trajectory.check(manoeuvre_limits(ab, P)).ok  # a_min, f_a, forward motion
     assert ab.trajectory.duration <= 3.5
     assert bodies_never_overlap(track)

@@ -1,0 +1,398 @@
+"""Braking while a manoeuvre is driven (issue 9; docs/planner.md, rule 6).
+
+When the re-check finds the rest of a manoeuvre (CHANGE, CHANGE_BACK or ABORT) entering a
+neighbour's safety-critical area, :func:`respond` weighs the alternatives:
+
+- **continue** the manoeuvre's lateral profile, with its planned speed profile or with a
+  slow-down;
+- **abort** to the lane being left (:func:`lcplanner.replans.abort_candidate`), at its planned
+  (current) speed or with a slow-down;
+- only where none of those avoids body contact: **emergency braking**, the same two lateral
+  profiles with slow-downs down to ``a_emergency``.
+
+A *slow-down* keeps the lateral polynomial (for ``continue``: the rest of the manoeuvre's own,
+which, a quintic or septic with the same boundary conditions over the same remaining time, is the
+same polynomial re-solved from the state now) and replaces the longitudinal one by a quartic from
+the current speed and acceleration to an end speed and end acceleration at the lateral end time:
+a grid of end speeds down to the one reachable at the braking limit and of end accelerations 0,
+a_lim / 2 and a_lim. Every candidate must keep x'' >= a_lim (``a_min``; ``a_emergency`` for
+emergency braking), x' > 0 and, except in an emergency, |x'''| <= ``lon_jerk_max``.
+
+Each candidate is predicted beyond its end as what the car-following then does: x'' held at its
+end value until it stops (a constant-speed tail when it ends at x'' = 0), for at least
+``HORIZON`` seconds from now, so that a slow-down still under way at the end of a short
+manoeuvre is compared fairly with one that has done its braking. Neighbours move as the
+re-check predicts them: a vehicle ahead that brakes is predicted braking (constant deceleration
+until it stops; :meth:`lcplanner.clearance.Traffic.predict`).
+
+The choice: a candidate is *safe* when its predicted body never touches a neighbour's and it
+stays out of every safety-critical area (clearance > 0). Among the safe ones the mildest braking
+wins (in steps of ``BRAKING_STEP``; ties: continue before abort, then the larger clearance); if
+none is safe, the latest first body contact, then the largest clearance (the current plan wins
+ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
+behind (predicted at constant speed, as if it never braked for the ego, and only while the
+manoeuvre lasts: afterwards the ego is in a lane, where the follower's car following sees it);
+running into one ahead ranks worst. Only if that best candidate still runs into a vehicle
+ahead are the emergency candidates built; an emergency one is taken if it is better by the
+same rule.
+
+The manoeuvre of a slow-down or of an emergency carries the limits it was planned to meet
+(``Manoeuvre.limits``) and, for emergency braking, ``Manoeuvre.emergency``, which the
+planner's :class:`~lcplanner.observation.Plan` reports as ``emergency`` while it is driven.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .clearance import EPS, EgoPath, Traffic, first_contact, min_clearance
+from .observation import Manoeuvre, Observation
+from .params import Limits, PlannerParams
+from .polynomial import Polynomial, derivative_matrix
+from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
+
+FloatArray = NDArray[np.float64]
+
+HORIZON = 6.0  # [s] candidates are compared over at least this long from now
+BRAKING_STEP = 0.5  # [m/s^2] safe candidates whose braking differs by less than this tie
+_CLEAR_STEP = 0.05  # [m] clearances within this tie (the current plan wins ties)
+_D1 = derivative_matrix(WIDTH, 1)
+_D2 = derivative_matrix(WIDTH, 2)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Option:
+    """One alternative of the re-check, with its ranking keys."""
+
+    manoeuvre: Manoeuvre | None  # None: the current manoeuvre, unchanged
+    abort: bool  # heads back to the lane being left
+    slowed: bool  # a slow-down replaced the planned speed profile
+    emergency: bool
+    contact: float  # [s] first predicted body contact with a vehicle ahead now (inf: none)
+    clearance: float  # [m] to the safety-critical areas
+    braking: float  # [m/s^2] >= 0, the hardest deceleration it commands (its tail included)
+    rear_contact: float = math.inf  # [s] ... with a vehicle behind now (it drives into the ego)
+
+    @property
+    def key(self) -> tuple[float, float, int | float]:
+        """Ranking where nothing is safe (larger is better): the ego running into a vehicle
+        ahead is worse than one behind (predicted at its speed, as if it never braked) reaching
+        the ego, which is worse than entering an area."""
+        return (self.contact, self.rear_contact, math.floor(self.clearance / _CLEAR_STEP))
+
+    @property
+    def safe(self) -> bool:
+        """No predicted body contact and outside every safety-critical area."""
+        return math.isinf(self.contact) and math.isinf(self.rear_contact) and self.clearance > 0.0
+
+    def describe(self) -> str:
+        """A few words for the reason: what it does and how it was rated."""
+        what = "abort" if self.abort else "continue"
+        how = (
+            f"emergency braking (down to {-self.braking:.1f} m/s^2)"
+            if self.emergency
+            else f"a slow-down (braking {self.braking:.1f} m/s^2)"
+            if self.slowed
+            else "the planned speed"
+        )
+        contact = ""
+        if not math.isinf(self.contact):
+            contact = f", body contact predicted at +{self.contact:.1f} s"
+        if not math.isinf(self.rear_contact):
+            contact += f", reached from behind at +{self.rear_contact:.1f} s"
+        clear = "nobody near" if math.isinf(self.clearance) else f"{self.clearance:.1f} m"
+        return f"{what} with {how} (clearance {clear}{contact})"
+
+
+def shifted(coeffs: FloatArray, s: float) -> FloatArray:
+    """Coefficients of p(t + s) given those of p(t) (ascending powers, any length)."""
+    c = np.asarray(coeffs, float)
+    n = c.size
+    out = np.zeros(n)
+    for j in range(n):
+        i = np.arange(j, n)
+        out[j] = float(np.sum(c[i] * np.array([math.comb(int(k), j) for k in i]) * s ** (i - j)))
+    return out
+
+
+def _pad(c: FloatArray) -> FloatArray:
+    out = np.zeros(WIDTH)
+    out[: c.size] = c
+    return out
+
+
+def _paths(
+    lon: FloatArray,
+    lat: FloatArray,
+    T: float,
+    x0: float,
+    y0: float,
+    dt: float,
+    v_floor: float,
+):
+    """Sampled paths ``(k, m)`` of candidates sharing the duration T, with their tails: beyond T
+    x'' is held at its end value until the speed is down to ``v_floor`` (then constant), y at its
+    end; over max(T, HORIZON).
+
+    Returns the :class:`~lcplanner.clearance.EgoPath` (every sample valid) and each
+    candidate's end acceleration [m/s^2] (0 where it is > 0: the tail does not accelerate).
+    """
+    tau = np.arange(0.0, max(T, HORIZON) + 0.5 * dt, dt)
+    tc = np.minimum(tau, T)
+    p = np.power.outer(tc, np.arange(WIDTH, dtype=float)).T  # (W, m)
+    pT = T ** np.arange(WIDTH, dtype=float)
+    x = lon @ p
+    vx = (lon @ _D1.T) @ p
+    xT, vT, aT = lon @ pT, (lon @ _D1.T) @ pT, (lon @ _D2.T) @ pT  # (k,)
+    beyond = np.maximum(tau - T, 0.0)[None, :]
+    a = np.where(vT > v_floor, np.minimum(aT, 0.0), 0.0)[:, None]
+    t_hold = np.where(a < 0.0, (vT[:, None] - v_floor) / np.maximum(-a, EPS), np.inf)
+    te = np.minimum(beyond, t_hold)
+    v_tail = vT[:, None] + a * te
+    x_tail = xT[:, None] + vT[:, None] * te + 0.5 * a * te * te + v_tail * (beyond - te)
+    x = np.where(beyond > 0.0, x_tail, x)
+    vx = np.where(beyond > 0.0, np.maximum(v_tail, 0.0), vx)
+    y = np.broadcast_to(lat @ p, x.shape)
+    vy = np.broadcast_to(np.where(tau <= T, (lat @ _D1.T) @ p, 0.0), x.shape)
+    path = EgoPath(tau, x0 + x, y0 + y, vx, vy, np.ones(x.shape, bool))
+    return path, np.minimum(aT, 0.0)
+
+
+def _slow_lon(vx: float, ax: float, T: float, a_lim: float) -> FloatArray:
+    """Coefficient rows ``(k, W)`` of the slow-downs over [0, T] from x'(0) = vx, x''(0) = ax.
+
+    Two families: x''(t) = ax + (a_end - ax) (1 - (1 - t/T)^n) for n = 1, 2, 3, 5 (x of degree
+    n + 2; the braking level a_end is reached the sooner the larger n, and the jerk is zero at T
+    for n > 1), a_end = a_lim / 4, a_lim / 2, 3 a_lim / 4, a_lim; and quartics ending at
+    x''(T) = 0 at end speeds down to about the lowest the limit allows.
+    """
+    rows = []
+    for n in (1, 2, 3, 5):
+        m = n + 2
+        k = np.arange(1, m + 1)
+        binom = np.array([math.comb(m, int(j)) for j in k], float)
+        for f in (0.25, 0.5, 0.75, 1.0):
+            da = f * a_lim - ax
+            c = np.zeros(WIDTH)
+            c[1], c[2] = vx, 0.5 * ax
+            # da [t^2/2 - T t/(n+1) + T^2/((n+1)(n+2)) (1 - (1 - t/T)^(n+2))], expanded
+            c[2] += 0.5 * da
+            c[1] -= da * T / (n + 1)
+            c[k] -= da * T * T / ((n + 1) * (n + 2)) * binom * (-1.0 / T) ** k
+            rows.append(c)
+    reach = max(-a_lim * T, 0.5)  # the speed drop at the limit, roughly
+    for f in (0.25, 0.5, 0.75, 1.0):
+        v_end = max(vx - f * 0.66 * reach, 0.1)
+        dv = v_end - vx - ax * T
+        c4 = (-0.5 * T * ax - dv) / (2.0 * T**3)
+        c3 = (-ax - 12.0 * c4 * T * T) / (6.0 * T)
+        c = np.zeros(WIDTH)
+        c[1], c[2], c[3], c[4] = vx, 0.5 * ax, c3, c4
+        rows.append(c)
+    return np.array(rows)
+
+
+def _group(
+    obs: Observation,
+    lon_planned: FloatArray | None,
+    lat: FloatArray,
+    T: float,
+    x0: float,
+    dest: int,
+    traffic: Traffic,
+    params: PlannerParams,
+    a_lim: float,
+    emergency: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Candidates of one lateral profile: the planned speed (if given) and the slow-downs that
+    meet the limits. Returns lon rows, contact, clearance, braking, end accelerations, slowed."""
+    ego = obs.ego
+    now_vx, now_ax = ego.speed, ego.acc
+    lon = _slow_lon(now_vx, now_ax, T, a_lim)
+    lat_rows = np.broadcast_to(lat, lon.shape)
+    limits = Limits(
+        a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
+        a_min=a_lim,
+        lat_acc_max=None,
+        lat_jerk_max=None,
+        lon_jerk_max=None if emergency else params.lon_jerk_max,
+    )
+    batch = evaluate_candidates(lon, lat_rows, np.full(lon.shape[0], T), limits, params.check_dt)
+    lon = lon[batch.feasible]
+    min_acc = batch.min_lon_acc[batch.feasible]
+    slowed = np.ones(lon.shape[0], bool)
+    if lon_planned is not None:
+        lon = np.vstack((lon_planned[None], lon))
+        planned_min = float(
+            evaluate_candidates(
+                lon_planned[None], lat, np.array([T]), limits, params.check_dt
+            ).min_lon_acc[0]
+        )
+        min_acc = np.concatenate(([planned_min], min_acc))
+        slowed = np.concatenate(([False], slowed))
+    if lon.shape[0] == 0:
+        empty = np.zeros(0)
+        return lon, empty, empty, empty, empty, slowed
+    v_floor = _floor_speed(obs, traffic, dest, params)
+    path, a_end = _paths(lon, np.broadcast_to(lat, lon.shape), T, x0, 0.0, params.check_dt, v_floor)
+    # vehicles ahead are checked over the whole horizon; those behind only while the manoeuvre
+    # lasts (afterwards the ego is in its lane, where their car following sees it)
+    ahead = traffic.x > ego.x
+    front, behind = _subset(traffic, ahead), _subset(traffic, ~ahead)
+    during = dataclasses.replace(path, valid=np.broadcast_to(path.tau <= T + EPS, path.x.shape))
+    sep = np.minimum(
+        min_clearance(path, front, ego, dest, params)[0],
+        min_clearance(during, behind, ego, dest, params)[0],
+    )
+    contact = first_contact(path, front, ego, dest, params)
+    rear = first_contact(during, behind, ego, dest, params)
+    braking = np.maximum(np.maximum(-min_acc, -a_end), 0.0)
+    return lon, contact, sep, braking, rear, slowed
+
+
+def _subset(traffic: Traffic, mask: NDArray[np.bool_]) -> Traffic:
+    """The neighbours of ``traffic`` selected by ``mask``."""
+    return Traffic(
+        tuple(i for i, keep in zip(traffic.ids, mask, strict=True) if keep),
+        *(getattr(traffic, f.name)[mask] for f in dataclasses.fields(Traffic)[1:]),
+    )
+
+
+def _floor_speed(obs: Observation, traffic: Traffic, dest: int, params: PlannerParams) -> float:
+    """[m/s] the speed down to which a candidate's tail keeps braking: the lowest speed predicted
+    at ``HORIZON`` of the vehicles ahead in the ego's lane or the destination lane (none: the
+    ego's speed, no braking in the tail)."""
+    ahead = (traffic.x > obs.ego.x) & ((traffic.lane == dest) | (traffic.lane == obs.ego.lane))
+    if not ahead.any():
+        return obs.ego.speed
+    _, v = traffic.predict(np.array([HORIZON]), params.prediction)
+    return float(v[ahead, 0].min())
+
+
+def _lat_rest(man: Manoeuvre, s: float) -> FloatArray:
+    """The rest of ``man``'s lateral polynomial from ``s`` [s] into it, absolute y."""
+    c = shifted(_pad(man.trajectory.lat.coeffs), s)
+    c[0] += man.y0
+    return c
+
+
+def _lon_rest(man: Manoeuvre, s: float) -> FloatArray:
+    c = shifted(_pad(man.trajectory.lon.coeffs), s)
+    c[0] = 0.0  # displacement from now
+    return c
+
+
+def respond(
+    obs: Observation,
+    man: Manoeuvre,
+    abort: Manoeuvre | None,
+    traffic: Traffic,
+    params: PlannerParams,
+) -> tuple[Option, list[Option]]:
+    """The best alternative to the manoeuvre being driven, and the best option of each kind.
+
+    Parameters
+    ----------
+    obs
+        The observation now.
+    man
+        The manoeuvre being driven (its rest enters a safety-critical area).
+    abort
+        The abort back to the lane being left (:func:`lcplanner.replans.abort_candidate`), or
+        ``None`` where there is none.
+    traffic
+        The neighbours with their prediction.
+    params
+        The ``[planner]`` table.
+
+    Returns
+    -------
+    tuple
+        The chosen :class:`Option` (``manoeuvre`` None: keep the current one) and the best
+        option of each of continue, continue slowed, abort, abort slowed and the emergency ones
+        that were built (for the reason).
+    """
+    s = obs.time - man.t0
+    t_rem = man.t_end - obs.time
+    groups = [(man, False, man.to_lane, _lon_rest(man, s), _lat_rest(man, s), t_rem)]
+    if abort is not None:
+        groups.append(
+            (abort, True, abort.to_lane, _pad(abort.trajectory.lon.coeffs),
+             _pad(abort.trajectory.lat.coeffs), abort.trajectory.duration)
+        )  # fmt: skip
+
+    def build(a_lim: float, emergency: bool) -> list[Option]:
+        out: list[Option] = []
+        for base, is_abort, dest, lon_p, lat, T in groups:
+            if T <= EPS:
+                continue
+            lon, contact, sep, braking, rear, slowed = _group(
+                obs, None if emergency else lon_p, lat, T, obs.ego.x, dest, traffic, params,
+                a_lim, emergency,
+            )  # fmt: skip
+            for i in range(lon.shape[0]):
+                if not slowed[i]:
+                    m = None if base is man else base
+                else:
+                    name = "emergency braking" if emergency else "slow-down"
+                    lim = Limits(
+                        a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
+                        a_min=a_lim,
+                        lat_acc_max=None,
+                        lat_jerk_max=None,
+                        lon_jerk_max=None if emergency else params.lon_jerk_max,
+                    )
+                    traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat), T)
+                    m = Manoeuvre(
+                        traj, obs.time, obs.ego.x, 0.0, base.from_lane, base.to_lane,
+                        f"{name} from the current state, lateral profile kept "
+                        f"({'abort' if is_abort else 'continue'}); {base.fallback}",
+                        limits=lim, emergency=emergency,
+                    )  # fmt: skip
+                out.append(
+                    Option(m, is_abort, bool(slowed[i]), emergency, float(contact[i]),
+                           float(sep[i]), float(braking[i]), float(rear[i]))
+                )  # fmt: skip
+        return out
+
+    options = build(params.a_min, False)
+    best = _best(options)
+    shown = _best_of_kinds(options)
+    if best is not None and math.isinf(best.contact):
+        return best, shown
+    emergency = build(params.a_emergency, True)
+    shown += _best_of_kinds(emergency)
+    pick = _best(options + emergency) if emergency else best
+    if pick is None:  # nothing at all can be driven: keep the plan
+        pick = Option(None, False, False, False, -math.inf, -math.inf, 0.0)
+    return pick, shown
+
+
+def _best(options: list[Option]) -> Option | None:
+    if not options:
+        return None
+    safe = [o for o in options if o.safe]
+    if safe:
+        return min(
+            safe,
+            key=lambda o: (math.floor(o.braking / BRAKING_STEP + 1e-9), o.abort, -o.clearance),
+        )
+    # none safe: by Option.key; the current plan (listed first) wins ties
+    return max(options, key=lambda o: o.key)
+
+
+def _best_of_kinds(options: list[Option]) -> list[Option]:
+    kinds: dict[tuple[bool, bool, bool], Option] = {}
+    for o in options:
+        k = (o.abort, o.slowed, o.emergency)
+        cur = kinds.get(k)
+        if cur is None or o.key > cur.key:
+            kinds[k] = o
+    return list(kinds.values())
+
+
+__all__ = ["BRAKING_STEP", "HORIZON", "Option", "respond", "shifted"]
