@@ -24,7 +24,7 @@ from .clearance import (
 from .neighbours import leader
 from .observation import Manoeuvre, Observation, Phase, Plan, PlannerState, Road, VehicleState
 from .params import Limits, PlannerParams
-from .replans import RELAXED, abort_candidate, slow_end
+from .replans import abort_candidate, slow_end
 from .safety import check_lane, required_gap
 
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
@@ -90,18 +90,14 @@ def run_message(state: PlannerState, behaviour: str = "overtake") -> str:
 def manoeuvre_limits(manoeuvre: Manoeuvre, params: PlannerParams) -> Limits:
     """The limits ``manoeuvre`` was planned to meet.
 
-    ``params.limits``, except for an abort that had to relax the comfort limits (rule 6): it meets
-    only the dynamic limits a_min, f_a <= a_max and forward motion.
+    ``params.limits`` without the limits the decision relaxed (``manoeuvre.decision.relaxed``;
+    an abort may relax the comfort limits, rule 6: it meets only the dynamic limits a_min,
+    f_a <= a_max and forward motion).
     """
-    if RELAXED in manoeuvre.fallback:
-        return Limits(
-            a_max=params.a_max,
-            a_min=params.a_min,
-            lat_acc_max=None,
-            lat_jerk_max=None,
-            lon_jerk_max=None,
-        )
-    return params.limits
+    relaxed = manoeuvre.decision.relaxed
+    if not relaxed:
+        return params.limits
+    return dataclasses.replace(params.limits, **dict.fromkeys(relaxed))
 
 
 def passing_lane(road: Road, home: int) -> int | None:
@@ -150,6 +146,7 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
         state,
         phase=Phase.CHANGE,
         manoeuvre=choice.manoeuvre,
+        profile=profile(choice.manoeuvre, params.check_dt),
         changes=state.changes + 1,
         overtaken=lead.id if lead is not None else "",
         infeasible=False,
@@ -190,6 +187,7 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
         state,
         phase=Phase.CHANGE_BACK,
         manoeuvre=choice.manoeuvre,
+        profile=profile(choice.manoeuvre, params.check_dt),
         changes=state.changes + 1,
         infeasible=False,
     )
@@ -202,14 +200,21 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         return Plan(dataclasses.replace(state, phase=Phase.KEEP_LANE), "no manoeuvre to follow")
     if obs.time >= man.t_end - EPS:
         return _finish(obs, state, params)
-    prof = profile(man, params.check_dt)
+    prof = state.profile
+    if prof is None or prof.manoeuvre is not man or prof.dt != params.check_dt:
+        # a state made without its profile (by hand, or by another planner)
+        prof = profile(man, params.check_dt)
+        state = dataclasses.replace(state, profile=prof)
     label = state.phase.value
     if state.phase is not Phase.ABORT and obs.time >= state.hold_until:
         # a vehicle that cut in ahead in the destination lane may leave the plan's end too close
         # behind it: the end speed is then lowered to its speed (rule 6)
         adj = slow_end(obs, man, prof, params)
         if adj is not None and adj.manoeuvre is not None:
-            return Plan(dataclasses.replace(state, manoeuvre=adj.manoeuvre), adj.reason)
+            new = dataclasses.replace(
+                state, manoeuvre=adj.manoeuvre, profile=profile(adj.manoeuvre, params.check_dt)
+            )
+            return Plan(new, adj.reason)
         if adj is not None:  # no better end from here: not again before retry_interval
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
     if nobody_near(obs, man, prof, params):  # the common case, without arrays
@@ -238,7 +243,12 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         f"(clearance {clear_text(alt.clearance)}{_contact_text(alt.contact)}); {alt.reason}"
     )
     new = dataclasses.replace(
-        state, phase=Phase.ABORT, manoeuvre=alt.manoeuvre, aborts=n_aborts, last_abort=reason
+        state,
+        phase=Phase.ABORT,
+        manoeuvre=alt.manoeuvre,
+        profile=profile(alt.manoeuvre, params.check_dt),
+        aborts=n_aborts,
+        last_abort=reason,
     )
     return Plan(new, reason)
 
@@ -254,18 +264,24 @@ def _finish(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     hold = obs.time + params.retry_interval
     if state.phase is Phase.CHANGE:
         if params.behaviour == "change":
-            new = dataclasses.replace(state, phase=Phase.DONE, manoeuvre=None, completed=done)
+            new = dataclasses.replace(
+                state, phase=Phase.DONE, manoeuvre=None, profile=None, completed=done
+            )
             return Plan(new, f"done: change to lane {man.to_lane} completed")
-        new = dataclasses.replace(state, phase=Phase.PASS, manoeuvre=None, completed=done)
+        new = dataclasses.replace(
+            state, phase=Phase.PASS, manoeuvre=None, profile=None, completed=done
+        )
         return Plan(new, f"pass: change to lane {man.to_lane} completed, passing B")
     if state.phase is Phase.CHANGE_BACK:
-        new = dataclasses.replace(state, phase=Phase.DONE, manoeuvre=None, completed=done)
+        new = dataclasses.replace(
+            state, phase=Phase.DONE, manoeuvre=None, profile=None, completed=done
+        )
         return Plan(new, f"done: back in lane {man.to_lane}, overtake completed")
     # an abort ended: back in the home lane (KEEP_LANE) or in the passing lane (PASS)
     phase = Phase.KEEP_LANE if man.to_lane == obs.home_lane else Phase.PASS
     reason = f"{phase.value}: abort completed, back in lane {man.to_lane}"
     new = dataclasses.replace(
-        state, phase=phase, manoeuvre=None, hold_until=hold, last_refusal=reason
+        state, phase=phase, manoeuvre=None, profile=None, hold_until=hold, last_refusal=reason
     )
     return Plan(new, reason)
 

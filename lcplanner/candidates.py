@@ -19,7 +19,15 @@ from .clearance import EPS, EgoPath, Traffic, clear_text, min_clearance, reach_t
 from .closed_forms import lat_terms, lon_terms
 from .errors import InfeasibleManeuver
 from .neighbours import follower, leader
-from .observation import EgoState, Manoeuvre, Observation, VehicleState
+from .observation import (
+    Decision,
+    DecisionKind,
+    EgoState,
+    Eq9Failure,
+    Manoeuvre,
+    Observation,
+    VehicleState,
+)
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
 from .safety import end_lead_gap, required_gap
@@ -133,14 +141,17 @@ def choose_change(
     if all(abs(vi - s) > 0.5 for s in speeds):
         speeds.append(min(vi, 100.0))
 
-    def anchor(traj: LaneChangeTrajectory, fallback: str) -> Manoeuvre:
-        return Manoeuvre(traj, obs.time, ego.x, ego.y, from_lane, to_lane, fallback)
+    def anchor(traj: LaneChangeTrajectory, decision: Decision) -> Manoeuvre:
+        return Manoeuvre(traj, obs.time, ego.x, ego.y, from_lane, to_lane, decision)
 
-    fallback = ""
+    def fallback(why: Eq9Failure, detail: str) -> Decision:
+        return Decision(DecisionKind.FALLBACK, eq9=why, detail=detail)
+
+    basis = Decision(DecisionKind.OPTIMAL, detail="min J over T x a6")
     if back:
-        fallback = "change back: eq. 9 does not apply (no lead to close on); shortest feasible T"
+        basis = fallback(Eq9Failure.NOT_APPLICABLE, "eq. 9 does not apply (no lead to close on)")
     elif lead is None:
-        fallback = "eq9_undefined: no vehicle B ahead; shortest feasible T"
+        basis = fallback(Eq9Failure.UNDEFINED, "no vehicle B ahead")
     elif params.mode == "paper":
         dr = lead.rear - ego.x
         try:
@@ -149,14 +160,12 @@ def choose_change(
             t9 = None
             closing = speeds[0] + vi - 2 * lead.speed
             cond = "vt + vi <= 2 vB" if closing <= 0 else "Dr <= Ds"
-            fallback = f"eq9_infeasible: {cond} ({exc}); shortest feasible T"
+            basis = fallback(Eq9Failure.INFEASIBLE, f"{cond} ({exc})")
         if t9 is not None and not params.t_min <= t9 <= params.t_max:
             bound = "t_min" if t9 < params.t_min else "t_max"
             op = "<" if t9 < params.t_min else ">"
             lim = params.t_min if t9 < params.t_min else params.t_max
-            fallback = (
-                f"eq9_out_of_range: T = {t9:.2f} s {op} {bound} = {lim:g} s; shortest feasible T"
-            )
+            basis = fallback(Eq9Failure.OUT_OF_RANGE, f"T = {t9:.2f} s {op} {bound} = {lim:g} s")
         elif t9 is not None:
             lon, lat = _closed_form_batch(
                 params, vi, np.array([speeds[0]]), np.array([t9]), np.array([params.a6]), w
@@ -169,25 +178,25 @@ def choose_change(
                 ego, target_lead, lag, speeds[0], np.array([t9]), d9, params
             )
             if not report.ok:
-                fallback = f"eq9_violates: T = {t9:.2f} s breaks {report}; shortest feasible T"
+                basis = fallback(Eq9Failure.VIOLATES, f"T = {t9:.2f} s breaks {report}")
             elif not end_ok[0]:
-                fallback = f"eq9_end_gap: T = {t9:.2f} s {end_note}; shortest feasible T"
+                basis = fallback(Eq9Failure.END_GAP, f"T = {t9:.2f} s {end_note}")
             else:
                 path = ego_paths(lon, lat, np.array([t9]), ego.x, ego.y, params.check_dt)
                 sep, who, when = min_clearance(path, traffic, ego, to_lane, params)
                 if sep[0] > params.clearance_buffer:
                     d = traj.lon(t9)
+                    a6_used = params.a6 if params.lon_order == 6 else None
+                    used = Decision(DecisionKind.EQ9, a6=a6_used, d=float(d), end_speed=speeds[0])
                     return Choice(
-                        anchor(traj, ""),
+                        anchor(traj, used),
                         f"T = {t9:.2f} s from eq. 9, d = {d:.1f} m from eq. 10, all limits met, "
                         f"{clear_text(float(sep[0]))}",
                         clearance=float(sep[0]),
                     )
                 reached = reach_text(traffic, int(who[0]), float(path.tau[when[0]]))
-                fallback = f"eq9_collides: T = {t9:.2f} s, {reached}; shortest feasible T"
-    else:
-        fallback = "optimal: min J over T x a6"
-    return _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limits, anchor)
+                basis = fallback(Eq9Failure.COLLIDES, f"T = {t9:.2f} s, {reached}")
+    return _search(obs, params, traffic, speeds, w, from_lane, to_lane, basis, limits, anchor)
 
 
 def _search(
@@ -198,9 +207,9 @@ def _search(
     w: float,
     from_lane: int,
     to_lane: int,
-    fallback: str,
+    basis: Decision,
     limits: Limits,
-    anchor: Callable[[LaneChangeTrajectory, str], Manoeuvre],
+    anchor: Callable[[LaneChangeTrajectory, Decision], Manoeuvre],
 ) -> Choice:
     """The search over the T grid (x a6) for each end speed in turn, one batch per speed.
 
@@ -277,16 +286,26 @@ def _search(
                     notes.append(f"at end speed {vt:.1f} m/s every feasible T collides ({blocker})")
                 continue
             traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat[i]), float(T[i]))
-            speed_note = "" if vt == speeds[0] else f"; end speed {vt:.1f} m/s"
             a6_note = f", a6 = {a6[i]:.4g}" if params.lon_order == 6 else ""
+            decision = dataclasses.replace(
+                basis,
+                a6=float(a6[i]) if params.lon_order == 6 else None,
+                d=float(d[i]),
+                end_speed=vt,
+                end_speed_lowered=vt != speeds[0],
+                notes=tuple(notes),
+            )
             if optimal:
                 cost = _cost(lon[i : i + 1], lat[i : i + 1], T[i : i + 1], params)[0]
-                how = f"optimal: min J = {cost:.3g} over T x a6"
-            else:
-                how = fallback
-            name = "; ".join([how, *notes]) + speed_note
+                decision = dataclasses.replace(
+                    decision,
+                    kind=DecisionKind.OPTIMAL,
+                    eq9=None,
+                    detail=f"min J = {cost:.3g} over T x a6",
+                )
+            name = decision.text()
             return Choice(
-                anchor(traj, name),
+                anchor(traj, decision),
                 f"T = {T[i]:.2f} s{a6_note}, d = {d[i]:.1f} m ({name}), "
                 f"all limits met, {clear_text(sep)}",
                 clearance=sep,
@@ -295,7 +314,7 @@ def _search(
         return Choice(
             None,
             f"no trajectory in T = [{params.t_min:g}, {params.t_max:g}] s meets the limits "
-            f"(binding: {binding}); {fallback}",
+            f"(binding: {binding}); {basis.text()}",
             infeasible=True,
         )
     return Choice(None, "no safe trajectory: " + "; ".join(dict.fromkeys(notes)))

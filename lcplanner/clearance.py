@@ -217,10 +217,17 @@ def reach_text(traffic: Traffic, i: int, t: float) -> str:
     return f"{traffic.ids[i]!r}'s safety area reached at +{t:.1f} s"
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
 class Profile:
-    """A manoeuvre sampled once at ``t0 + k check_dt`` and at its end (SUMO times)."""
+    """A manoeuvre sampled once at ``t0 + k dt`` and at its end (simulation times).
 
+    Derived from ``manoeuvre`` alone: the planner makes it once per manoeuvre and keeps it in
+    ``PlannerState.profile`` for the re-check of every step the manoeuvre is driven. Compared by
+    identity (its fields are arrays).
+    """
+
+    manoeuvre: Manoeuvre  # the manoeuvre sampled
+    dt: float  # [s] the sampling step
     t: FloatArray
     x: FloatArray
     y: FloatArray
@@ -231,20 +238,18 @@ class Profile:
 
 
 def profile(man: Manoeuvre, dt: float) -> Profile:
-    """The manoeuvre sampled every ``dt`` [s]: computed once and kept with the manoeuvre (it is
-    fixed once made, and its re-check runs every step of its life).
+    """The manoeuvre sampled every ``dt`` [s] (see :class:`Profile`; the planner keeps it).
 
     Returns
     -------
     Profile
         Samples at ``t0 + k dt`` and at ``t_end`` (simulation times).
     """
-    prof = man.memo.get(("profile", dt))
-    if prof is not None:
-        return prof
     t = np.append(man.t0 + np.arange(0.0, man.trajectory.duration, dt), man.t_end)
     s = man.at(t)
-    prof = Profile(
+    return Profile(
+        man,
+        dt,
         t,
         s.x,
         s.y,
@@ -253,8 +258,6 @@ def profile(man: Manoeuvre, dt: float) -> Profile:
         np.maximum.accumulate(s.vx[::-1])[::-1],
         np.minimum.accumulate(s.vx[::-1])[::-1],
     )
-    man.memo[("profile", dt)] = prof
-    return prof
 
 
 def nobody_near(obs: Observation, man: Manoeuvre, prof: Profile, params: PlannerParams) -> bool:

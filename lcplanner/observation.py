@@ -9,10 +9,15 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .params import COMFORT_LIMITS
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
+
+if TYPE_CHECKING:  # clearance imports this module
+    from .clearance import Profile
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -115,6 +120,82 @@ class Phase(enum.Enum):
     DONE = "done"  # overtake completed, back in the home lane
 
 
+class DecisionKind(enum.Enum):
+    """What chose a manoeuvre (:attr:`Decision.kind`).
+
+    Adding a kind is one line here: its value heads the sentence of :meth:`Decision.text`
+    (``"value: detail"``) unless :meth:`Decision.text` gives it a sentence of its own.
+    """
+
+    EQ9 = "eq9"  # T from eq. 9, d from eq. 10 (the paper)
+    FALLBACK = "fallback"  # eq. 9 not used (see Decision.eq9): the shortest feasible T of the grid
+    OPTIMAL = "optimal"  # T x a6 minimising the cost J (mode = "optimal")
+    ABORT = "abort"  # a replan from the current state back to the lane being left
+    REPLAN = "replan"  # the rest of a change replanned to end at a new lead's speed
+
+
+class Eq9Failure(enum.Enum):
+    """Why eq. 9 did not give a change's T (:attr:`Decision.eq9` of a FALLBACK)."""
+
+    UNDEFINED = "eq9_undefined"  # no vehicle B ahead
+    INFEASIBLE = "eq9_infeasible"  # no physical answer (vt + vi <= 2 vB or Dr <= Ds)
+    OUT_OF_RANGE = "eq9_out_of_range"  # its T is outside [t_min, t_max]
+    VIOLATES = "eq9_violates"  # its trajectory breaks a limit
+    END_GAP = "eq9_end_gap"  # it ends too close to the destination lane's lead or lag
+    COLLIDES = "eq9_collides"  # it enters a safety-critical area
+    NOT_APPLICABLE = "change back"  # a change back: there is no B to close on
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Decision:
+    """How a manoeuvre was chosen, as data (code reads these fields, never :meth:`text`)."""
+
+    kind: DecisionKind = DecisionKind.EQ9
+    eq9: Eq9Failure | None = None  # why eq. 9 was not used (FALLBACK)
+    relaxed: frozenset[str] = frozenset()  # Limits fields not required (e.g. COMFORT_LIMITS)
+    a6: float | None = None  # [m/s^6] the sextic's a6 used; None for other orders
+    d: float | None = None  # [m] the distance x(T) of the manoeuvre
+    end_speed: float | None = None  # [m/s] the planned speed at the end
+    end_speed_lowered: bool = False  # the preferred end speed had no safe candidate
+    detail: str = ""  # words for people completing the kind's sentence (never parsed)
+    notes: tuple[str, ...] = ()  # further words for people: what else was tried
+
+    @property
+    def label(self) -> str:
+        """A short name: the eq. 9 failure's value for a FALLBACK, else the kind's value."""
+        return self.eq9.value if self.eq9 is not None else self.kind.value
+
+    def text(self) -> str:
+        """The decision in one line, for people (a trace's ``reason``, the summary's
+        ``fallback``)."""
+        kind = self.kind
+        if kind is DecisionKind.EQ9:
+            head = "T from eq. 9, d from eq. 10"
+        elif kind is DecisionKind.FALLBACK:
+            head = f"{self.label}: {self.detail}; shortest feasible T"
+        elif kind is DecisionKind.ABORT:
+            head = f"abort: replan from the current state, {self.detail}"
+        elif kind is DecisionKind.REPLAN:
+            head = (
+                f"replan from the current state to end at the new lead's speed "
+                f"{self.end_speed:.1f} m/s ({self.detail})"
+            )
+        else:
+            head = f"{kind.value}: {self.detail}" if self.detail else kind.value
+        parts = [head, *self.notes]
+        if self.end_speed_lowered and self.end_speed is not None:
+            parts.append(f"end speed {self.end_speed:.1f} m/s")
+        if self.relaxed:
+            what = (
+                "comfort limits"
+                if self.relaxed == COMFORT_LIMITS
+                else ", ".join(sorted(self.relaxed))
+            )
+            why = " (to get back sooner)" if kind is DecisionKind.ABORT else ""
+            parts.append(f"{what} relaxed{why}")
+        return "; ".join(parts)
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class Manoeuvre:
     """A trajectory anchored in the world: started at ``t0`` from ``(x0, y0)``.
@@ -128,10 +209,15 @@ class Manoeuvre:
     y0: float  # [m] centre-line y at the start
     from_lane: int
     to_lane: int
-    fallback: str = ""  # how T was chosen when eq. 9 was not used ('' when it was)
-    # derived samples a planner keeps with the manoeuvre (it is fixed once made, and re-checked
-    # every step of its life); not part of its value
-    memo: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
+    decision: Decision = Decision()  # how it was chosen (default: eq. 9, as the paper)
+
+    @property
+    def fallback(self) -> str:
+        """How T was chosen when eq. 9 was not used (``""`` when it was), in words: the
+        summary's ``fallback`` column. Code reads :attr:`decision` instead."""
+        if self.decision.kind is DecisionKind.EQ9:
+            return ""
+        return self.decision.text()
 
     @property
     def t_end(self) -> float:
@@ -163,6 +249,10 @@ class PlannerState:
     last_refusal: str = ""  # why the latest step that could have started a change did not
     last_abort: str = ""  # why the latest abort was decided
     infeasible: bool = False  # the latest search found no trajectory meeting the limits at all
+    # the re-check's samples of ``manoeuvre``: derived from it, made once when it is chosen and
+    # kept here (the manoeuvre is fixed, its re-check runs every step it is driven); not part of
+    # the state's value
+    profile: Profile | None = dataclasses.field(default=None, compare=False, repr=False)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

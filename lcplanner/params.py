@@ -10,6 +10,10 @@ import dataclasses
 
 from .fields import param, validate
 
+#: the comfort limits of :class:`Limits` (checked only if ``PlannerParams.comfort``; an abort
+#: may relax them: ``Decision.relaxed``)
+COMFORT_LIMITS = frozenset({"lat_acc_max", "lat_jerk_max", "lon_jerk_max"})
+
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class Limits:

@@ -21,8 +21,8 @@ from .candidates import (
 )
 from .clearance import EPS, Profile, Traffic, clear_text, danger
 from .neighbours import follower, leader
-from .observation import Manoeuvre, Observation
-from .params import PlannerParams
+from .observation import Decision, DecisionKind, Manoeuvre, Observation
+from .params import COMFORT_LIMITS, PlannerParams
 from .safety import CLOSING_TOL, end_lead_gap
 from .trajectory import WIDTH, evaluate_candidates, replan
 
@@ -30,7 +30,6 @@ FloatArray = NDArray[np.float64]
 
 
 _EXCURSION_TOL = 0.05  # [m] abort candidates whose excursions differ by less than this tie
-RELAXED = "comfort limits relaxed"  # named in an abort's fallback; see manoeuvre_limits
 
 
 def _solve_from_state(
@@ -130,6 +129,13 @@ def slow_end(
         vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
     )
     end_gap = margin[i] + new_need
+    decision = Decision(
+        DecisionKind.REPLAN,
+        a6=0.0 if params.lon_order == 6 else None,
+        d=float(traj.lon(T)),
+        end_speed=vt,
+        detail=why,
+    )
     name = f"replan from the current state to end at the new lead's speed {vt:.1f} m/s"
     label = "change back" if man.to_lane == obs.home_lane else "change"
     reason = (
@@ -137,7 +143,7 @@ def slow_end(
         f"({new_need:.1f} m required), all limits met, {clear_text(sep)}"
     )
     return Choice(
-        Manoeuvre(traj, obs.time, ego.x, 0.0, man.from_lane, man.to_lane, f"{name} ({why})"),
+        Manoeuvre(traj, obs.time, ego.x, 0.0, man.from_lane, man.to_lane, decision),
         reason,
         clearance=sep,
     )
@@ -216,14 +222,20 @@ def abort_candidate(
     traj = replan(
         vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
     )
-    relaxed = "" if batch.feasible[j] else f"; {RELAXED} (to get back sooner)"
-    name = (
-        f"abort: replan from the current state, T = {T:.2f} s, "
-        f"{max(float(excursion[i]), 0.0):.2f} m farther towards lane {man.to_lane}{relaxed}"
+    decision = Decision(
+        DecisionKind.ABORT,
+        relaxed=frozenset() if batch.feasible[j] else COMFORT_LIMITS,
+        a6=0.0 if params.lon_order == 6 else None,
+        d=float(traj.lon(T)),
+        end_speed=vt,
+        detail=(
+            f"T = {T:.2f} s, "
+            f"{max(float(excursion[i]), 0.0):.2f} m farther towards lane {man.to_lane}"
+        ),
     )
     return Choice(
-        Manoeuvre(traj, obs.time, ego.x, 0.0, man.to_lane, lane, name),
-        name,
+        Manoeuvre(traj, obs.time, ego.x, 0.0, man.to_lane, lane, decision),
+        decision.text(),
         clearance=float(sep[i]),
         contact=float(contact[i]),
     )

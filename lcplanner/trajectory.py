@@ -45,7 +45,7 @@ def _derivatives_stack(n: int) -> FloatArray:
     return out
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)  # arrays: compared by identity
 class TrajectorySamples:
     """Kinematics of a trajectory at times ``t``; every field is an array of the same shape."""
 
@@ -596,7 +596,7 @@ def replan(
 # --- batches ----------------------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)  # arrays: compared by identity
 class CandidateBatch:
     """Constraint checks and peak values of n candidate trajectories (arrays of shape (n,))."""
 

@@ -37,6 +37,7 @@ from lcplanner import (
     lane_change_duration,
     plan_lane_change,
 )
+from lcplanner.observation import Decision, DecisionKind
 
 from . import charts
 from .charts import EGO, LIMIT, NEIGHBOUR, PLAN, limit_line, new_figure, save, style
@@ -586,11 +587,14 @@ def fig_sumo_run(result: Any, sc: Scenario):
         "(< 0: alongside)",
         loc="left", fontsize=8.5,
     )  # fmt: skip
-    fb = str(s.get("fallback") or "")
-    how = "T from eq. 9" if not fb else "T: " + fb.split(";")[0].split(":")[0]
+    # how the first change was chosen, from its decision record (the run's summary says it in
+    # words): eq. 9, or which fallback, and whether the sextic fell back to a6 = 0
+    first = next((m for ph, m in result.manoeuvres if ph == "change"), None)
+    decision = first.decision if first is not None else Decision()
+    how = "T from eq. 9" if decision.kind is DecisionKind.EQ9 else "T: " + decision.label
     a6 = f", a6 = {p.a6:g}" if p.lon_order == 6 else ""
-    if "a6 = 0" in fb:
-        a6 = f", a6 = 0 (paper's {p.a6:g} breaks the limits)"
+    if p.lon_order == 6 and p.mode == "paper" and decision.a6 == 0.0 and p.a6 != 0.0:
+        a6 = f", a6 = 0 (no safe candidate with the paper's {p.a6:g})"
     fig.suptitle(
         f"SUMO run of the default scenario (seed {sc.scenario.seed}, "
         f"{sc.traffic.flow:g} veh/h/lane): executed trajectory against the planned one\n"

@@ -24,6 +24,7 @@ import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
 from lcplanner.observation import (
+    DecisionKind,
     EgoState,
     Manoeuvre,
     Observation,
@@ -342,7 +343,7 @@ class _Loop:
             self.manoeuvres.append((new.phase.value, new.manoeuvre))
             if self.first_change is None and new.phase is Phase.CHANGE:
                 self.first_change = new.manoeuvre
-            if new.manoeuvre.fallback:
+            if new.manoeuvre.decision.kind is not DecisionKind.EQ9:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason

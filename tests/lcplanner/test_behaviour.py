@@ -17,8 +17,19 @@ import pytest
 
 from lcplanner.behaviour import manoeuvre_limits, plan, run_message, run_status
 from lcplanner.geometry import rectangles_overlap, vehicle_center
-from lcplanner.observation import EgoState, Observation, Phase, PlannerState, Road, VehicleState
-from lcplanner.params import PlannerParams
+from lcplanner.observation import (
+    Decision,
+    DecisionKind,
+    EgoState,
+    Eq9Failure,
+    Manoeuvre,
+    Observation,
+    Phase,
+    PlannerState,
+    Road,
+    VehicleState,
+)
+from lcplanner.params import COMFORT_LIMITS, PlannerParams
 from lcplanner.safety import end_lead_gap, required_gap
 from lcplanner.timing import lane_change_duration
 from lcplanner.trajectory import replan
@@ -114,7 +125,7 @@ def test_free_target_lane_starts_a_change_meeting_every_constraint(lon_order, la
     assert end.vy[0] == pytest.approx(0.0, abs=1e-9) and end.ax[0] == pytest.approx(0, abs=1e-9)
     assert end.vx[0] == pytest.approx(VT)
     assert params.t_min <= man.trajectory.duration <= params.t_max
-    assert lon_order == 6 or "a6" not in man.fallback
+    assert (man.decision.a6 is not None) == (lon_order == 6)
     t = np.arange(0.0, man.t_end, 0.01)
     s = man.at(t)
     ce = vehicle_center(s.x, s.y, s.heading, 5.0)
@@ -147,8 +158,10 @@ def test_eq9_is_used_where_it_has_a_physical_answer_in_range():
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b], vt=30.0), PlannerState(), params)
     assert p.state.phase is Phase.CHANGE, p.reason
     man = p.state.manoeuvre
-    assert man.fallback == ""
+    assert man.decision.kind is DecisionKind.EQ9 and man.fallback == ""
     assert man.trajectory.duration == pytest.approx(lane_change_duration(30.0, 3.0, VI, 30.0, 25.0))
+    assert man.decision.d == pytest.approx(man.trajectory.lon(man.trajectory.duration))
+    assert man.decision.end_speed == 30.0 and not man.decision.end_speed_lowered
     assert man.trajectory.lon(man.trajectory.duration) == pytest.approx(
         man.trajectory.duration * (VI + 30.0) / 2
     )  # eq. 10
@@ -163,8 +176,9 @@ def test_eq9_infeasible_uses_the_named_fallback():
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
     assert p.state.phase is Phase.CHANGE, p.reason
     man = p.state.manoeuvre
-    assert man.fallback.startswith("eq9_infeasible: vt + vi <= 2 vB")
-    assert "shortest feasible T" in man.fallback and man.fallback in p.reason
+    assert man.decision.kind is DecisionKind.FALLBACK
+    assert man.decision.eq9 is Eq9Failure.INFEASIBLE
+    assert man.decision.text() in p.reason  # the reason says it in words
     assert man.trajectory.check(P.limits).ok
     # shortest: one grid step less breaks a limit
     shorter = man.trajectory.duration - P.t_step
@@ -180,7 +194,7 @@ def test_eq9_out_of_range_fallback_is_named():
     b = car("B", 45.0, 0, 30.558)
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
     assert p.state.phase is Phase.CHANGE
-    assert p.state.manoeuvre.fallback.startswith("eq9_out_of_range: T = 26.69 s > t_max")
+    assert p.state.manoeuvre.decision.eq9 is Eq9Failure.OUT_OF_RANGE
 
 
 def test_paper_a6_breaking_every_limit_falls_back_to_zero_and_says_so():
@@ -188,7 +202,7 @@ def test_paper_a6_breaking_every_limit_falls_back_to_zero_and_says_so():
     # T >= 4.8 s, and the 8.3 m/s speed gain needs T >= 6.25 s: a6 = 0.01 is infeasible
     b = car("B", 45.0, 0, 25.0)
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
-    assert "a6 = 0.01 breaks" in p.state.manoeuvre.fallback
+    assert p.state.manoeuvre.decision.a6 == 0.0 and P.a6 == 0.01
     assert p.state.manoeuvre.trajectory.lon.coeffs[-1] == pytest.approx(0.0, abs=1e-15)
 
 
@@ -212,7 +226,7 @@ def test_optimal_mode_minimises_the_stated_cost_subject_to_the_limits():
     b = car("B", 45.0, 0, 25.0)
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), params)
     man = p.state.manoeuvre
-    assert man.fallback.startswith("optimal: min J")
+    assert man.decision.kind is DecisionKind.OPTIMAL
     assert man.trajectory.check(params.limits).ok
 
     def cost(tr):
@@ -300,8 +314,11 @@ def test_a_slower_target_lane_lead_lowers_the_end_speed():
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b, lead]), PlannerState(), P)
     assert p.state.phase is Phase.CHANGE, p.reason
     man = p.state.manoeuvre
-    assert "end speed" in man.fallback
-    assert man.at(man.t_end).vx[0] < VT
+    assert man.decision.end_speed_lowered
+    assert (
+        man.at(man.t_end).vx[0] == pytest.approx(man.decision.end_speed)
+        and man.decision.end_speed < VT
+    )
 
 
 # --- re-checking while acting -------------------------------------------------------------
@@ -390,7 +407,7 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
         if traj.check(manoeuvre_limits(ab, P)).ok:
             others.append(_excursion(dataclasses.replace(ab, trajectory=traj), t, e.y))
     assert got <= min(others) + 0.05
-    assert "m farther towards lane 1" in ab.fallback and "comfort limits relaxed" in ab.fallback
+    assert ab.decision.kind is DecisionKind.ABORT and ab.decision.relaxed == COMFORT_LIMITS
     assert ab.trajectory.check(manoeuvre_limits(ab, P)).ok  # a_min, f_a, forward motion
     assert ab.trajectory.duration <= 3.5
     assert bodies_never_overlap(track)
@@ -507,7 +524,7 @@ def test_phase3_starts_only_when_ahead_of_b_by_the_safe_distance(margin, starts)
         assert man.from_lane == 1 and man.to_lane == 0
         assert man.at(man.t_end).y[0] == pytest.approx(ROAD.center(0), abs=1e-9)
         assert man.trajectory.check(P.limits).ok
-        assert man.fallback.startswith("change back")
+        assert man.decision.eq9 is Eq9Failure.NOT_APPLICABLE
     else:
         assert p.state.phase is Phase.PASS
         assert "required" in p.reason and "'B'" in p.reason
@@ -546,7 +563,7 @@ def test_change_back_holds_the_gap_at_its_end_and_ends_at_the_slower_leaders_spe
     assert v_end <= lead.speed + 1e-9
     assert gap >= end_lead_gap(v_end, lead.speed, P)[0]
     assert man.trajectory.check(P.limits).ok
-    assert "end speed 28.0 m/s" in man.fallback and "'L'" in man.fallback
+    assert man.decision.end_speed_lowered and man.decision.end_speed == pytest.approx(lead.speed)
 
 
 def test_change_out_ends_beyond_following_distance_or_at_the_leaders_speed():
@@ -635,7 +652,44 @@ def test_change_mode_stops_after_one_change():
     assert plans[0].state.phase is Phase.CHANGE  # wanted from the first step, even without B
     assert plans[-1].state.phase is Phase.DONE
     assert run_status(plans[-1].state, "change") == "changed"
-    assert plans[0].state.manoeuvre.fallback.startswith("eq9_undefined")
+    assert plans[0].state.manoeuvre.decision.eq9 is Eq9Failure.UNDEFINED
+
+
+# --- decisions as data --------------------------------------------------------------------
+
+
+def test_manoeuvre_limits_follow_the_decision_record_not_its_words():
+    traj = replan(VI, 0.0, 0.0, 0.0, 0.0, 3.6, VI, 4.0)
+    relaxed = Decision(DecisionKind.ABORT, relaxed=COMFORT_LIMITS, detail="worded otherwise")
+    kept = Decision(DecisionKind.ABORT, detail="comfort limits relaxed")  # words, not data
+    lim = manoeuvre_limits(Manoeuvre(traj, 0.0, 0.0, 0.0, 0, 1, relaxed), P)
+    assert (lim.lat_acc_max, lim.lat_jerk_max, lim.lon_jerk_max) == (None, None, None)
+    assert (lim.a_max, lim.a_min) == (P.a_max, P.a_min)
+    assert manoeuvre_limits(Manoeuvre(traj, 0.0, 0.0, 0.0, 0, 1, kept), P) == P.limits
+
+
+def test_decision_text_is_derived_from_its_fields():
+    d = Decision(
+        DecisionKind.FALLBACK,
+        eq9=Eq9Failure.UNDEFINED,
+        detail="no vehicle B ahead",
+        end_speed=28.0,
+        end_speed_lowered=True,
+        notes=("a note",),
+    )
+    assert (
+        d.text()
+        == "eq9_undefined: no vehicle B ahead; shortest feasible T; a note; end speed 28.0 m/s"
+    )
+    assert (
+        Decision(DecisionKind.OPTIMAL, detail="min J = 1 over T x a6").text().startswith("optimal:")
+    )
+    one = Decision(DecisionKind.ABORT, relaxed=frozenset({"lat_acc_max"}), detail="T = 2.00 s")
+    assert one.text().endswith("; lat_acc_max relaxed (to get back sooner)")
+    # an eq. 9 manoeuvre has no fallback text; the default decision is eq. 9 (the paper)
+    traj = replan(VI, 0.0, 0.0, 0.0, 0.0, 3.6, VI, 4.0)
+    assert Manoeuvre(traj, 0.0, 0.0, 0.0, 0, 1).fallback == ""
+    assert Manoeuvre(traj, 0.0, 0.0, 0.0, 0, 1, d).fallback == d.text()
 
 
 # --- purity and cost ----------------------------------------------------------------------

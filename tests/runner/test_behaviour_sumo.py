@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from lcplanner.behaviour import manoeuvre_limits
+from lcplanner.observation import DecisionKind, Eq9Failure
 from lcplanner.safety import required_gap
 from runner.config import load_scenario
 from runner.network import lane_center_y
@@ -143,8 +144,10 @@ def test_eq9_infeasible_uses_the_named_fallback():
     sc, r = run("ego.speed=25", "ego.target_speed=30", "lead.speed=28", "scenario.duration=50")
     s = r.summary
     assert s["collisions"] == 0
-    assert s["fallback"].startswith("eq9_infeasible: vt + vi <= 2 vB")
-    assert any("eq9_infeasible" in reason for reason in r.trace["reason"])
+    first = r.manoeuvres[0][1]
+    assert first.decision.eq9 is Eq9Failure.INFEASIBLE
+    assert s["fallback"] == first.fallback  # the summary says it in words
+    assert any(first.fallback in reason for reason in r.trace["reason"])
     assert s["status"] == "completed", s["message"]
     assert_constraints_met(sc, r)
 
@@ -171,7 +174,7 @@ def test_changes_end_with_a_safe_lead_gap_and_no_hard_braking_after(flow, seed):
     ]
     assert changes
     for m in changes:
-        if m.fallback.startswith("replan from the current state"):
+        if m.decision.kind is DecisionKind.REPLAN:
             continue  # after a cut-in: the best end reachable from there, maybe short of it
         i = int(np.argmin(np.abs(t - (m.t_end - off))))
         gap = tr["gap_lead"][i]
