@@ -87,6 +87,24 @@ class Polynomial:
             acc = acc * tt + cj
         return float(acc) if acc.ndim == 0 else acc
 
+    def peak_abs(self, deriv: int, t0: float, t1: float) -> float:
+        """Exact ``max |p^(deriv)(t)|`` over ``[t0, t1]``: at an end or where ``p^(deriv+1)``
+        vanishes inside (no sampling, so a peak between samples is not missed)."""
+        if not t0 <= t1:
+            raise ValueError(f"[{t0}, {t1}]: need t0 <= t1")
+        d = self.derivative(deriv + 1).coeffs
+        # terms that cannot matter on the interval (rounding-size leading coefficients) would
+        # send roots to infinity: drop them at their size on [t0, t1]
+        size = np.abs(d) * max(1.0, abs(t0), abs(t1)) ** np.arange(d.size)
+        keep = np.flatnonzero(size > 1e-14 * size.max()) if size.max() > 0 else []
+        d = d[: keep[-1] + 1] if len(keep) else d[:1]
+        ts = [t0, t1]
+        if d.size > 1:
+            r = np.roots(d[::-1])
+            r = r.real[np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r.real))]
+            ts.extend(float(x) for x in r if t0 < x < t1)
+        return float(np.max(np.abs(self(np.asarray(ts), deriv))))
+
     def derivative(self, k: int = 1) -> Polynomial:
         """The k-th derivative as a polynomial."""
         if k < 0:

@@ -30,7 +30,7 @@ from matplotlib.patches import Patch
 from . import charts
 from .charts import STATUS_COLOURS, new_figure, save, style
 from .config import ConfigError, Scenario, load_scenario
-from .results import STATUSES, SUMMARY_COLUMNS, write_rows
+from .results import STATUSES, SUMMARY_COLUMNS, out_path, write_rows
 
 DEFAULT_OUT = Path("results/compare")
 DEFAULT_SEEDS = (1, 2)  # about a minute on 2 cores (16 runs)
@@ -225,7 +225,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="*", type=Path, metavar="SCENARIO.toml",
                    help="scenario files (default: the built-in default scenario)")  # fmt: skip
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+    p.add_argument("--out", type=out_path, default=DEFAULT_OUT, metavar="DIR",
                    help=f"output folder (default: {DEFAULT_OUT}/)")  # fmt: skip
     p.add_argument("--seeds", type=int, nargs="+", default=list(DEFAULT_SEEDS), metavar="SEED",
                    help="seeds, each run with every driver (default: "

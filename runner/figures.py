@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,7 @@ from lcplanner import (
 from . import charts
 from .charts import EGO, LIMIT, NEIGHBOUR, PLAN, limit_line, new_figure, save, style
 from .config import ConfigError, Scenario, load_scenario
+from .results import out_path
 
 DEFAULT_OUT = Path("results/figures")
 DT = 0.01  # [s] sampling step of the planner figures
@@ -607,11 +609,16 @@ def fig_sumo_run(result: Any, sc: Scenario):
 
 
 def write_figures(
-    out: Path, overrides: list[str] | tuple[str, ...] = (), sumo: bool = True
+    out: Path | None, overrides: list[str] | tuple[str, ...] = (), sumo: bool = True
 ) -> list[Path]:
-    """Write figures 3 to 9 (and the SUMO run's figure) of the default scenario to ``out``."""
+    """Write figures 3 to 9 (and the SUMO run's figure) of the default scenario to ``out``.
+
+    The scenario is validated, and its figures' set-up computed, before the output folder is
+    made: bad input leaves no folder behind (``out=None``: the ``--out`` default of the command).
+    """
     sc = load_scenario(None, list(overrides))
     s = setup_from(sc)
+    out = charts.out_dir(DEFAULT_OUT if out is None else out)
     written = []
     with style():
         for n, make in PLANNER_FIGURES.items():
@@ -619,7 +626,10 @@ def write_figures(
         if sumo:
             from .simulation import run_scenario
 
-            result = run_scenario(sc)
+            try:
+                result = run_scenario(sc)
+            except Exception as e:  # the planner figures stand; the run's failure is one line
+                raise SumoRunFailed(" ".join(f"{type(e).__name__}: {e}".split())) from None
             written.append(save(fig_sumo_run(result, sc), out / SUMO_FILE))
     return written
 
@@ -637,7 +647,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         ),
         epilog="Example: lcsim figures --out results/figures",
     )
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+    p.add_argument("--out", type=out_path, default=DEFAULT_OUT, metavar="DIR",
                    help=f"output folder (default: {DEFAULT_OUT}/)")  # fmt: skip
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one key of the default scenario (repeatable)")  # fmt: skip
@@ -648,7 +658,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """Handler of ``lcsim figures``."""
-    out = charts.out_dir(args.out)
-    for path in write_figures(out, args.overrides, sumo=not args.no_sumo):
-        print(path)
+    try:
+        for path in write_figures(args.out, args.overrides, sumo=not args.no_sumo):
+            print(path)
+    except SumoRunFailed as e:
+        sys.stderr.write(f"lcsim: error: the SUMO run of fig. 10 failed: {e}\n")
+        return 1
     return 0
+
+
+class SumoRunFailed(RuntimeError):
+    """The SUMO run behind fig. 10 raised; its message is one line."""

@@ -19,7 +19,7 @@ import numpy as np
 from . import charts
 from .charts import STATUS_COLOURS, new_figure, save, style
 from .config import ConfigError
-from .results import STATUSES
+from .results import STATUSES, out_path
 
 DEFAULT_OUT = Path("results/plots")
 MAX_LEVELS = 8
@@ -250,7 +250,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         epilog="Example: lcsim plot results/sweep.csv --out results/plots",
     )
     p.add_argument("csv", type=Path, metavar="SWEEP.csv", help="a sweep summary CSV")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+    p.add_argument("--out", type=out_path, default=DEFAULT_OUT, metavar="DIR",
                    help=f"output folder (default: {DEFAULT_OUT}/)")  # fmt: skip
     p.set_defaults(func=main)
     return p

@@ -6,9 +6,11 @@ same columns in the same way.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import math
 import os
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +32,8 @@ SUMMARY_COLUMNS = (
     "max_lon_jerk",
     "max_lat_jerk",
     "max_fa",
+    "exec_max_lat_acc",
+    "exec_max_lat_jerk",
     "min_gap_m",
     "min_ttc_s",
     "ssm_min_ttc_s",
@@ -61,17 +65,50 @@ def cell(value: Any) -> str:
     return " ".join(str(value).split())
 
 
+def out_path(text: str) -> Path:
+    """The ``--out`` argument type: a path, refusing the empty one (it would mean the current
+    folder, which nobody asks for by leaving the value out)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; name a folder or file")
+    return Path(text)
+
+
 def make_out_dir(path: Path) -> Path:
-    """Create an output folder (``--out``), or raise a one-line ConfigError naming ``--out``."""
+    """Create an output folder (``--out``) and prove that files can be written in it, before any
+    work is done; else raise a one-line ConfigError naming ``--out``."""
     from .config import ConfigError
 
     try:
         path.mkdir(parents=True, exist_ok=True)
+        probe_writable(path)
     except OSError as e:
         raise ConfigError(
-            f"--out {path}: cannot create the folder ({e.strerror})", key="--out"
+            f"--out {path}: cannot write in this folder ({e.strerror or e})", key="--out"
         ) from None
     return path
+
+
+def check_out_file(path: Path) -> None:
+    """Make sure an output file (``--out FILE.csv``) can be written, before any run: its folder
+    is created and probed; else a one-line ConfigError naming ``--out``."""
+    from .config import ConfigError
+
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe_writable(folder)
+    except OSError as e:
+        raise ConfigError(
+            f"--out {path}: cannot write in {folder}/ ({e.strerror or e})", key="--out"
+        ) from None
+
+
+def probe_writable(folder: Path) -> None:
+    """Create and remove a file in ``folder``: raises OSError where results could not be written
+    (read-only folder or file system, no permission), so that this is known before a long run."""
+    fd, name = tempfile.mkstemp(prefix=".lcsim-probe-", dir=folder)
+    os.close(fd)
+    os.unlink(name)
 
 
 def write_rows(

@@ -8,7 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, load_scenario
-from .results import SUMMARY_COLUMNS, TRACE_COLUMNS, make_out_dir, write_columns, write_rows
+from .results import (
+    SUMMARY_COLUMNS,
+    TRACE_COLUMNS,
+    make_out_dir,
+    out_path,
+    write_columns,
+    write_rows,
+)
 
 DEFAULT_OUT = Path("results/run")
 
@@ -35,7 +42,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=out_path,
         default=DEFAULT_OUT,
         metavar="DIR",
         help=f"output folder (default: {DEFAULT_OUT}/)",

@@ -429,6 +429,14 @@ class _Loop:
         lat_acc = np.asarray(tr["lat_acc"], float)
         lon_jerk = np.abs(np.diff(lon_acc)) / dt if lon_acc.size > 1 else np.zeros(1)
         lat_jerk = np.abs(np.diff(lat_acc[2:])) / dt if lat_acc.size > 3 else np.zeros(1)
+        exec_lat_acc = float(np.abs(lat_acc).max(initial=0.0))
+        exec_lat_jerk = float(lat_jerk.max(initial=0.0))
+        # the planner's lateral peaks from its polynomials (exact); a SUMO driver has no plan
+        planned_lat = (
+            self._planned_lateral_peaks()
+            if self.driver == "planner"
+            else (exec_lat_acc, exec_lat_jerk)
+        )
         m = self.first_change
         status, message = self._status()
         p = self.params
@@ -452,9 +460,11 @@ class _Loop:
             "lat_order": p.lat_order,
             "max_lon_acc": float(lon_acc.max(initial=0.0)),
             "min_lon_acc": float(lon_acc.min(initial=0.0)),
-            "max_lat_acc": float(np.abs(lat_acc).max(initial=0.0)),
+            "max_lat_acc": planned_lat[0],
             "max_lon_jerk": float(lon_jerk.max(initial=0.0)),
-            "max_lat_jerk": float(lat_jerk.max(initial=0.0)),
+            "max_lat_jerk": planned_lat[1],
+            "exec_max_lat_acc": exec_lat_acc,
+            "exec_max_lat_jerk": exec_lat_jerk,
             "max_fa": float(np.hypot(lon_acc, lat_acc).max(initial=0.0)),
             "min_gap_m": self.monitor.min_gap,
             "min_ttc_s": self.monitor.min_ttc,
@@ -467,6 +477,21 @@ class _Loop:
             "wall_s": math.nan,
         }
         return {k: row[k] for k in ("run_id", "seed", *SUMMARY_COLUMNS)}
+
+    def _planned_lateral_peaks(self) -> tuple[float, float]:
+        """Exact peaks of |y''| and |y'''| [m/s^2, m/s^3] over what the planner executed: each
+        manoeuvre from its start until the next one replaced it, its end, or the end of the run."""
+        end = self.now
+        cuts = [m.t0 for _, m in self.manoeuvres[1:]] + [end] if self.manoeuvres else []
+        acc = jerk = 0.0
+        for (_, m), cut in zip(self.manoeuvres, cuts, strict=True):
+            t1 = min(cut, m.t_end, end) - m.t0
+            if t1 <= 0.0:
+                continue
+            lat = m.trajectory.lat
+            acc = max(acc, lat.peak_abs(2, 0.0, t1))
+            jerk = max(jerk, lat.peak_abs(3, 0.0, t1))
+        return acc, jerk
 
     def _status(self) -> tuple[str, str]:
         if self.monitor.collided:

@@ -49,7 +49,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml
-from .results import STATUSES, SUMMARY_COLUMNS
+from .results import STATUSES, SUMMARY_COLUMNS, check_out_file, out_path
 from .results import cell as _cell
 
 __all__ = [
@@ -1020,7 +1020,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("sweep_file", metavar="SWEEP.toml", type=Path, help="the sweep file")
-    p.add_argument("--out", type=Path, metavar="FILE.csv", help="the summary CSV (required)")
+    p.add_argument("--out", type=out_path, metavar="FILE.csv", help="the summary CSV (required)")
     p.add_argument(
         "--workers",
         type=_positive_int,
@@ -1078,6 +1078,7 @@ def main(args: argparse.Namespace) -> int:
         return 0
     if args.out is None:
         raise ConfigError("--out FILE.csv is required", key="--out")
+    check_out_file(args.out)
     if args.timeout is not None and args.scheduler is not None:
         raise ConfigError(
             "--timeout works with local workers only, not --scheduler", key="--timeout"

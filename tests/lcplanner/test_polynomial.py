@@ -252,3 +252,22 @@ def test_boundary_value_error_is_a_value_error():
 def test_fully_fixed_polynomial_needs_no_conditions():
     p = solve_boundary_value(2, 3.0, [], [], {0: 1.0, 1: 2.0, 2: 3.0})
     assert p.coeffs.tolist() == [1.0, 2.0, 3.0]
+
+
+@given(
+    st.lists(st.floats(-10, 10), min_size=1, max_size=8),
+    st.integers(0, 3),
+    st.floats(0.0, 5.0),
+    st.floats(0.01, 5.0),
+)
+def test_peak_abs_is_the_dense_maximum(coeffs, deriv, t0, span):
+    """peak_abs finds the maximum |p^(k)| on [t0, t1] exactly: never below a dense sampling of
+    it, and attained (within rounding) at a point of the interval."""
+    p = Polynomial(coeffs)
+    t1 = t0 + span
+    peak = p.peak_abs(deriv, t0, t1)
+    dense = np.abs(p(np.linspace(t0, t1, 20001), deriv))
+    scale = 1.0 + float(dense.max())
+    assert peak >= dense.max() - 1e-9 * scale
+    # between samples a polynomial of degree <= 7 on this grid cannot rise by more than this
+    assert peak <= dense.max() + 1e-3 * scale
