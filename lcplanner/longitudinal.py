@@ -1,0 +1,310 @@
+"""The ego's longitudinal motion outside a lane change: cruise, follow, stop, emergency braking.
+
+While no manoeuvre runs (phases KEEP_LANE, PASS, DONE and their waiting steps) the planner, not
+the simulator, decides the ego's x'' every step (issue 9). :func:`longitudinal_command` returns a
+:class:`LonCommand`: a short profile from the ego's current state in which x'' moves from its
+present value towards a desired one at the jerk limit, then holds; the runner executes it until
+the next decision. The desired x'' is a **jerk-limited Intelligent Driver Model**
+(docs/longitudinal.md gives the sources and the choices):
+
+1. **IDM** (Treiber, Hennecke and Helbing 2000) towards the desired speed v_0 with every vehicle
+   ahead whose body overlaps the ego's lane band (so a vehicle changing into the lane is followed
+   before its centre crosses the line)::
+
+       a_IDM = a (1 - (v / v_0)^4 - (s* / s)^2)
+       s*    = s_0 + max(0, v T + v (v - v_l) / (2 sqrt(a b)))
+
+   with a = ``a_max``, b = ``follow_decel``, T = ``follow_time_gap``, s_0 = ``safety_distance``;
+   above v_0 the free term is the IIDM's -b (1 - (v_0 / v)^(a delta / b)) (Treiber and Kesting
+   2013), which does not brake hard for a small excess.
+2. **A braking leader, predicted at constant acceleration until it stops**: the kinematic
+   deceleration b_kin = v^2 / (2 (s + v_l^2 / (2 |a_l|) - s_0)) to stop behind the point where it
+   stops, applied as IDM applies its own, -b_kin^2 / b (gentle while b_kin < b, harder beyond:
+   Treiber and Kesting 2013, the IDM's "intelligent braking strategy"). A leader dawdling at
+   -1 m/s^2 costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
+3. The result is clipped to [a_min, a_max] and, near standstill, to x'' >= -sqrt(2 j v): the brake
+   is released at the jerk limit j so that the ego stands still with x'' = 0 (no stopping jerk).
+4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step.
+5. **Emergency braking** (:attr:`LonMode.EMERGENCY`): where braking within a_min (x'' ramping to
+   a_min at the jerk limit, then held until the ego stops) would still touch a vehicle ahead
+   predicted as in 2, the command is ``a_emergency`` reached at :data:`EMERGENCY_JERK`. It ends
+   as soon as braking within a_min avoids contact again, and x'' then returns at the jerk limit.
+
+A lane change starts from x'' = 0 (the closed-form trajectories of the paper do), so a state
+machine that wants to start one asks for ``ease=True``: x'' is brought to 0 at the jerk limit
+(giving up at most :data:`EASE_MAX` of braking) and the change starts once it is 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+import numpy as np
+
+from .observation import Observation, VehicleState
+from .params import PlannerParams
+
+#: [m/s^3] how fast an emergency brake builds up: a_emergency = -8 m/s^2 within 0.2 s (a
+#: brake-assist build-up; an assumption of this project, not a regulation)
+EMERGENCY_JERK = 40.0
+#: [m/s^2] the most braking given up to bring x'' to 0 before a lane change (0.2 s at 5 m/s^3);
+#: more than this and the change waits until the braking need has passed
+EASE_MAX = 1.0
+_DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
+_CHECK_DT = 0.1  # [s] sampling of the emergency check's braking profile
+_STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
+
+
+class LonMode(enum.Enum):
+    """What the longitudinal command does (decisions are data: the text is derived)."""
+
+    CRUISE = "cruise"  # no vehicle ahead that matters: towards the desired speed
+    FOLLOW = "follow"  # a vehicle ahead binds (IDM's interaction or the braking-leader term)
+    STOP = "stop"  # standing, or coming to a stand, behind a standing vehicle
+    EASE = "ease"  # x'' brought to 0 so that a lane change may start
+    EMERGENCY = "emergency"  # harder than a_min: nothing within a_min avoids contact
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class LonCommand:
+    """x'' from ``a0`` towards ``a_target`` at ``jerk``, then held, from the state at ``t0``.
+
+    The ego stops at v = 0 and stays there (x'' = 0) for the rest of the command.
+    """
+
+    t0: float  # [s] time of the decision
+    x0: float  # [m] front bumper at t0
+    v0: float  # [m/s]
+    a0: float  # [m/s^2] x'' at t0
+    a_target: float  # [m/s^2]
+    jerk: float  # [m/s^3] > 0, the |x'''| used to reach a_target
+    mode: LonMode
+    leader: str = ""  # id of the vehicle that binds ('' for none)
+    a_wanted: float = 0.0  # [m/s^2] the desired x'' before the jerk limit (for the text)
+
+    @property
+    def emergency(self) -> bool:
+        """Braking harder than a_min, because nothing within a_min avoids contact."""
+        return self.mode is LonMode.EMERGENCY
+
+    def state_at(self, time: float) -> tuple[float, float, float]:
+        """``(x, v, a)`` at simulation time ``time`` (>= t0): [m], [m/s], [m/s^2]."""
+        tau = max(time - self.t0, 0.0)
+        s, v, a = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, tau)
+        return self.x0 + s, v, a
+
+    def text(self) -> str:
+        """One line for people, e.g. ``follow 'bg0.3': x'' -0.40 -> -0.62 m/s^2``."""
+        who = f" {self.leader!r}" if self.leader else ""
+        return f"{self.mode.value}{who}: x'' {self.a0:.2f} -> {self.a_target:.2f} m/s^2" + (
+            f" (wanted {self.a_wanted:.2f})" if self.a_wanted != self.a_target else ""
+        )
+
+
+def in_path_leaders(obs: Observation, params: PlannerParams) -> list[VehicleState]:
+    """Vehicles ahead of the ego within sensing range whose bodies overlap its lane band.
+
+    Overlap: lateral distance of the centre lines below half the sum of the widths plus
+    ``lateral_margin``; ahead: the rear beyond the ego's front bumper.
+    """
+    ego = obs.ego
+    out = []
+    for v in obs.neighbours:
+        gap = v.rear - ego.x
+        if gap < 0.0 or gap > params.sensing_range:
+            continue
+        if abs(v.y - ego.y) < 0.5 * (v.width + ego.width) + params.lateral_margin:
+            out.append(v)
+    return out
+
+
+def idm_acceleration(
+    v: float, v_des: float, gap: float, v_lead: float, a_lead: float, params: PlannerParams
+) -> float:
+    """[m/s^2] the desired x'' behind one leader (rules 1 and 2 of the module), unclipped.
+
+    ``gap`` [m] bumper to bumper; ``v_lead``, ``a_lead`` the leader's speed and acceleration.
+    ``gap = inf`` gives the free-road term alone.
+    """
+    a, b = params.a_max, params.follow_decel
+    acc = _free(v, v_des, a, b)
+    if not math.isfinite(gap):
+        return acc
+    s = max(gap, 1e-3)
+    s_star = params.safety_distance + max(
+        0.0, v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
+    )
+    acc -= a * (s_star / s) ** 2
+    if a_lead < 0.0:
+        room = s + v_lead * v_lead / (-2.0 * a_lead) - params.safety_distance
+        b_kin = v * v / (2.0 * room) if room > 0.0 else math.inf
+        acc = min(acc, -(b_kin * b_kin) / b)
+    return acc
+
+
+def longitudinal_command(
+    obs: Observation,
+    params: PlannerParams,
+    v_des: float,
+    *,
+    a_emergency: float,
+    ease: bool = False,
+) -> LonCommand:
+    """The ego's longitudinal command for the next step (the module's rules 1 to 5).
+
+    Parameters
+    ----------
+    obs
+        The ego (its x, speed and x'') and its neighbours.
+    params
+        ``a_max``, ``a_min``, ``lon_jerk_max``, ``follow_time_gap``, ``follow_decel``,
+        ``safety_distance``, ``lateral_margin``, ``sensing_range``.
+    v_des
+        [m/s] the desired speed (v_t).
+    a_emergency
+        [m/s^2] the hardest braking allowed where nothing within a_min avoids contact.
+    ease
+        Bring x'' to 0 (a lane change is wanted): the target is 0 unless that gives up more than
+        :data:`EASE_MAX` of the braking wanted, and unless an emergency brake is needed.
+    """
+    ego = obs.ego
+    v, a0 = max(ego.speed, 0.0), ego.acc
+    j = params.lon_jerk_max
+    leaders = in_path_leaders(obs, params)
+    wanted = idm_acceleration(v, v_des, math.inf, 0.0, 0.0, params)
+    mode, binding = LonMode.CRUISE, ""
+    for lead in leaders:
+        acc = idm_acceleration(v, v_des, lead.rear - ego.x, lead.speed, lead.acc, params)
+        if acc < wanted:
+            wanted, binding = acc, lead.id
+            mode = LonMode.STOP if lead.speed < _STOPPED else LonMode.FOLLOW
+    target = min(max(wanted, params.a_min), params.a_max)
+    if target < 0.0:  # stand still with x'' = 0: release the brake in time at the jerk limit
+        target = max(target, -math.sqrt(2.0 * j * v))
+    hit = _contact_within_a_min(obs, leaders, params)
+    if hit is not None:
+        return LonCommand(
+            obs.time, ego.x, v, a0, a_emergency, EMERGENCY_JERK, LonMode.EMERGENCY, hit.id, wanted
+        )
+    if ease and target >= -EASE_MAX:
+        target, mode = 0.0, LonMode.EASE
+    return LonCommand(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
+
+
+def braking_profile(
+    v0: float, a0: float, a_min: float, jerk: float, tau: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance [m] and speed [m/s] at times ``tau`` of braking within a_min from (v0, a0):
+    x'' moves to ``a_min`` at ``jerk`` and is held until the ego stops (then it stands)."""
+    s, v, _ = _ramp_hold(v0, a0, a_min, jerk, tau)
+    return s, v
+
+
+def _contact_within_a_min(
+    obs: Observation, leaders: list[VehicleState], params: PlannerParams
+) -> VehicleState | None:
+    """The first leader that braking within a_min cannot avoid (rule 5), or ``None``.
+
+    Each leader keeps its acceleration (constant speed if it accelerates) until it stops.
+    """
+    ego = obs.ego
+    v0, a0, j = max(ego.speed, 0.0), ego.acc, params.lon_jerk_max
+    if not leaders:
+        return None
+    t_stop = _stop_time(v0, a0, params.a_min, j)
+    d_stop = float(_ramp_hold(v0, a0, params.a_min, j, np.array([t_stop]))[0][0])
+    near = [lead for lead in leaders if lead.rear - ego.x < d_stop]
+    if not near:
+        return None  # the ego stops short of where each leader is now (none moves backwards)
+    tau = np.append(np.arange(0.0, t_stop, _CHECK_DT), t_stop)
+    s_ego, _, _ = _ramp_hold(v0, a0, params.a_min, j, tau)
+    for lead in sorted(near, key=lambda x: x.rear):
+        a_l = min(lead.acc, 0.0)
+        s_lead, _, _ = _ramp_hold(lead.speed, a_l, a_l, 1.0, tau)
+        if np.min(lead.rear - ego.x + s_lead - s_ego) < 0.0:
+            return lead
+    return None
+
+
+def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
+    """[s] when the ramp-and-hold profile comes to a stand (inf if it never does)."""
+    t_r = abs(a_target - a0) / jerk
+    sgn = math.copysign(1.0, a_target - a0) if a_target != a0 else 0.0
+    if v0 <= 0.0 and (a0 < 0.0 or (a0 == 0.0 and sgn <= 0.0)):
+        return 0.0  # standing, and not pulling away
+    # during the ramp: v0 + a0 t + sgn jerk t^2 / 2 = 0 (the first root after 0 is a stop)
+    roots = [t for t in _quadratic_roots(0.5 * sgn * jerk, a0, v0) if 0.0 < t <= t_r]
+    if roots:
+        return min(roots)
+    v_r = v0 + a0 * t_r + 0.5 * sgn * jerk * t_r * t_r
+    if v_r <= 0.0:
+        return 0.0  # a stop within the ramp too close to 0 for the roots to resolve it
+    if a_target < 0.0:
+        return t_r + v_r / -a_target
+    return math.inf
+
+
+def _quadratic_roots(a: float, b: float, c: float) -> list[float]:
+    """Real roots of a t^2 + b t + c (the cancellation-free form: a tiny root stays exact)."""
+    if a == 0.0:
+        return [] if b == 0.0 else [-c / b]
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return []
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    if q == 0.0:
+        return [0.0]
+    return [q / a, c / q]
+
+
+def _ramp_hold(v0: float, a0: float, a_target: float, jerk: float, tau):
+    """Distance, speed and x'' at ``tau`` (float or array) of the ramp-and-hold profile, with a
+    stop at v = 0 (then it stands: distance held, speed and x'' 0)."""
+    t = np.asarray(tau, dtype=float)
+    t_r = abs(a_target - a0) / jerk
+    sgn = math.copysign(1.0, a_target - a0) if a_target != a0 else 0.0
+    tr = np.minimum(t, t_r)
+    th = np.maximum(t - t_r, 0.0)
+    a_r = a0 + sgn * jerk * tr
+    v_r = v0 + a0 * tr + 0.5 * sgn * jerk * tr * tr
+    s_r = v0 * tr + 0.5 * a0 * tr * tr + sgn * jerk * tr**3 / 6.0
+    acc = np.where(t <= t_r, a_r, a_target)
+    vel = v_r + a_target * th
+    dist = s_r + v_r * th + 0.5 * a_target * th * th
+    t_stop = _stop_time(v0, a0, a_target, jerk)
+    if math.isfinite(t_stop):
+        ts = np.array(t_stop)
+        trs = np.minimum(ts, t_r)
+        ths = np.maximum(ts - t_r, 0.0)
+        vs = v0 + a0 * trs + 0.5 * sgn * jerk * trs * trs
+        s_stop = v0 * trs + 0.5 * a0 * trs * trs + sgn * jerk * trs**3 / 6.0
+        s_stop = s_stop + vs * ths + 0.5 * a_target * ths * ths
+        stopped = t >= t_stop
+        dist = np.where(stopped, s_stop, dist)
+        vel = np.where(stopped, 0.0, vel)
+        acc = np.where(stopped, 0.0, acc)
+    if np.ndim(tau) == 0:
+        return float(dist), max(float(vel), 0.0), float(acc)
+    return dist, np.maximum(vel, 0.0), acc
+
+
+def _free(v: float, v_des: float, a: float, b: float) -> float:
+    """IDM's free-road term; above v_des the IIDM's gentler form (Treiber and Kesting 2013)."""
+    v_des = max(v_des, 1e-3)
+    if v <= v_des:
+        return a * (1.0 - (v / v_des) ** _DELTA)
+    return -b * (1.0 - (v_des / v) ** (a * _DELTA / b))
+
+
+__all__ = [
+    "EASE_MAX",
+    "EMERGENCY_JERK",
+    "LonCommand",
+    "LonMode",
+    "braking_profile",
+    "idm_acceleration",
+    "in_path_leaders",
+    "longitudinal_command",
+]
