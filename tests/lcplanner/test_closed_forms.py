@@ -346,9 +346,17 @@ def test_paper_sextic_a4_a5_break_the_end_conditions_but_its_a3_is_right(vi, vt,
     )
     # a5 should be -3 a6 T (zero quintic part with eq. 10's d), printed -3 a6 T^5
     assert printed.coeffs[5] / correct.coeffs[5] == pytest.approx(T**4, rel=1e-9)
+    # Against the corrected sextic, printed a4 is off by (vt - vi) (1/T^5 + 1/(2 T^3)) and a5 by
+    # -3 a6 (T^5 - T): the end position, speed and acceleration are off by exactly these sums.
+    # The two parts can cancel in one of them (x''(T) for one a6 per vi, vt, T), never in all.
+    da4, da5 = (vt - vi) * (1 / T**5 + 1 / (2 * T**3)), -3 * a6 * (T**5 - T)
+    defects = [da4 * T**4 + da5 * T**5, 4 * da4 * T**3 + 5 * da5 * T**4,
+               12 * da4 * T**2 + 20 * da5 * T**3]  # fmt: skip
     d = T * (vi + vt) / 2
+    for k, (expected, defect) in enumerate(zip([d, vt, 0.0], defects, strict=True)):
+        assert_deriv(printed, T, k, expected + defect, T)
     broken = [relative_residual(printed, T, True, k, v) for k, v in enumerate([d, vt, 0.0])]
-    assert min(broken) > 1e-3, broken
+    assert max(broken) > 1e-3, broken
 
 
 # --- the lateral peak factors used to pick T without sampling ------------------------------------

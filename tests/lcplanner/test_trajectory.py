@@ -101,8 +101,13 @@ def test_beyond_T_the_motion_continues_straight_at_the_final_speed():
     np.testing.assert_allclose(after.x, end.x + 33.0 * np.array([1.5, 4.0]), rtol=1e-12)
     np.testing.assert_allclose(after.y, 3.6, rtol=1e-12)
     np.testing.assert_allclose(after.vx, 33.0, rtol=1e-12)
-    for f in (after.vy, after.ax, after.ay, after.jx, after.jy):
-        assert not f.any()
+    # No sideways speed, no acceleration, no jerk: zero up to the rounding of the polynomial
+    # terms summed at T (a few ulps of each derivative's scale), not the last bit of a float.
+    derivatives = {(tr.lat, 1): after.vy, (tr.lon, 2): after.ax, (tr.lat, 2): after.ay,
+                   (tr.lon, 3): after.jx, (tr.lat, 3): after.jy}  # fmt: skip
+    for (poly, k), values in derivatives.items():
+        tol = REL * deriv_scale(poly.coeffs, 6.0, k)
+        assert np.all(np.abs(values) <= tol), (k, values, tol)
 
 
 @pytest.mark.parametrize("t", [-0.1, math.nan, [[1.0]]])

@@ -81,6 +81,13 @@ def hanging_run(scenario):
     return fake_run(scenario)
 
 
+def stalling_run(scenario):
+    """Fast rows for lead.gap 20, then a run that never ends: a sweep of it stops part-way."""
+    if scenario.lead.gap != 20.0:
+        time.sleep(600)
+    return fake_run(scenario)
+
+
 def bad_status_run(scenario):
     return {"status": "finished"}
 
@@ -394,13 +401,15 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
     sweep = load_sweep(path)
     quiet_run(sweep, full, workers=2, run_fn=fake_run)
     command = [sys.executable, "-m", "runner.sweep", str(path), "--out", str(cut), "--workers",
-               "2", "--run-function", f"{__name__}:slow_run"]  # fmt: skip
+               "2", "--run-function", f"{__name__}:stalling_run"]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
     proc = subprocess.Popen(command, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:  # wait until some, not all, runs are written
+        # runs 0 to 2 (lead.gap 20, seeds 1 to 3) are written, then both workers stall in run 3
+        # and 4: killed part-way however fast or slow the machine is
+        while time.monotonic() < deadline:
             if cut.exists() and len(cut.read_text().splitlines()) >= 4:
                 break
             time.sleep(0.05)
@@ -408,7 +417,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
     finally:
         proc.wait()
     partial = read_rows(cut)
-    assert 3 <= len(partial) < 12
+    assert sorted(r["run_id"] for r in partial) == ["0", "1", "2"]  # in the order they finished
     report = quiet_run(sweep, cut, resume=True, workers=2, run_fn=fake_run)
     assert report.ran == 12 - len(partial)
     rows = read_rows(cut)

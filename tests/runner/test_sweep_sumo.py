@@ -8,17 +8,18 @@ driven by SUMO's LC2013 model), so the sweep machinery is checked against SUMO e
 from __future__ import annotations
 
 import csv
+import importlib
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 
 import runner.simulation
+import runner.sumo_adapter
 from runner.cli import main as lcsim
 from runner.sweep import SUMMARY_COLUMNS, WORKER_DIED
 
@@ -52,8 +53,27 @@ def sumo_failing(scenario):
         # This worker is replaced after an error row, so the change does not outlive the run.
         runner.simulation.NET_FILE = Path("/nonexistent/highway.net.xml")
     if scenario.lead.gap == 40.0 and scenario.scenario.seed == 2 and scenario.ego.speed == 25.0:
-        threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGKILL)).start()
+        # Killed by the run itself 5 simulated seconds after the actors are placed (of 30 s):
+        # mid-run however fast the machine is. The worker dies, so the patch dies with it.
+        kill_at = runner.simulation.warmup_time(scenario) + 5.0
+        step = runner.sumo_adapter.SumoAdapter.step
+
+        def step_then_die(sim):
+            step(sim)
+            if sim.time >= kill_at:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+        runner.sumo_adapter.SumoAdapter.step = step_then_die
     return sumo_driven(scenario)
+
+
+def sumo_stalling(scenario):
+    """The run function named by $LCSIM_TEST_RUN_FUNCTION for ego.speed 25 (runs 0 to 3); a run
+    that never ends for the others, so that a sweep of it stops part-way on any machine."""
+    if scenario.ego.speed != 25.0:
+        time.sleep(600)
+    module, _, name = os.environ["LCSIM_TEST_RUN_FUNCTION"].partition(":")
+    return getattr(importlib.import_module(module), name)(scenario)
 
 
 def _planner_run():
@@ -135,22 +155,24 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted(sweep_file, run_f
                                                                reference, tmp_path):  # fmt: skip
     out = tmp_path / "cut.csv"
     here = str(Path(__file__).parent)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, *sys.path])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, *sys.path]),
+           "LCSIM_TEST_RUN_FUNCTION": run_function}  # fmt: skip
     command = [sys.executable, "-m", "runner.cli", "sweep", str(sweep_file), "--out", str(out),
-               "--workers", "2", "--no-progress", "--run-function", run_function]  # fmt: skip
+               "--workers", "2", "--no-progress",
+               "--run-function", f"{__name__}:sumo_stalling"]  # fmt: skip
     proc = subprocess.Popen(command, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
-            if out.exists() and len(out.read_text().splitlines()) >= 3:  # header + 2 rows
+            if out.exists() and len(out.read_text().splitlines()) >= 5:  # header + runs 0-3
                 break
             time.sleep(0.02)
         os.killpg(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()
     done = read_rows(out)
-    assert 2 <= len(done) < 8, "the sweep was not killed part-way"
+    assert sorted(r["run_id"] for r in done) == ["0", "1", "2", "3"], "not killed part-way"
     assert sweep(sweep_file, out, run_function, "--workers", "2", "--resume") == 0
     rows = read_rows(out)
     assert [r["run_id"] for r in rows] == [str(i) for i in range(8)]  # none missing, none twice
