@@ -153,6 +153,44 @@ def _first_difference(a: object, b: object, where: str = "") -> str | None:
     return None
 
 
+def _leaves(v: object, where: str = ""):
+    """(path, value) of every leaf of a JSON value, in order."""
+    if isinstance(v, dict):
+        for k, x in v.items():
+            yield from _leaves(x, f"{where}.{k}" if where else k)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            yield from _leaves(x, f"{where}[{i}]")
+    else:
+        yield where, v
+
+
+def _extent(a: object, b: object) -> str:
+    """How large a difference is, where both runs have the same shape: the number of differing
+    values, the largest absolute difference of the floats, and which texts differ."""
+    la, lb = list(_leaves(a)), list(_leaves(b))
+    if [p for p, _ in la] != [p for p, _ in lb]:
+        return "different shapes (rows or manoeuvres added or lost)"
+    n_float = n_other = 0
+    worst, worst_at, texts = 0.0, "", []
+    for (path, x), (_, y) in zip(la, lb, strict=True):
+        if x == y:
+            continue
+        try:
+            dx = abs(float.fromhex(x) - float.fromhex(y))  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            n_other += 1
+            texts.append(path)
+            continue
+        n_float += 1
+        if dx > worst or dx != dx:
+            worst, worst_at = dx, path
+    out = f"{n_float} floats differ, largest by {worst:.3g} ({worst_at})"
+    if n_other:
+        out += f"; {n_other} other values differ (first: {', '.join(texts[:3])})"
+    return out
+
+
 def _show(v: object) -> str:
     """A hex float with its decimal value next to it, for people."""
     if isinstance(v, str):
@@ -217,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 n_diff += 1
                 print(f"{name:24s} different: {d}")
+                print(f"{'':24s} extent: {_extent(old[name], new[name])}")
         print(
             f"{len(names) - n_diff} of {len(names)} runs identical"
             + ("" if not n_diff else f", {n_diff} different")

@@ -29,7 +29,7 @@ from .observation import (
     VehicleState,
 )
 from .params import Limits, PlannerParams
-from .polynomial import Polynomial, derivative_matrix
+from .polynomial import Polynomial, derivative_matrix, pad_coeffs, values_at, vandermonde
 from .safety import end_lead_gap, required_gap
 from .timing import lane_change_duration
 from .trajectory import CONSTRAINTS, WIDTH, LaneChangeTrajectory, evaluate_candidates
@@ -51,19 +51,9 @@ class Choice:
     contact: float = math.inf  # [s] first predicted body contact
 
 
-def _powers(tau: FloatArray) -> FloatArray:
-    return np.power.outer(tau, np.arange(WIDTH, dtype=float))  # (m, W)
-
-
 _D1 = derivative_matrix(WIDTH, 1)
 _D2 = derivative_matrix(WIDTH, 2)
 _D3 = derivative_matrix(WIDTH, 3)
-
-
-def _pad(c: FloatArray) -> FloatArray:
-    out = np.zeros((c.shape[0], WIDTH))
-    out[:, : c.shape[1]] = c
-    return out
 
 
 def ego_paths(
@@ -83,7 +73,7 @@ def ego_paths(
         [s] sampling step, from 0 to the longest T.
     """
     tau = np.arange(0.0, float(T.max()) + 0.5 * dt, dt)
-    p = _powers(tau).T  # (W, m)
+    p = vandermonde(tau, WIDTH).T  # (W, m)
     return EgoPath(
         tau,
         x0 + lon @ p,
@@ -100,7 +90,7 @@ def _closed_form_batch(
     """Coefficient rows (k, W) of the paper's polynomials (x''(0) = 0, d from eq. 10)."""
     lon = np.stack(np.broadcast_arrays(*lon_terms(params.lon_order, vi, vt, T, a6, None)), axis=1)
     lat = np.stack(np.broadcast_arrays(*lat_terms(params.lat_order, w + 0.0 * T, T)), axis=1)
-    return _pad(lon), _pad(lat)
+    return pad_coeffs(lon, WIDTH), pad_coeffs(lat, WIDTH)
 
 
 def choose_change(
@@ -218,8 +208,7 @@ def _search(
     evaluated only when the earlier ones have no safe candidate.
     """
     ego = obs.ego
-    grid = np.arange(params.t_min, params.t_max + 0.5 * params.t_step, params.t_step)
-    grid = grid[grid <= params.t_max + EPS]
+    grid = params.t_grid(params.t_min)
     optimal = params.mode == "optimal"
     if params.lon_order != 6:
         a6_groups = [[0.0]]
@@ -245,7 +234,7 @@ def _search(
         params, ego.speed, np.repeat(np.asarray(speeds, float), n), np.tile(T, len(speeds)),
         np.tile(a6, len(speeds)), w,
     )  # fmt: skip
-    d_all = (lon_all * np.power.outer(np.tile(T, len(speeds)), np.arange(WIDTH))).sum(axis=1)
+    d_all = values_at(lon_all, np.tile(T, len(speeds)))
     for s_i, vt in enumerate(speeds):
         lon, lat, d = (
             lon_all[s_i * n : (s_i + 1) * n],
@@ -393,7 +382,6 @@ def first_clear(
     to_lane: int,
     params: PlannerParams,
     chunk: int = 8,
-    y0: float | None = None,
 ) -> tuple[int | None, float, str]:
     """The first candidate in ``order`` that enters no safety-critical area (chunks of 8).
 
@@ -402,14 +390,12 @@ def first_clear(
     order
         Indices into ``lon``, ``lat`` and ``T``, best first.
     lon, lat, T
-        The candidates' coefficient rows and durations [s].
+        The candidates' coefficient rows (displacements from the ego's position now) and
+        durations [s].
     traffic, ego, to_lane, params
         As for :func:`~lcplanner.clearance.min_clearance`.
     chunk
         Candidates sampled at a time.
-    y0
-        [m] the lateral offset of the ``lat`` polynomials (default the ego's y: they are
-        displacements; 0 for the absolute y of a replan from the current state).
 
     Returns
     -------
@@ -418,10 +404,9 @@ def first_clear(
         naming the area the first candidate reached.
     """
     blocker = ""
-    y_off = ego.y if y0 is None else y0
     for start in range(0, order.size, chunk):
         ids = order[start : start + chunk]
-        path = ego_paths(lon[ids], lat[ids], T[ids], ego.x, y_off, params.check_dt)
+        path = ego_paths(lon[ids], lat[ids], T[ids], ego.x, ego.y, params.check_dt)
         sep, who, when = min_clearance(path, traffic, ego, to_lane, params)
         good = np.flatnonzero(sep > params.clearance_buffer)
         if good.size:

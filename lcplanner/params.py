@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .fields import param, validate
+
+FloatArray = NDArray[np.float64]
 
 #: the comfort limits of :class:`Limits` (checked only if ``PlannerParams.comfort``; an abort
 #: may relax them: ``Decision.relaxed``)
@@ -214,6 +219,12 @@ class PlannerParams:
                 f"planner.a_emergency = {self.a_emergency!r}: must be < planner.a_min = "
                 f"{self.a_min!r}"
             )
+
+    def t_grid(self, t_lo: float) -> FloatArray:
+        """[s] the durations searched: ``t_lo, t_lo + t_step, ...`` up to ``t_max`` (empty if
+        ``t_lo > t_max``). Every search and replan takes its T from here."""
+        grid = np.arange(t_lo, self.t_max + 0.5 * self.t_step, self.t_step)
+        return grid[grid <= self.t_max + 1e-9]
 
     @property
     def limits(self) -> Limits:

@@ -159,8 +159,39 @@ class PolynomialBatch:
 
 
 def vandermonde(t: FloatArray, n_coeffs: int) -> FloatArray:
-    """``V[i, j] = t[i] ** j`` for ``j < n_coeffs``."""
+    """``V[i, j] = t[i] ** j`` for ``j < n_coeffs``: the powers of a batch's sample times."""
     return np.power.outer(t, np.arange(n_coeffs, dtype=float))
+
+
+@lru_cache(maxsize=8)
+def derivative_stack(n_coeffs: int) -> FloatArray:
+    """(4, n, n): ``D_k`` for k = 0..3, so that ``D @ c`` gives value, speed, acceleration and
+    jerk coefficients of a padded coefficient vector (read-only)."""
+    out = np.stack([derivative_matrix(n_coeffs, k) for k in range(4)])
+    out.setflags(write=False)
+    return out
+
+
+def pad_coeffs(c: FloatArray, width: int) -> FloatArray:
+    """Coefficient rows ``(k, n)`` zero-padded to ``(k, width)`` (``c`` itself if already so).
+
+    Raises
+    ------
+    ValueError
+        If ``n > width``: polynomial orders above ``width - 1`` are not supported.
+    """
+    if c.shape[1] > width:
+        raise ValueError(f"polynomial orders above {width - 1} are not supported")
+    if c.shape[1] == width:
+        return c
+    out = np.zeros((c.shape[0], width))
+    out[:, : c.shape[1]] = c
+    return out
+
+
+def values_at(c: FloatArray, t: FloatArray) -> FloatArray:
+    """``(k,)``: polynomial ``i`` of the rows ``c`` (k, n) at its own time ``t[i]``."""
+    return (c * vandermonde(t, c.shape[1])).sum(axis=1)
 
 
 Condition = Sequence[float | None]
@@ -200,14 +231,40 @@ def solve_boundary_value(
 
     Notes
     -----
-    The system is solved in normalised time s = t / T, where it is a matrix of small integers
-    (falling factorials), so its conditioning does not depend on T; the coefficients are scaled
-    back by T^-j afterwards.
+    One duration of :func:`solve_boundary_values`, the solver of every batch: the system is
+    solved in normalised time s = t / T, where it is a matrix of small integers (falling
+    factorials), so its conditioning does not depend on T; the coefficients are scaled back by
+    T^-j afterwards.
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r}: must be a finite number > 0")
+    return Polynomial(solve_boundary_values(order, np.array([duration]), start, end, fixed)[0])
+
+
+def solve_boundary_values(
+    order: int,
+    durations: FloatArray,
+    start: Condition,
+    end: Condition,
+    fixed: Mapping[int, float] | None = None,
+) -> FloatArray:
+    """:func:`solve_boundary_value` for many durations at once: coefficient rows ``(k, order+1)``.
+
+    The normalised system does not depend on T, so it is factorised once and solved for every
+    duration's right-hand side together.
+
+    Parameters
+    ----------
+    order, start, end, fixed
+        As for :func:`solve_boundary_value` (the same conditions for every duration).
+    durations
+        T [s], shape ``(k,)``, each positive and finite.
     """
     if not isinstance(order, int) or isinstance(order, bool) or order < 0 or order > 20:
         raise ValueError(f"order = {order!r}: must be an integer in [0, 20]")
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration = {duration!r}: must be a finite number > 0")
+    T = np.asarray(durations, dtype=float)
+    if T.ndim != 1 or not bool(np.all(np.isfinite(T) & (T > 0))):
+        raise ValueError("durations must be finite numbers > 0, shape (k,)")
     fixed = dict(fixed or {})
     n = order + 1
     for j, value in fixed.items():
@@ -216,8 +273,9 @@ def solve_boundary_value(
         if not math.isfinite(value):
             raise BoundaryValueError(f"fixed coefficient of power {j} is not finite")
     free = [j for j in range(n) if j not in fixed]
+    t_list = T.tolist()
     rows: list[np.ndarray] = []
-    rhs: list[float] = []
+    rhs: list[FloatArray] = []
     jj = np.arange(n)
     for at_end, conds in ((False, start), (True, end)):
         for k, value in enumerate(conds):
@@ -231,7 +289,8 @@ def solve_boundary_value(
             else:
                 row = np.where(jj == k, float(math.factorial(k)), 0.0)
             rows.append(row)
-            rhs.append(value * duration**k)
+            # Python's float power, term by term: NumPy's integer power rounds differently
+            rhs.append(np.array([value * t**k for t in t_list]))
     n_eq, n_free = len(rows), len(free)
     if n_eq != n_free:
         what = "under" if n_eq < n_free else "over"
@@ -240,15 +299,15 @@ def solve_boundary_value(
             f"degree-{order} polynomial"
         )
     if n_free == 0:
-        return Polynomial([fixed[j] for j in range(n)])
+        return np.tile(np.array([fixed[j] for j in range(n)], dtype=float), (T.size, 1))
     a = np.array(rows)
-    b = np.array(rhs)
-    scale = duration ** jj.astype(float)
-    q_fixed = np.array([fixed.get(j, 0.0) for j in range(n)]) * scale
-    b = b - a @ q_fixed
+    b = np.array(rhs)  # (n_eq, k)
+    scale = T[:, None] ** jj.astype(float)  # (k, n)
+    q_fixed = np.array([fixed.get(j, 0.0) for j in range(n)]) * scale  # (k, n)
+    b = b - a @ q_fixed.T
     a_free = a[:, free]
     if np.linalg.matrix_rank(a_free) < n_free:
         raise BoundaryValueError("singular system: the conditions are not independent")
     q = q_fixed.copy()
-    q[free] = np.linalg.solve(a_free, b)
-    return Polynomial(q / scale)
+    q[:, free] = np.linalg.solve(a_free, b).T
+    return q / scale

@@ -23,8 +23,9 @@ from .clearance import EPS, Profile, Traffic, clear_text, danger
 from .neighbours import follower, leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import COMFORT_LIMITS, PlannerParams
+from .polynomial import Polynomial, pad_coeffs, solve_boundary_values, values_at
 from .safety import CLOSING_TOL, end_lead_gap
-from .trajectory import WIDTH, evaluate_candidates, replan
+from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 
 FloatArray = NDArray[np.float64]
 
@@ -32,33 +33,44 @@ FloatArray = NDArray[np.float64]
 _EXCURSION_TOL = 0.05  # [m] abort candidates whose excursions differ by less than this tie
 
 
-def _solve_from_state(
-    order: int, start: list[float], end: list[float | None], T: FloatArray
-) -> FloatArray:
-    """Coefficients (k, W) of polynomials with derivatives ``start`` at 0 and ``end`` at T.
+def _state_now(man: Manoeuvre, time: float) -> tuple[float, float, float, float, float]:
+    """``(vx, ax, vy, ay, jy)`` of ``man`` at ``time``: the start of a replan from it."""
+    now = man.at(time)
+    return (
+        float(now.vx[0]),
+        float(now.ax[0]),
+        float(now.vy[0]),
+        float(now.ay[0]),
+        float(now.jy[0]),
+    )
 
-    ``start[i]`` and ``end[i]`` are the i-th derivatives (``end[0]`` may be ``None`` for a free end
-    position); the remaining coefficients are solved for each T in one batched solve.
+
+def _from_state(
+    state: tuple[float, float, float, float, float],
+    w: float,
+    vt: float,
+    grid: FloatArray,
+    lat_order: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Coefficient rows ``(k, WIDTH)`` of replans from ``state`` (:func:`_state_now`), one per
+    T of ``grid``, both displacements from the ego's position now.
+
+    x(t) is the quartic from speed vx and acceleration ax to ``vt`` [m/s] at rest acceleration
+    (the quintic and the sextic with a6 = 0 through the quartic's own end are this quartic);
+    y(t) of ``lat_order`` moves by ``w`` [m] and ends at rest.
     """
-    s = len(start)
-    known = np.array([start[i] / math.factorial(i) for i in range(s)])
-    derivs = [i for i, v in enumerate(end) if v is not None]
-    unknown = np.arange(s, order + 1)
-    k = T.size
-    a = np.empty((k, len(derivs), unknown.size))
-    b = np.empty((k, len(derivs)))
-    for r, d in enumerate(derivs):
-        for c, p in enumerate(unknown):
-            a[:, r, c] = math.perm(p, d) * T ** (p - d)
-        rhs = np.full(k, float(end[d]))  # type: ignore[arg-type]  # d is in derivs
-        for p in range(d, s):
-            rhs -= math.perm(p, d) * known[p] * T ** (p - d)
-        b[:, r] = rhs
-    sol = np.linalg.solve(a, b[..., None])[..., 0]
-    out = np.zeros((k, WIDTH))
-    out[:, :s] = known
-    out[:, s : order + 1] = sol
-    return out
+    vx, ax, vy, ay, jy = state
+    lon = solve_boundary_values(4, grid, [0.0, vx, ax], [None, vt, 0.0])
+    if lat_order == 5:
+        lat = solve_boundary_values(5, grid, [0.0, vy, ay], [w, 0.0, 0.0])
+    else:
+        lat = solve_boundary_values(7, grid, [0.0, vy, ay, jy], [w, 0.0, 0.0, 0.0])
+    return pad_coeffs(lon, WIDTH), pad_coeffs(lat, WIDTH)
+
+
+def _trajectory(lon: FloatArray, lat: FloatArray, T: float, lat_order: int) -> LaneChangeTrajectory:
+    """The checked candidate itself as a trajectory (rows of :func:`_from_state`)."""
+    return LaneChangeTrajectory(Polynomial(lon[:5]), Polynomial(lat[: lat_order + 1]), T)
 
 
 def slow_end(
@@ -96,20 +108,13 @@ def slow_end(
         return None
     why = f"ends {gap:.1f} m behind {lead.id!r}, {need:.1f} m required ({rule})"
     ego = obs.ego
-    now = man.at(obs.time)
-    vx, ax = float(now.vx[0]), float(now.ax[0])
-    vy, ay, jy = float(now.vy[0]), float(now.ay[0]), float(now.jy[0])
-    y, y_target = ego.y, obs.road.center(man.to_lane)
     vt = lead.speed
-    grid = np.arange(max(rem, params.abort_t_min), params.t_max + EPS, params.t_step)
+    grid = params.t_grid(max(rem, params.abort_t_min))
     if grid.size == 0:
         return Choice(None, why)
-    lon = _solve_from_state(4, [0.0, vx, ax], [None, vt, 0.0], grid)
-    if params.lat_order == 5:
-        lat = _solve_from_state(5, [y, vy, ay], [y_target, 0.0, 0.0], grid)
-    else:
-        lat = _solve_from_state(7, [y, vy, ay, jy], [y_target, 0.0, 0.0, 0.0], grid)
-    d = (lon * np.power.outer(grid, np.arange(WIDTH))).sum(axis=1)
+    w = obs.road.center(man.to_lane) - ego.y
+    lon, lat = _from_state(_state_now(man, obs.time), w, vt, grid, params.lat_order)
+    d = values_at(lon, grid)
     new_need = end_lead_gap(vt, lead.speed, params)[0]
     margin = lead.rear + lead.speed * grid - (ego.x + d) - new_need
     lag_ok, _ = end_gaps(ego, None, follower(obs, man.to_lane, params), vt, grid, d, params)
@@ -121,18 +126,16 @@ def slow_end(
     kept = ok[margin[ok] >= 0.0]
     order = kept if kept.size else ok[np.argsort(-margin[ok], kind="stable")]
     traffic = Traffic.of(obs, params)
-    i, sep, _ = first_clear(order, lon, lat, grid, traffic, ego, man.to_lane, params, y0=0.0)
+    i, sep, _ = first_clear(order, lon, lat, grid, traffic, ego, man.to_lane, params)
     if i is None:
         return Choice(None, why)
     T = float(grid[i])
-    traj = replan(
-        vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
-    )
+    traj = _trajectory(lon[i], lat[i], T, params.lat_order)
     end_gap = margin[i] + new_need
     decision = Decision(
         DecisionKind.REPLAN,
         a6=0.0 if params.lon_order == 6 else None,
-        d=float(traj.lon(T)),
+        d=float(d[i]),
         end_speed=vt,
         detail=why,
     )
@@ -143,7 +146,7 @@ def slow_end(
         f"({new_need:.1f} m required), all limits met, {clear_text(sep)}"
     )
     return Choice(
-        Manoeuvre(traj, obs.time, ego.x, 0.0, man.from_lane, man.to_lane, decision),
+        Manoeuvre(traj, obs.time, ego.x, ego.y, man.from_lane, man.to_lane, decision),
         reason,
         clearance=sep,
     )
@@ -173,22 +176,15 @@ def abort_candidate(
         The abort with its clearance [m] and first predicted body contact [s], or why none.
     """
     ego = obs.ego
-    now = man.at(obs.time)
-    vx, ax = float(now.vx[0]), float(now.ax[0])
-    vy, ay, jy = float(now.vy[0]), float(now.ay[0]), float(now.jy[0])
+    state = _state_now(man, obs.time)
+    vx = state[0]
     y = ego.y
     y_target = obs.road.center(lane)
     if vx < MIN_SPEED or abs(y_target - y) < 1e-3:
         return Choice(None, "no abort possible from this state")
     vt = vx
-    t_lo = min(params.abort_t_min, params.t_max)
-    grid = np.arange(t_lo, params.t_max + 0.5 * params.t_step, params.t_step)
-    grid = grid[grid <= params.t_max + EPS]
-    lon = _solve_from_state(4, [0.0, vx, ax], [None, vt, 0.0], grid)
-    if params.lat_order == 5:
-        lat = _solve_from_state(5, [y, vy, ay], [y_target, 0.0, 0.0], grid)
-    else:
-        lat = _solve_from_state(7, [y, vy, ay, jy], [y_target, 0.0, 0.0, 0.0], grid)
+    grid = params.t_grid(min(params.abort_t_min, params.t_max))
+    lon, lat = _from_state(state, y_target - y, vt, grid, params.lat_order)
     # one batch; comfort-feasible candidates first (shortest T first), then those meeting only
     # the dynamic limits (a_min, f_a, forward motion): an abort may need to be brisker
     batch = evaluate_candidates(lon, lat, grid, params.limits, dt=params.check_dt)
@@ -202,8 +198,7 @@ def abort_candidate(
             f"no abort trajectory meets the limits "
             f"({binding_text(batch.excess, grid, np.arange(grid.size))})",
         )
-    # lat polynomials are absolute y: the path starts at y0 = 0
-    path = ego_paths(lon[order], lat[order], grid[order], ego.x, 0.0, params.check_dt)
+    path = ego_paths(lon[order], lat[order], grid[order], ego.x, y, params.check_dt)
     contact, sep = danger(path, traffic, ego, lane, params)
     # an abort answers a threat from the lane being left: get out of it fast. The excursion is
     # how much farther towards that lane the ego's centre still goes (its lateral speed carries
@@ -219,14 +214,12 @@ def abort_candidate(
     i = int(np.lexsort((np.arange(order.size), -sep, relaxed_rank, excursion_bin, -contact))[0])
     j = int(order[i])
     T = float(grid[j])
-    traj = replan(
-        vx, ax, y, vy, ay, y_target, vt, T, params.lon_order, params.lat_order, 0.0, jy=jy
-    )
+    traj = _trajectory(lon[j], lat[j], T, params.lat_order)
     decision = Decision(
         DecisionKind.ABORT,
         relaxed=frozenset() if batch.feasible[j] else COMFORT_LIMITS,
         a6=0.0 if params.lon_order == 6 else None,
-        d=float(traj.lon(T)),
+        d=float(values_at(lon[j : j + 1], grid[j : j + 1])[0]),
         end_speed=vt,
         detail=(
             f"T = {T:.2f} s, "
@@ -234,7 +227,7 @@ def abort_candidate(
         ),
     )
     return Choice(
-        Manoeuvre(traj, obs.time, ego.x, 0.0, man.to_lane, lane, decision),
+        Manoeuvre(traj, obs.time, ego.x, y, man.to_lane, lane, decision),
         decision.text(),
         clearance=float(sep[i]),
         contact=float(contact[i]),

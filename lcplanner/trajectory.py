@@ -30,19 +30,17 @@ from .closed_forms import (
     lon_terms,
 )
 from .params import Limits
-from .polynomial import Polynomial, derivative_matrix, solve_boundary_value
+from .polynomial import (
+    Polynomial,
+    derivative_stack,
+    pad_coeffs,
+    solve_boundary_value,
+    vandermonde,
+)
 from .timing import lane_change_distance
 
 FloatArray = NDArray[np.float64]
 WIDTH = 8  # both axes are padded to this many coefficients
-
-
-@lru_cache(maxsize=8)
-def _derivatives_stack(n: int) -> FloatArray:
-    """(4, n, n): D_k for k = 0..3, so that D @ c gives value, speed, acceleration, jerk."""
-    out = np.stack([derivative_matrix(n, k) for k in range(4)])
-    out.setflags(write=False)
-    return out
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)  # arrays: compared by identity
@@ -322,7 +320,7 @@ class LaneChangeTrajectory:
         if self._table is None:
             c = self._packed.reshape(2, WIDTH).T
             # (4, W, 2) -> (W, 4, 2) -> (W, 8)
-            self._table = (_derivatives_stack(WIDTH) @ c).transpose(1, 0, 2).reshape(WIDTH, 8)
+            self._table = (derivative_stack(WIDTH) @ c).transpose(1, 0, 2).reshape(WIDTH, 8)
         return self._table
 
     def evaluate(self, t: ArrayLike) -> TrajectorySamples:
@@ -331,7 +329,7 @@ class LaneChangeTrajectory:
         if tt.ndim != 1 or not np.all(np.isfinite(tt) & (tt >= 0)):
             raise ValueError("t must be finite times >= 0 s")
         T = self.duration
-        v = np.power.outer(np.minimum(tt, T), _POWERS) @ self.table
+        v = vandermonde(np.minimum(tt, T), WIDTH) @ self.table
         beyond = tt > T
         if beyond.any():
             # straight continuation at the final speed, zero acceleration and jerk
@@ -425,7 +423,7 @@ _CHECK_COLS = (
 
 def _check_map() -> FloatArray:
     """(2 W, 9 W): stacked [lon, lat] coefficients to the rows of ``_CHECK_COLS`` (flattened)."""
-    d = _derivatives_stack(WIDTH)
+    d = derivative_stack(WIDTH)
     out = np.zeros((2 * WIDTH, len(_CHECK_COLS), WIDTH))
     for row, (axis, k, sign) in enumerate(_CHECK_COLS):
         out[axis * WIDTH : (axis + 1) * WIDTH, row, :] = sign * d[k].T
@@ -451,7 +449,7 @@ def _samples(t: FloatArray, v: FloatArray) -> TrajectorySamples:
 def _grid_powers(n: int, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Times k dt for k < n, their powers as rows (n, W), and the same transposed (W, n)."""
     t = np.arange(n) * dt
-    p = np.power.outer(t, _POWERS)
+    p = vandermonde(t, WIDTH)
     p_t = np.ascontiguousarray(p.T)
     for a in (t, p, p_t):
         a.setflags(write=False)
@@ -641,8 +639,8 @@ def evaluate_candidates(
         [s] sampling step; every candidate is sampled at k dt <= T and at T.
     """
     check_positive("dt", dt, "s")
-    lon_c = _pad(np.atleast_2d(np.asarray(lon, float)))
-    lat_c = _pad(np.atleast_2d(np.asarray(lat, float)))
+    lon_c = pad_coeffs(np.atleast_2d(np.asarray(lon, float)), WIDTH)
+    lat_c = pad_coeffs(np.atleast_2d(np.asarray(lat, float)), WIDTH)
     T_ = np.atleast_1d(np.asarray(T, float))
     if not (lon_c.shape[0] == lat_c.shape[0] == T_.size):
         raise ValueError("lon, lat and T must describe the same number of candidates")
@@ -664,22 +662,12 @@ def evaluate_candidates(
     return CandidateBatch(**fields)
 
 
-def _pad(c: FloatArray) -> FloatArray:
-    if c.shape[1] > WIDTH:
-        raise ValueError(f"polynomial orders above {WIDTH - 1} are not supported")
-    if c.shape[1] == WIDTH:
-        return c
-    out = np.zeros((c.shape[0], WIDTH))
-    out[:, : c.shape[1]] = c
-    return out
-
-
 @lru_cache(maxsize=16)
 def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
     """(4, n_steps, WIDTH): value and first three derivatives' rows of the Vandermonde matrix."""
     t = np.arange(n_steps) * dt
-    v = np.power.outer(t, np.arange(WIDTH, dtype=float))
-    out = np.einsum("mi,kij->kmj", v, _derivatives_stack(WIDTH))
+    v = vandermonde(t, WIDTH)
+    out = np.einsum("mi,kij->kmj", v, derivative_stack(WIDTH))
     out.setflags(write=False)
     return out
 
@@ -692,8 +680,8 @@ def _evaluate_chunk(
     n_steps = int(math.floor(T.max() / dt + 1e-9)) + 2
     g = _grid_matrix(n_steps, dt)  # (4, m, W)
     # the end point T itself, which the grid may miss; rows: value and derivatives 1..3 at T
-    tv = np.power.outer(T, np.arange(WIDTH, dtype=float))  # (n, W)
-    d = _derivatives_stack(WIDTH)
+    tv = vandermonde(T, WIDTH)  # (n, W)
+    d = derivative_stack(WIDTH)
     m_end = tv @ d  # (4, n, W): row k dotted with c gives the k-th derivative at T
     x_end = (m_end * lon).sum(axis=-1)  # (4, n)
     y_end = (m_end * lat).sum(axis=-1)

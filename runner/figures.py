@@ -110,7 +110,7 @@ def setup_from(sc: Scenario) -> Setup:
     if p.t_min <= t9 <= p.t_max and plan_lane_change(vi, vt, t9, 3.6, 6, 5, 0.0).check(limits).ok:
         T = t9
     else:
-        for t in np.arange(p.t_min, p.t_max + 0.5 * p.t_step, p.t_step):
+        for t in p.t_grid(p.t_min):
             if plan_lane_change(vi, vt, float(t), 3.6, 6, 5, 0.0).check(limits).ok:
                 T = float(t)
                 break

@@ -357,14 +357,17 @@ def test_lag_accelerating_into_the_gap_mid_change_aborts_back_to_the_home_lane_c
     assert start.x[0] == pytest.approx(e.x) and start.y[0] == pytest.approx(e.y)
     for f in ("vx", "ax", "vy", "ay"):
         assert getattr(start, f)[0] == pytest.approx(getattr(before, f)[0], abs=1e-9)
-    # it is replan's trajectory for that state
+    # it is replan's trajectory for that state, a displacement from where the ego is (y0)
+    assert ab.x0 == e.x and ab.y0 == e.y
     s = before
     ref = replan(
-        float(s.vx[0]), float(s.ax[0]), e.y, float(s.vy[0]), float(s.ay[0]), ROAD.center(0),
+        float(s.vx[0]), float(s.ax[0]), 0.0, float(s.vy[0]), float(s.ay[0]), ROAD.center(0) - e.y,
         float(s.vx[0]), ab.trajectory.duration, P.lon_order, P.lat_order, 0.0, jy=float(s.jy[0]),
     )  # fmt: skip
-    np.testing.assert_allclose(ab.trajectory.lat.coeffs, ref.lat.coeffs, atol=1e-12)
-    np.testing.assert_allclose(ab.trajectory.lon.coeffs, ref.lon.coeffs, atol=1e-12)
+    tau = np.linspace(0.0, ab.trajectory.duration, 50)
+    got, want = ab.trajectory.evaluate(tau), ref.evaluate(tau)
+    for f in ("x", "y", "vx", "vy", "ax", "ay"):
+        np.testing.assert_allclose(getattr(got, f), getattr(want, f), atol=1e-9)
     assert p.state.aborts == 1 and p.state.last_abort == p.reason
     assert run_status(p.state) == "aborted"
 
@@ -403,7 +406,8 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
     vx, ax, vy, ay, jy = (float(getattr(s, f)[0]) for f in ("vx", "ax", "vy", "ay", "jy"))
     others = []
     for T in np.arange(P.abort_t_min, P.t_max + 1e-9, P.t_step):
-        traj = replan(vx, ax, e.y, vy, ay, ROAD.center(0), vx, T, P.lon_order, P.lat_order, jy=jy)
+        w = ROAD.center(0) - e.y  # the manoeuvre's y(t) is a displacement from its y0
+        traj = replan(vx, ax, 0.0, vy, ay, w, vx, T, P.lon_order, P.lat_order, jy=jy)
         if traj.check(manoeuvre_limits(ab, P)).ok:
             others.append(_excursion(dataclasses.replace(ab, trajectory=traj), t, e.y))
     assert got <= min(others) + 0.05
