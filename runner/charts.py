@@ -41,6 +41,16 @@ LIMIT = "#c0392b"
 EGO = "#1f77b4"
 PLAN = "#ff7f0e"
 NEIGHBOUR = {"lead": "#555555", "target_lead": "#2ca02c", "target_lag": "#9467bd"}
+#: The ego's colour in each planner phase (lcsim animate, sumo-gui): apart from the named
+#: vehicles' colours above and from the planned path's orange.
+PHASE_COLOURS = {
+    "keep_lane": "#1f77b4",
+    "change": "#e377c2",
+    "pass": "#17becf",
+    "change_back": "#bcbd22",
+    "abort": "#d62728",
+    "done": "#8c564b",
+}
 STATUS_COLOURS = {
     "completed": "#2ca02c",
     "changed": "#98df8a",

@@ -7,6 +7,7 @@ same columns in the same way.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
@@ -45,6 +46,24 @@ STATUSES = ("completed", "changed", "no_change", "aborted", "collision", "infeas
 TRACE_COLUMNS = (
     "time", "x", "y", "speed", "lane", "lat_offset", "lon_acc", "lat_acc", "phase",
     "planned_x", "planned_y", "gap_lead", "gap_target_lead", "gap_target_lag", "reason",
+)  # fmt: skip
+
+
+#: neighbours.csv: one row per trace row and vehicle, the ego first, then every vehicle within
+#: the planner's sensing range, as the planner saw them after that step. ``role``: ``ego``,
+#: ``B`` (the scenario's lead vehicle), ``target_lead``, ``target_lag``, ``background``.
+NEIGHBOUR_COLUMNS = (
+    "time", "id", "role", "x", "y", "heading", "length", "width", "speed", "acc", "lane",
+)  # fmt: skip
+#: The roles of the scenario's named vehicles (ids as in runner.simulation).
+ROLES = {"ego": "ego", "lead": "B", "target_lead": "target_lead", "target_lag": "target_lag"}
+#: manoeuvres.csv: one row per manoeuvre the planner adopted (each replan is a row), with its
+#: polynomials' coefficients in ascending powers (x, y: displacements from x0, y0 over
+#: [0, duration] s since t0).
+COEFF_WIDTH = 8
+MANOEUVRE_COLUMNS = (
+    "time", "phase", "t0", "x0", "y0", "from_lane", "to_lane", "duration", "fallback",
+    *(f"lon_c{i}" for i in range(COEFF_WIDTH)), *(f"lat_c{i}" for i in range(COEFF_WIDTH)),
 )  # fmt: skip
 
 
@@ -101,5 +120,77 @@ def write_columns(path: str | os.PathLike[str], columns: Mapping[str, Sequence[A
         w.writerow(names)
         for values in zip(*(columns[n] for n in names), strict=True):
             w.writerow([cell(v) for v in values])
+    os.replace(tmp, out)
+    return out
+
+
+def write_neighbours(path: str | os.PathLike[str], seen: Iterable[tuple[float, Any, Any]]) -> Path:
+    """Write neighbours.csv from a run's ``seen`` rows ``(time, ego, neighbours)``.
+
+    Fixed precision (mm, m/s to 1e-3, headings to 1e-6 rad) keeps the file small and its bytes
+    stable; it is for drawing, not for recomputing the run.
+    """
+    out = Path(path)
+    tmp = out.with_name(out.name + ".tmp")
+    roles = ROLES
+    with tmp.open("w", newline="", encoding="utf-8") as f:
+        f.write(",".join(NEIGHBOUR_COLUMNS) + "\n")
+        lines = []
+        for t, ego, neighbours in seen:
+            tt = cell(t)
+            for v in (ego, *neighbours):
+                lines.append(
+                    f"{tt},{v.id},{roles.get(v.id, 'background')},{v.x:.3f},{v.y:.3f},"
+                    f"{v.heading:.6f},{v.length:.2f},{v.width:.2f},{v.speed:.3f},{v.acc:.3f},"
+                    f"{v.lane}\n"
+                )
+        f.write("".join(lines))
+    os.replace(tmp, out)
+    return out
+
+
+def write_manoeuvres(path: str | os.PathLike[str], result: Any) -> Path:
+    """Write manoeuvres.csv from a :class:`runner.simulation.RunResult` (times in run time)."""
+    rows = []
+    for (phase, m), at in zip(result.manoeuvres, result.manoeuvre_times, strict=True):
+        traj = m.trajectory
+        row = {
+            "time": at, "phase": phase, "t0": round(m.t0 - result.t_start, 6), "x0": m.x0,
+            "y0": m.y0, "from_lane": m.from_lane, "to_lane": m.to_lane,
+            "duration": traj.duration, "fallback": m.fallback,
+        }  # fmt: skip
+        for axis, poly in (("lon", traj.lon), ("lat", traj.lat)):
+            for i, c in enumerate(poly.coeffs):
+                row[f"{axis}_c{i}"] = float(c)
+        rows.append(row)
+    return write_rows(path, MANOEUVRE_COLUMNS, rows)
+
+
+def scenario_toml(scenario: Any) -> str:
+    """Every key of a validated scenario as TOML (absent values as ``"none"``), so that a run's
+    folder says exactly what ran: ``lcsim run DIR/scenario.toml`` runs it again."""
+    lines = ["# the scenario of this run, every key (written by lcsim run)"]
+    for table, values in scenario.to_dict().items():
+        lines.append(f"\n[{table}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if value is None:
+        return '"none"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    return json.dumps(str(value))
+
+
+def write_scenario(path: str | os.PathLike[str], scenario: Any) -> Path:
+    """Write :func:`scenario_toml` of ``scenario`` to ``path``, atomically."""
+    out = Path(path)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(scenario_toml(scenario), encoding="utf-8")
     os.replace(tmp, out)
     return out

@@ -1,14 +1,26 @@
-"""``lcsim run``: one closed-loop SUMO run, written to ``DIR/summary.csv`` and ``DIR/trace.csv``."""
+"""``lcsim run``: one closed-loop SUMO run, written to ``DIR/summary.csv`` and ``DIR/trace.csv``,
+with what ``lcsim animate`` needs beside them (``scenario.toml``, ``neighbours.csv``,
+``manoeuvres.csv``)."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, load_scenario
-from .results import SUMMARY_COLUMNS, TRACE_COLUMNS, make_out_dir, write_columns, write_rows
+from .results import (
+    SUMMARY_COLUMNS,
+    TRACE_COLUMNS,
+    make_out_dir,
+    write_columns,
+    write_manoeuvres,
+    write_neighbours,
+    write_rows,
+    write_scenario,
+)
 
 DEFAULT_OUT = Path("results/run")
 
@@ -57,7 +69,34 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--gui",
         action="store_true",
-        help="watch the run in sumo-gui (implies --backend traci; needs a display)",
+        help=(
+            "watch the run in sumo-gui (implies --backend traci; needs a display): the view "
+            "follows the ego, coloured by phase, with the planned trajectory drawn"
+        ),
+    )
+    p.add_argument(
+        "--delay",
+        type=float,
+        metavar="MS",
+        help="with --gui: least wall time of one step in ms (default: the step length, real time)",
+    )
+    p.add_argument(
+        "--screenshots",
+        type=Path,
+        metavar="DIR",
+        help="with --gui: save a PNG of the view every --screenshot-every steps into DIR",
+    )
+    p.add_argument(
+        "--screenshot-every",
+        type=int,
+        default=20,
+        metavar="N",
+        help="with --screenshots: steps between screenshots (default: 20)",
+    )
+    p.add_argument(
+        "--quit-on-end",
+        action="store_true",
+        help="with --gui: close sumo-gui when the run ends (default: the window stays open)",
     )
     p.add_argument(
         "--fcd",
@@ -74,14 +113,19 @@ def main(args: argparse.Namespace) -> int:
     if args.scenario is not None and not args.scenario.is_file():
         raise ConfigError(f"{args.scenario}: no such scenario file", key="SCENARIO.toml")
     scenario = load_scenario(args.scenario, args.overrides)
+    view = _gui_view(args)
     backend = "traci" if args.gui else args.backend
     out = make_out_dir(args.out)
     from .simulation import run_scenario
+    from .sumo_adapter import GuiUnavailable
 
     try:
         result = run_scenario(
-            scenario, backend=backend, gui=args.gui, fcd_file=out / "fcd.xml" if args.fcd else None
-        )
+            scenario, backend=backend, gui=args.gui, view=view,
+            fcd_file=out / "fcd.xml" if args.fcd else None,
+        )  # fmt: skip
+    except GuiUnavailable as e:  # the machine, not the run: nothing is written
+        raise ConfigError(f"--gui: {e}", key="--gui") from None
     except Exception as e:  # a failing run is reported in one line and as status=error
         message = " ".join(f"{type(e).__name__}: {e}".split())
         write_rows(
@@ -93,9 +137,58 @@ def main(args: argparse.Namespace) -> int:
         return 1
     write_rows(out / "summary.csv", ("run_id", "seed", *SUMMARY_COLUMNS), [result.summary])
     write_columns(out / "trace.csv", {c: result.trace[c] for c in TRACE_COLUMNS})
+    write_scenario(out / "scenario.toml", scenario)
+    write_neighbours(out / "neighbours.csv", result.seen)
+    write_manoeuvres(out / "manoeuvres.csv", result)
     if not args.quiet:
         print(format_summary(result.summary, out))
     return 0
+
+
+def _gui_view(args: argparse.Namespace):
+    """The sumo-gui view of ``--gui`` and its options, checked before anything runs."""
+    given = [
+        name
+        for name, value in (
+            ("--delay", args.delay),
+            ("--screenshots", args.screenshots),
+            ("--quit-on-end", args.quit_on_end or None),
+        )
+        if value is not None
+    ]
+    if not args.gui:
+        if given:
+            raise ConfigError(f"{given[0]} needs --gui", key=given[0])
+        return None
+    if args.delay is not None and not (0.0 <= args.delay <= 10_000.0):  # NaN fails too
+        raise ConfigError(
+            f"--delay {args.delay:g}: must be a number in [0, 10000] ms", key="--delay"
+        )
+    if not 1 <= args.screenshot_every <= 1_000_000:
+        raise ConfigError(
+            f"--screenshot-every {args.screenshot_every}: must be an integer >= 1",
+            key="--screenshot-every",
+        )
+    if os.name == "posix" and sys.platform != "darwin" and not os.environ.get("DISPLAY"):
+        raise ConfigError(
+            "--gui needs a display and DISPLAY is not set (without a screen: xvfb-run lcsim run "
+            "--gui ...)",
+            key="--gui",
+        )
+    if args.screenshots is not None:
+        try:
+            args.screenshots.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise ConfigError(
+                f"--screenshots {args.screenshots}: cannot create the folder ({e.strerror})",
+                key="--screenshots",
+            ) from None
+    from .gui import GuiView
+
+    return GuiView(
+        delay=args.delay, screenshots=args.screenshots,
+        screenshot_every=args.screenshot_every, quit_on_end=args.quit_on_end,
+    )  # fmt: skip
 
 
 def format_summary(s: dict[str, Any], out: Path) -> str:

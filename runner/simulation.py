@@ -82,6 +82,12 @@ class RunResult:
     decision_times: np.ndarray
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
+    # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and per trace row the
+    # run time, the ego's state and every vehicle within sensing range
+    manoeuvre_times: tuple[float, ...] = ()
+    t_start: float = 0.0
+    seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
 
     def trace_frame(self):
         """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
@@ -133,6 +139,7 @@ def run_scenario(
     planner: Planner | None = None,
     driver: str = "planner",
     measure: bool = True,
+    view: Any = None,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -156,6 +163,9 @@ def run_scenario(
         False (with a SUMO driver only): just step SUMO after placing the actors, with no
         observation or recording at all; the summary is then mostly empty. The benchmark's
         baseline of SUMO's own cost.
+    view
+        With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
+        one with its default options).
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -163,6 +173,10 @@ def run_scenario(
         raise ValueError(f"driver = {driver!r}: must be one of {', '.join(DRIVERS)}")
     wall0 = wallclock.perf_counter()
     plan_fn = (planner or _default_planner()) if driver == "planner" else None
+    if gui and view is None:
+        from .gui import GuiView
+
+        view = GuiView()
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
         warm = warmup_time(sc)
         routes = write_routes(
@@ -178,20 +192,24 @@ def run_scenario(
         sim.start(
             NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
             backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
+            gui_quit_on_end=view.quit_on_end if gui else True,
         )  # fmt: skip
         try:
-            loop = _Loop(sim, sc, plan_fn, driver)
+            loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
             loop.warm_up(warm)
             loop.place_actors()
             loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
-        finally:
-            sim.close()
+        except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+            sim.abort()
+            raise
+        sim.close()
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
-        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres)
-    )
+        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen),
+    )  # fmt: skip
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -211,8 +229,11 @@ def _ego_type_args(sc: Scenario, driver: str) -> dict[str, Any]:
 class _Loop:
     """State of one run; each tick: observe, plan, apply, record."""
 
-    def __init__(self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str):
+    def __init__(
+        self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str, view=None
+    ):
         self.sim = sim
+        self.view = view  # runner.gui.GuiView, or None without sumo-gui
         self.sc = sc
         self.params = sc.planner
         self.planner = planner
@@ -227,6 +248,8 @@ class _Loop:
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
+        self.manoeuvre_times: list[float] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -293,12 +316,16 @@ class _Loop:
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
         end = self.t_start + self.sc.scenario.duration - 1e-9
+        if self.view is not None:
+            self.view.start(self)
         while self.now < end:
             obs = self.observe()
             self.decide(obs)
             self.apply(obs.time)
             self.sim.step()
             self.record()
+            if self.view is not None:
+                self.view.update(self)
             if self.monitor.collided:
                 break
 
@@ -340,6 +367,7 @@ class _Loop:
         new = plan.state
         if new.manoeuvre is not None and new.manoeuvre is not self.state.manoeuvre:
             self.manoeuvres.append((new.phase.value, new.manoeuvre))
+            self.manoeuvre_times.append(round(obs.time - self.t_start, 6))
             if self.first_change is None and new.phase is Phase.CHANGE:
                 self.first_change = new.manoeuvre
             if new.manoeuvre.fallback:
@@ -390,6 +418,7 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:

@@ -20,8 +20,12 @@ it (the adapter is a context manager).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
+import subprocess
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from types import ModuleType
@@ -34,6 +38,16 @@ from lcplanner.observation import VehicleState
 from .network import EDGE_ID, ROUTE_ID, lane_center_y
 
 BACKENDS = ("libsumo", "traci")
+GUI_VIEW = "View #0"  # sumo-gui's main view
+
+
+class SumoStartError(RuntimeError):
+    """SUMO (as a traci subprocess) ended before it accepted the connection."""
+
+
+class GuiUnavailable(SumoStartError):
+    """sumo-gui could not start: no usable display."""
+
 
 # Speed mode 31 (SUMO's default): safe speed, acceleration and deceleration limits, right of way.
 _DEFAULT_SPEED_MODE = 31
@@ -82,6 +96,8 @@ class SumoAdapter:
 
     def __init__(self) -> None:
         self._sumo: Any = None
+        self._proc: subprocess.Popen | None = None  # the SUMO process of the traci backend
+        self._keep_gui = False
         self._step_length = 0.0
         self._min_gap: dict[str, float] = {}
         self._context: dict[str, float] = {}
@@ -101,6 +117,7 @@ class SumoAdapter:
         ssm_vehicle: str | None = None,
         ssm_range: float = 100.0,
         extra_args: Sequence[str] = (),
+        gui_quit_on_end: bool = True,
     ) -> None:
         """Start SUMO on the network and route file.
 
@@ -129,6 +146,9 @@ class SumoAdapter:
             [m] detection range of the SSM device.
         extra_args
             Further SUMO command line arguments, appended last.
+        gui_quit_on_end
+            With ``gui``: close the window when the run ends; False leaves it open
+            (:meth:`close` then returns without waiting for it).
         """
         if self._sumo is not None:
             raise RuntimeError("this adapter is already running a simulation; close() it first")
@@ -165,25 +185,60 @@ class SumoAdapter:
                 "--device.ssm.range", _num(ssm_range),
             ]  # fmt: skip
         if gui:
-            args += ["--start", "true", "--quit-on-end", "true"]
+            # sumo-gui's own --delay is not applied to steps that traci asks for: runner.gui
+            # paces the run itself
+            args += ["--start", "true", "--window-size", "1000,700"]
+            args += ["--quit-on-end", "true" if gui_quit_on_end else "false"]
         args += [str(a) for a in extra_args]
-        module: ModuleType
         if backend == "libsumo":
+            module: ModuleType
             import libsumo as module
+
+            module.start(args)
+            self._sumo = module
         else:
-            import traci as module
-        module.start(args)
-        self._sumo = module
+            self._sumo, self._proc = _start_traci(args, gui)
+            self._keep_gui = gui and not gui_quit_on_end
         self._step_length = float(step_length)
         self._min_gap = {}
         self._context = {}
         self._subscribed = set()
 
     def close(self) -> None:
-        """End the simulation (does nothing if none is running)."""
-        if self._sumo is not None:
-            sumo, self._sumo = self._sumo, None
+        """End the simulation (does nothing if none is running).
+
+        A sumo-gui started with ``gui_quit_on_end=False`` keeps its window open: this returns
+        at once and the window stays until the user closes it.
+        """
+        if self._sumo is None:
+            return
+        sumo, self._sumo = self._sumo, None
+        proc, self._proc = self._proc, None
+        if proc is None:
             sumo.close()
+            return
+        try:
+            sumo.close(wait=not self._keep_gui)
+        except Exception:
+            _kill(proc)
+            raise
+
+    def abort(self) -> None:
+        """End the simulation after a failure or an interrupt, without talking to SUMO.
+
+        An interrupt (Ctrl-C) can land in the middle of a traci message, after which the
+        connection cannot be used: the SUMO process is killed instead of being asked to close.
+        """
+        if self._sumo is None:
+            return
+        sumo, self._sumo = self._sumo, None
+        proc, self._proc = self._proc, None
+        if proc is None:
+            sumo.close()
+            return
+        _kill(proc)
+        with contextlib.suppress(Exception):
+            sumo._socket.close()
 
     def __enter__(self) -> SumoAdapter:
         return self
@@ -451,6 +506,91 @@ class SumoAdapter:
     def disable_lane_changes(self, veh_id: str) -> None:
         """Stop SUMO's own lane changes for the vehicle."""
         self._s.vehicle.setLaneChangeMode(veh_id, 0)
+
+    # ------------------------------------------------------------------ sumo-gui
+    def gui_follow(self, veh_id: str, width: float) -> None:
+        """Make sumo-gui's view track ``veh_id``, showing about ``width`` [m] of road across."""
+        gui = self._s.gui
+        gui.trackVehicle(GUI_VIEW, veh_id)
+        (x0, _), (x1, _) = gui.getBoundary(GUI_VIEW)
+        gui.setZoom(GUI_VIEW, gui.getZoom(GUI_VIEW) * (x1 - x0) / float(width))
+
+    def gui_schema(self, name: str) -> None:
+        """Choose sumo-gui's colour scheme (``"real world"`` draws lane markings and car shapes)."""
+        self._s.gui.setSchema(GUI_VIEW, name)
+
+    def set_colour(self, veh_id: str, rgba: tuple[int, int, int, int]) -> None:
+        """Colour of a vehicle in sumo-gui (0..255 per channel)."""
+        self._s.vehicle.setColor(veh_id, tuple(int(c) for c in rgba))
+
+    def draw_line(
+        self,
+        line_id: str,
+        points: Sequence[tuple[float, float]],
+        rgba: tuple[int, int, int, int],
+        width: float = 0.3,
+    ) -> None:
+        """Draw (or move) an open polyline ``line_id`` through ``points`` [m] in sumo-gui."""
+        shape = [(float(x), float(y)) for x, y in points]
+        colour = tuple(int(c) for c in rgba)
+        poly = self._s.polygon
+        if line_id in poly.getIDList():
+            poly.setShape(line_id, shape)
+            poly.setColor(line_id, colour)
+        else:
+            poly.add(line_id, shape, colour, fill=False, layer=10, lineWidth=float(width))
+
+    def remove_line(self, line_id: str) -> None:
+        """Remove a polyline drawn by :meth:`draw_line` (nothing if there is none)."""
+        poly = self._s.polygon
+        if line_id in poly.getIDList():
+            poly.remove(line_id)
+
+    def screenshot(self, path: str | os.PathLike[str]) -> None:
+        """Save sumo-gui's view as an image; SUMO writes it at the end of the next step."""
+        self._s.gui.screenshot(GUI_VIEW, str(path))
+
+
+def _start_traci(args: list[str], gui: bool) -> tuple[Any, subprocess.Popen]:
+    """Start SUMO as a subprocess and connect traci to it.
+
+    SUMO gets a session of its own, so that Ctrl-C in the terminal reaches only lcsim (which
+    then ends SUMO itself) instead of killing SUMO in the middle of a traci message. traci's
+    connection retries print to stdout; they are swallowed. If SUMO ends before accepting the
+    connection (sumo-gui without a display does so at once), this raises at once with SUMO's
+    own first line of complaint.
+    """
+    import traci
+
+    port = traci.getFreeSocketPort()
+    err = tempfile.TemporaryFile()
+    proc = subprocess.Popen(
+        [*args, "--remote-port", str(port)],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
+    )  # fmt: skip
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            conn = traci.connect(port, numRetries=60, proc=proc)
+    except BaseException as e:
+        _kill(proc)
+        err.seek(0)
+        said = [ln.strip() for ln in err.read().decode(errors="replace").splitlines()]
+        said = [ln for ln in said if ln and not ln.startswith("Fontconfig")]
+        what = said[0] if said else f"{type(e).__name__}: {e}"
+        if not isinstance(e, Exception):
+            raise
+        if gui:
+            raise GuiUnavailable(f"sumo-gui could not start: {what}") from None
+        raise SumoStartError(f"SUMO could not start: {what}") from None
+    finally:
+        err.close()
+    return conn, proc
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
 
 
 def rear_point(state: VehicleState) -> tuple[float, float]:
