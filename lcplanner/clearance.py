@@ -178,18 +178,12 @@ def _separations(
     ln = traffic.length[idx][:, None]
     wn = traffic.width[idx][:, None]
     hn = traffic.heading[idx][:, None]
-    # a vehicle behind the ego in a lane the ego is leaving: no front growth
-    exempt = ((traffic.lane[idx] != dest_lane) & (traffic.x[idx] <= ego.rear))[:, None]
+    exempt = _exempt(traffic.lane[idx], traffic.x[idx], ego, dest_lane)[:, None]
     ve = path.vx[:, None, :]  # (k, 1, m)
-    m_rear = ds + tg * np.maximum(ve - vn, 0.0)  # (k, n', m)
-    m_front = np.where(exempt, 0.0, ds + tg * np.maximum(vn - ve, 0.0))
-    cos_n, sin_n = np.cos(hn), np.sin(hn)
-    # centre of the grown rectangle: body centre shifted by half the difference of the growths
-    shift = 0.5 * (m_front - m_rear) - 0.5 * ln
-    ncx = xf + shift * cos_n
-    ncy = traffic.y[idx][:, None] + shift * sin_n
-    nlen = ln + m_rear + m_front
-    nwid = wn + (0.0 if bare else 2 * params.lateral_margin)
+    margin = 0.0 if bare else params.lateral_margin
+    ncx, ncy, nlen, nwid = _grown(
+        xf, traffic.y[idx][:, None], vn, ln, wn, hn, ve, exempt, ds, tg, margin
+    )
     he = np.arctan2(path.vy, path.vx)  # (k, m)
     half = 0.5 * ego.length
     ecx = path.x - half * np.cos(he)
@@ -205,6 +199,63 @@ def _separations(
         nwid,
     )  # (k, n', m)
     return np.where(path.valid[:, None, :], sep, np.inf), idx
+
+
+def _exempt(lane: NDArray[np.int_], x: FloatArray, ego: EgoState, dest_lane: int) -> NDArray:
+    """A vehicle behind the ego in a lane the ego is leaving: no front growth (its duty)."""
+    return (lane != dest_lane) & (x <= ego.rear)
+
+
+def _grown(xf, y, vn, ln, wn, hn, ve, exempt, ds, tg, margin):
+    """Centre x, y, length and width of the neighbours' safety-critical areas (rule 5): each
+    body grown at its rear by ``ds + tg max(ve - vn, 0)``, at its front (unless ``exempt``) by
+    ``ds + tg max(vn - ve, 0)`` and by ``margin`` each side; everything broadcasts."""
+    m_rear = ds + tg * np.maximum(ve - vn, 0.0)
+    m_front = np.where(exempt, 0.0, ds + tg * np.maximum(vn - ve, 0.0))
+    cos_n, sin_n = np.cos(hn), np.sin(hn)
+    # centre of the grown rectangle: body centre shifted by half the difference of the growths
+    shift = 0.5 * (m_front - m_rear) - 0.5 * ln
+    ncx = xf + shift * cos_n
+    ncy = y + shift * sin_n
+    nlen = ln + m_rear + m_front
+    nwid = wn + 2 * margin
+    return ncx, ncy, nlen, nwid
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class SafetyAreas:
+    """The neighbours' safety-critical areas at one instant: oriented rectangles, one each."""
+
+    ids: tuple[str, ...]
+    center: FloatArray  # (n, 2) [m]
+    heading: FloatArray  # (n,) [rad]
+    length: FloatArray  # (n,) [m]
+    width: FloatArray  # (n,) [m]
+
+
+def safety_areas(obs: Observation, dest_lane: int, params: PlannerParams) -> SafetyAreas:
+    """The safety-critical areas of the neighbours within sensing range as the clearance check
+    grows them now, for an ego at ``obs.ego.speed`` driving to ``dest_lane`` (for drawing:
+    ``lcsim animate``). The same rule as :func:`min_clearance` at time offset 0.
+
+    Parameters
+    ----------
+    obs
+        The ego and its neighbours.
+    dest_lane
+        The lane the ego drives to (a vehicle behind it in another lane gets no front growth).
+    params
+        Safety distance, time gap, lateral margin, sensing range.
+    """
+    tr = Traffic.of(obs, params)
+    ego = obs.ego
+    exempt = _exempt(tr.lane, tr.x, ego, dest_lane)
+    cx, cy, ln, wd = _grown(
+        tr.x, tr.y, tr.v, tr.length, tr.width, tr.heading, ego.speed, exempt,
+        params.safety_distance, params.min_time_gap, params.lateral_margin,
+    )  # fmt: skip
+    center = np.stack((cx, cy), axis=-1).reshape(len(tr.ids), 2)
+    return SafetyAreas(tr.ids, center, tr.heading, np.asarray(ln, float), np.asarray(wd, float))
 
 
 def clear_text(sep: float) -> str:

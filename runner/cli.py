@@ -1,4 +1,4 @@
-"""The ``lcsim`` command line: ``run``, ``sweep``, ``figures``, ``compare``, ``plot``.
+"""The ``lcsim`` command line: ``run``, ``sweep``, ``figures``, ``compare``, ``plot``, ``animate``.
 
 Exit status: 0 success; 2 bad input (file, key, value, option), with one line
 ``lcsim: error: ...`` on stderr and no traceback; 1 a failure while running.
@@ -21,6 +21,7 @@ SUBCOMMANDS = (
     "runner.figures",
     "runner.compare",
     "runner.plots",
+    "runner.animate",
 )
 
 
