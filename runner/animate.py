@@ -45,7 +45,7 @@ from .network import LANE_WIDTH, N_LANES, lane_center_y
 from .results import COEFF_WIDTH
 
 FORMATS = (".gif", ".mp4")
-BEHIND = 70.0  # [m] of road shown behind the ego's front
+BEHIND = 150.0  # [m] of road shown behind the ego's front (the sensing range)
 AHEAD = 160.0  # [m] ... and ahead of it (the planned path of a change is about 150 m long)
 LATERAL_STRETCH = 2.0  # y is drawn this many times larger than x
 Y_SHOWN = 5.5  # [m] each side of the road's centre line
