@@ -15,6 +15,7 @@ from .results import (
     SUMMARY_COLUMNS,
     TRACE_COLUMNS,
     make_out_dir,
+    out_path,
     write_columns,
     write_manoeuvres,
     write_neighbours,
@@ -47,7 +48,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=out_path,
         default=DEFAULT_OUT,
         metavar="DIR",
         help=f"output folder (default: {DEFAULT_OUT}/)",
