@@ -42,7 +42,7 @@ from lcplanner.trajectory import LaneChangeTrajectory
 from .charts import NEIGHBOUR, PHASE_COLOURS, PLAN
 from .config import ConfigError, Scenario, load_scenario
 from .network import LANE_WIDTH, N_LANES, lane_center_y
-from .results import COEFF_WIDTH
+from .results import COEFF_WIDTH, check_out_file, out_path
 
 FORMATS = (".gif", ".mp4")
 BEHIND = 150.0  # [m] of road shown behind the ego's front (the sensing range)
@@ -389,7 +389,7 @@ def frame_rows(run: Run, fps: float, speed: float, start: float, end: float) -> 
 
 
 def animate(
-    run_dir: Path,
+    run_dir: Path | Run,
     out: Path,
     *,
     fps: float = 10.0,
@@ -403,6 +403,8 @@ def animate(
 
     Parameters
     ----------
+    run_dir
+        The folder ``lcsim run`` wrote, or the :class:`Run` read from it.
     fps
         Frames per second of the file.
     speed
@@ -421,7 +423,7 @@ def animate(
     """
     kind = out.suffix.lower()
     writer = _writer(kind)  # before any work: a missing extra fails at once
-    run = read_run(run_dir)
+    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
     t_first = float(run.trace["time"].iloc[0])
     lo = t_first if start is None else start
     hi = run.end if end is None else end
@@ -537,7 +539,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         epilog="Example: lcsim run --out out/ && lcsim animate out/ --out out/run.gif --speed 2",
     )
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="folder written by lcsim run")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="FILE.gif or FILE.mp4")
+    p.add_argument(
+        "--out", type=out_path, required=True, metavar="FILE", help="FILE.gif or FILE.mp4"
+    )
     p.add_argument("--fps", type=float, default=10.0, help="frames per second (default: 10)")
     p.add_argument(
         "--speed", type=float, default=1.0, help="speed-up: simulated s per s shown (default: 1)"
@@ -564,25 +568,14 @@ def main(args: argparse.Namespace) -> int:
             raise ConfigError(f"--{name} {v}: must be a finite time in s", key=f"--{name}")
     out: Path = args.out
     _writer(out.suffix.lower())
-    _check_writable(out)
+    if out.is_dir():
+        raise ConfigError(f"--out {out}: is a folder, not a file", key="--out")
+    run = read_run(args.run_dir)  # bad input is refused before anything is made
+    check_out_file(out)
     n = animate(
-        args.run_dir, out, fps=args.fps, speed=args.speed, start=args.start, end=args.end,
+        run, out, fps=args.fps, speed=args.speed, start=args.start, end=args.end,
         width=args.width, progress=False if args.quiet else None,
     )  # fmt: skip
     if not args.quiet:
         print(f"wrote {out} ({n} frames, {args.fps:g} fps)")
     return 0
-
-
-def _check_writable(out: Path) -> None:
-    """Fail before any work if ``out`` cannot be written."""
-    if out.is_dir():
-        raise ConfigError(f"--out {out}: is a folder, not a file", key="--out")
-    folder = out.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".{out.name}.probe"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        raise ConfigError(f"--out {out}: cannot write there ({e.strerror})", key="--out") from None

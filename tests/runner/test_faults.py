@@ -64,6 +64,7 @@ def _read_only_folder(tmp_path: Path) -> Path:
         ["compare", "--seeds", "1", "--out", "ro"],
         ["plot", "sweep.csv", "--out", "ro"],
         ["sweep", "sweep.toml", "--out", "ro/s.csv"],
+        ["animate", "run", "--out", "ro/a.gif"],
     ],
     ids=lambda c: " ".join(c),
 )
@@ -73,6 +74,9 @@ def test_unwritable_out_is_refused_before_any_run(tmp_path, command):
     ro = _read_only_folder(tmp_path)
     (tmp_path / "sweep.csv").write_text(SWEEP_CSV_EXAMPLE)
     (tmp_path / "sweep.toml").write_text('seeds = [1]\n[grid]\n"ego.speed" = [25.0]\n')
+    if command[0] == "animate":  # a finished run to animate
+        assert lcsim("run", "--out", "run", "--quiet", "--set", "scenario.duration=2",
+                     cwd=tmp_path).returncode == 0  # fmt: skip
     before = sorted(p.name for p in tmp_path.rglob("*"))
     p = _lcsim_unprivileged(*command, cwd=tmp_path)
     assert p.returncode == 2, p.stderr
@@ -81,7 +85,9 @@ def test_unwritable_out_is_refused_before_any_run(tmp_path, command):
     assert list(ro.iterdir()) == []
 
 
-@pytest.mark.parametrize("command", ["run", "figures", "compare", "plot sweep.csv", "sweep s.toml"])
+@pytest.mark.parametrize(
+    "command", ["run", "figures", "compare", "plot sweep.csv", "sweep s.toml", "animate run"]
+)
 def test_empty_out_is_refused(tmp_path, command):
     """``--out ''`` would silently mean the current folder: refused, exit 2, one line."""
     (tmp_path / "sweep.csv").write_text(SWEEP_CSV_EXAMPLE)
