@@ -27,7 +27,8 @@ until it stops; :meth:`lcplanner.clearance.Traffic.predict`).
 
 The choice: a candidate is *safe* when its predicted body never touches a neighbour's and it
 stays out of every safety-critical area (clearance > 0). Among the safe ones the mildest braking
-wins (in steps of ``BRAKING_STEP``; ties: continue before abort, then the larger clearance); if
+wins (in steps of ``BRAKING_STEP``; ties: continue before abort, the planned speed before a
+slow-down, then the larger clearance); if
 none is safe, the latest first body contact, then the largest clearance (the current plan wins
 ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
 behind (predicted at constant speed, as if it never braked for the ego, and only while the
@@ -37,8 +38,9 @@ ahead are the emergency candidates built; an emergency one is taken if it is bet
 same rule.
 
 The manoeuvre of a slow-down or of an emergency carries the limits it was planned to meet
-(``Manoeuvre.limits``) and, for emergency braking, ``Manoeuvre.emergency``, which the
-planner's :class:`~lcplanner.observation.Plan` reports as ``emergency`` while it is driven.
+(``Decision.limits``) and its kind (``DecisionKind.SLOW_DOWN`` or ``EMERGENCY``); the planner's
+:class:`~lcplanner.observation.Plan` reports ``emergency`` while an emergency braking is
+driven.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .clearance import EPS, EgoPath, Traffic, first_contact, min_clearance
-from .observation import Manoeuvre, Observation
+from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
 from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
@@ -117,6 +119,12 @@ def shifted(coeffs: FloatArray, s: float) -> FloatArray:
         i = np.arange(j, n)
         out[j] = float(np.sum(c[i] * np.array([math.comb(int(k), j) for k in i]) * s ** (i - j)))
     return out
+
+
+def _speed_at(lon: FloatArray, t: float) -> float:
+    """x'(t) of one coefficient row."""
+    j = np.arange(1, lon.size)
+    return float(np.sum(j * lon[1:] * t ** (j - 1)))
 
 
 def _pad(c: FloatArray) -> FloatArray:
@@ -274,7 +282,7 @@ def _floor_speed(obs: Observation, traffic: Traffic, dest: int, params: PlannerP
 
 
 def _lat_rest(man: Manoeuvre, s: float) -> FloatArray:
-    """The rest of ``man``'s lateral polynomial from ``s`` [s] into it, absolute y."""
+    """The rest of ``man``'s lateral polynomial from ``s`` [s] into it, as absolute y."""
     c = shifted(_pad(man.trajectory.lat.coeffs), s)
     c[0] += man.y0
     return c
@@ -322,7 +330,7 @@ def respond(
     if abort is not None:
         groups.append(
             (abort, True, abort.to_lane, _pad(abort.trajectory.lon.coeffs),
-             _pad(abort.trajectory.lat.coeffs), abort.trajectory.duration)
+             _lat_rest(abort, 0.0), abort.trajectory.duration)
         )  # fmt: skip
 
     def build(a_lim: float, emergency: bool) -> list[Option]:
@@ -338,7 +346,6 @@ def respond(
                 if not slowed[i]:
                     m = None if base is man else base
                 else:
-                    name = "emergency braking" if emergency else "slow-down"
                     lim = Limits(
                         a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
                         a_min=a_lim,
@@ -346,13 +353,20 @@ def respond(
                         lat_jerk_max=None,
                         lon_jerk_max=None if emergency else params.lon_jerk_max,
                     )
-                    traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat), T)
-                    m = Manoeuvre(
-                        traj, obs.time, obs.ego.x, 0.0, base.from_lane, base.to_lane,
-                        f"{name} from the current state, lateral profile kept "
-                        f"({'abort' if is_abort else 'continue'}); {base.fallback}",
-                        limits=lim, emergency=emergency,
+                    y_now = float(lat[0])
+                    rel = lat.copy()
+                    rel[0] = 0.0  # a manoeuvre's y(t) is a displacement from its y0
+                    traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(rel), T)
+                    kind = DecisionKind.EMERGENCY if emergency else DecisionKind.SLOW_DOWN
+                    decision = Decision(
+                        kind, end_speed=_speed_at(lon[i], T),
+                        detail=f"from the current state, the lateral profile of the "
+                        f"{'abort' if is_abort else 'manoeuvre'} kept, x'' >= {a_lim:g} m/s^2",
+                        notes=(base.decision.text(),), limits=lim,
                     )  # fmt: skip
+                    m = Manoeuvre(
+                        traj, obs.time, obs.ego.x, y_now, base.from_lane, base.to_lane, decision
+                    )
                 out.append(
                     Option(m, is_abort, bool(slowed[i]), emergency, float(contact[i]),
                            float(sep[i]), float(braking[i]), float(rear[i]))
@@ -379,7 +393,12 @@ def _best(options: list[Option]) -> Option | None:
     if safe:
         return min(
             safe,
-            key=lambda o: (math.floor(o.braking / BRAKING_STEP + 1e-9), o.abort, -o.clearance),
+            key=lambda o: (
+                math.floor(o.braking / BRAKING_STEP + 1e-9),
+                o.abort,
+                o.slowed,
+                -o.clearance,
+            ),
         )
     # none safe: by Option.key; the current plan (listed first) wins ties
     return max(options, key=lambda o: o.key)

@@ -6,9 +6,12 @@ same columns in the same way.
 
 from __future__ import annotations
 
+import argparse
 import csv
+import json
 import math
 import os
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +33,8 @@ SUMMARY_COLUMNS = (
     "max_lon_jerk",
     "max_lat_jerk",
     "max_fa",
+    "exec_max_lat_acc",
+    "exec_max_lat_jerk",
     "min_gap_m",
     "min_ttc_s",
     "ssm_min_ttc_s",
@@ -52,6 +57,24 @@ TRACE_COLUMNS = (
 )  # fmt: skip
 
 
+#: neighbours.csv: one row per trace row and vehicle, the ego first, then every vehicle within
+#: the planner's sensing range, as the planner saw them after that step. ``role``: ``ego``,
+#: ``B`` (the scenario's lead vehicle), ``target_lead``, ``target_lag``, ``background``.
+NEIGHBOUR_COLUMNS = (
+    "time", "id", "role", "x", "y", "heading", "length", "width", "speed", "acc", "lane",
+)  # fmt: skip
+#: The roles of the scenario's named vehicles (ids as in runner.simulation).
+ROLES = {"ego": "ego", "lead": "B", "target_lead": "target_lead", "target_lag": "target_lag"}
+#: manoeuvres.csv: one row per manoeuvre the planner adopted (each replan is a row), with its
+#: polynomials' coefficients in ascending powers (x, y: displacements from x0, y0 over
+#: [0, duration] s since t0).
+COEFF_WIDTH = 8
+MANOEUVRE_COLUMNS = (
+    "time", "phase", "t0", "x0", "y0", "from_lane", "to_lane", "duration", "fallback",
+    *(f"lon_c{i}" for i in range(COEFF_WIDTH)), *(f"lat_c{i}" for i in range(COEFF_WIDTH)),
+)  # fmt: skip
+
+
 def cell(value: Any) -> str:
     """One CSV cell: shortest round-trip floats, empty for None and NaN, one line for text."""
     if value is None:
@@ -65,17 +88,50 @@ def cell(value: Any) -> str:
     return " ".join(str(value).split())
 
 
+def out_path(text: str) -> Path:
+    """The ``--out`` argument type: a path, refusing the empty one (it would mean the current
+    folder, which nobody asks for by leaving the value out)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; name a folder or file")
+    return Path(text)
+
+
 def make_out_dir(path: Path) -> Path:
-    """Create an output folder (``--out``), or raise a one-line ConfigError naming ``--out``."""
+    """Create an output folder (``--out``) and prove that files can be written in it, before any
+    work is done; else raise a one-line ConfigError naming ``--out``."""
     from .config import ConfigError
 
     try:
         path.mkdir(parents=True, exist_ok=True)
+        probe_writable(path)
     except OSError as e:
         raise ConfigError(
-            f"--out {path}: cannot create the folder ({e.strerror})", key="--out"
+            f"--out {path}: cannot write in this folder ({e.strerror or e})", key="--out"
         ) from None
     return path
+
+
+def check_out_file(path: Path) -> None:
+    """Make sure an output file (``--out FILE.csv``) can be written, before any run: its folder
+    is created and probed; else a one-line ConfigError naming ``--out``."""
+    from .config import ConfigError
+
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe_writable(folder)
+    except OSError as e:
+        raise ConfigError(
+            f"--out {path}: cannot write in {folder}/ ({e.strerror or e})", key="--out"
+        ) from None
+
+
+def probe_writable(folder: Path) -> None:
+    """Create and remove a file in ``folder``: raises OSError where results could not be written
+    (read-only folder or file system, no permission), so that this is known before a long run."""
+    fd, name = tempfile.mkstemp(prefix=".lcsim-probe-", dir=folder)
+    os.close(fd)
+    os.unlink(name)
 
 
 def write_rows(
@@ -105,5 +161,77 @@ def write_columns(path: str | os.PathLike[str], columns: Mapping[str, Sequence[A
         w.writerow(names)
         for values in zip(*(columns[n] for n in names), strict=True):
             w.writerow([cell(v) for v in values])
+    os.replace(tmp, out)
+    return out
+
+
+def write_neighbours(path: str | os.PathLike[str], seen: Iterable[tuple[float, Any, Any]]) -> Path:
+    """Write neighbours.csv from a run's ``seen`` rows ``(time, ego, neighbours)``.
+
+    Fixed precision (mm, m/s to 1e-3, headings to 1e-6 rad) keeps the file small and its bytes
+    stable; it is for drawing, not for recomputing the run.
+    """
+    out = Path(path)
+    tmp = out.with_name(out.name + ".tmp")
+    roles = ROLES
+    with tmp.open("w", newline="", encoding="utf-8") as f:
+        f.write(",".join(NEIGHBOUR_COLUMNS) + "\n")
+        lines = []
+        for t, ego, neighbours in seen:
+            tt = cell(t)
+            for v in (ego, *neighbours):
+                lines.append(
+                    f"{tt},{v.id},{roles.get(v.id, 'background')},{v.x:.3f},{v.y:.3f},"
+                    f"{v.heading:.6f},{v.length:.2f},{v.width:.2f},{v.speed:.3f},{v.acc:.3f},"
+                    f"{v.lane}\n"
+                )
+        f.write("".join(lines))
+    os.replace(tmp, out)
+    return out
+
+
+def write_manoeuvres(path: str | os.PathLike[str], result: Any) -> Path:
+    """Write manoeuvres.csv from a :class:`runner.simulation.RunResult` (times in run time)."""
+    rows = []
+    for (phase, m), at in zip(result.manoeuvres, result.manoeuvre_times, strict=True):
+        traj = m.trajectory
+        row = {
+            "time": at, "phase": phase, "t0": round(m.t0 - result.t_start, 6), "x0": m.x0,
+            "y0": m.y0, "from_lane": m.from_lane, "to_lane": m.to_lane,
+            "duration": traj.duration, "fallback": m.fallback,
+        }  # fmt: skip
+        for axis, poly in (("lon", traj.lon), ("lat", traj.lat)):
+            for i, c in enumerate(poly.coeffs):
+                row[f"{axis}_c{i}"] = float(c)
+        rows.append(row)
+    return write_rows(path, MANOEUVRE_COLUMNS, rows)
+
+
+def scenario_toml(scenario: Any) -> str:
+    """Every key of a validated scenario as TOML (absent values as ``"none"``), so that a run's
+    folder says exactly what ran: ``lcsim run DIR/scenario.toml`` runs it again."""
+    lines = ["# the scenario of this run, every key (written by lcsim run)"]
+    for table, values in scenario.to_dict().items():
+        lines.append(f"\n[{table}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if value is None:
+        return '"none"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    return json.dumps(str(value))
+
+
+def write_scenario(path: str | os.PathLike[str], scenario: Any) -> Path:
+    """Write :func:`scenario_toml` of ``scenario`` to ``path``, atomically."""
+    out = Path(path)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(scenario_toml(scenario), encoding="utf-8")
     os.replace(tmp, out)
     return out
