@@ -25,10 +25,11 @@ manoeuvre is compared fairly with one that has done its braking. Neighbours move
 re-check predicts them: a vehicle ahead that brakes is predicted braking (constant deceleration
 until it stops; :meth:`lcplanner.clearance.Traffic.predict`).
 
-The choice: a candidate is *safe* when its predicted body never touches a neighbour's and it
-stays out of every safety-critical area (clearance > 0). Among the safe ones the mildest braking
-wins (in steps of ``BRAKING_STEP``; ties: continue before abort, the planned speed before a
-slow-down, then the larger clearance); if
+The choice: a candidate is *safe* when its predicted body never touches a neighbour's, it
+stays out of every safety-critical area (clearance > 0) and it ends at least the required gap
+(:func:`~lcplanner.safety.required_gap` at the end speeds) behind the destination lane's lead.
+Among the safe ones the mildest braking wins (in steps of ``BRAKING_STEP``; ties: continue
+before abort, the planned speed before a slow-down, then the larger clearance); if
 none is safe, the latest first body contact, then the largest clearance (the current plan wins
 ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
 behind (predicted at constant speed, as if it never braked for the ego, and only while the
@@ -52,9 +53,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .clearance import EPS, EgoPath, Traffic, first_contact, min_clearance
+from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
+from .safety import required_gap
 from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 
 FloatArray = NDArray[np.float64]
@@ -78,6 +81,7 @@ class Option:
     clearance: float  # [m] to the safety-critical areas
     braking: float  # [m/s^2] >= 0, the hardest deceleration it commands (its tail included)
     rear_contact: float = math.inf  # [s] ... with a vehicle behind now (it drives into the ego)
+    end_gap_ok: bool = True  # it ends at least the required gap behind the destination's lead
 
     @property
     def key(self) -> tuple[float, float, int | float]:
@@ -89,7 +93,12 @@ class Option:
     @property
     def safe(self) -> bool:
         """No predicted body contact and outside every safety-critical area."""
-        return math.isinf(self.contact) and math.isinf(self.rear_contact) and self.clearance > 0.0
+        return (
+            math.isinf(self.contact)
+            and math.isinf(self.rear_contact)
+            and self.clearance > 0.0
+            and self.end_gap_ok
+        )
 
     def describe(self) -> str:
         """A few words for the reason: what it does and how it was rated."""
@@ -244,7 +253,7 @@ def _group(
         slowed = np.concatenate(([False], slowed))
     if lon.shape[0] == 0:
         empty = np.zeros(0)
-        return lon, empty, empty, empty, empty, slowed
+        return lon, empty, empty, empty, empty, slowed, np.zeros(0, bool)
     v_floor = _floor_speed(obs, traffic, dest, params)
     path, a_end = _paths(lon, np.broadcast_to(lat, lon.shape), T, x0, 0.0, params.check_dt, v_floor)
     # vehicles ahead are checked over the whole horizon; those behind only while the manoeuvre
@@ -259,7 +268,25 @@ def _group(
     contact = first_contact(path, front, ego, dest, params)
     rear = first_contact(during, behind, ego, dest, params)
     braking = np.maximum(np.maximum(-min_acc, -a_end), 0.0)
-    return lon, contact, sep, braking, rear, slowed
+    return lon, contact, sep, braking, rear, slowed, _end_gap_ok(obs, lon, T, dest, traffic, params)
+
+
+def _end_gap_ok(
+    obs: Observation, lon: FloatArray, T: float, dest: int, traffic: Traffic, params: PlannerParams
+) -> NDArray[np.bool_]:
+    """Whether each candidate ends at least :func:`~lcplanner.safety.required_gap` behind the
+    destination lane's lead (predicted as the re-check predicts it), at the end speeds."""
+    lead = leader(obs, dest, params)
+    ok = np.ones(lon.shape[0], bool)
+    if lead is None or lead.id not in traffic.ids:
+        return ok
+    i = traffic.ids.index(lead.id)
+    xf, vf = traffic.predict(np.array([T]), params.prediction)
+    pT = T ** np.arange(WIDTH, dtype=float)
+    x_end, v_end = obs.ego.x + lon @ pT, (lon @ _D1.T) @ pT
+    gap = xf[i, 0] - lead.length - x_end
+    need = np.array([required_gap(float(v), float(vf[i, 0]), params, lag=False)[0] for v in v_end])
+    return gap >= need
 
 
 def _subset(traffic: Traffic, mask: NDArray[np.bool_]) -> Traffic:
@@ -338,7 +365,7 @@ def respond(
         for base, is_abort, dest, lon_p, lat, T in groups:
             if T <= EPS:
                 continue
-            lon, contact, sep, braking, rear, slowed = _group(
+            lon, contact, sep, braking, rear, slowed, gap_ok = _group(
                 obs, None if emergency else lon_p, lat, T, obs.ego.x, dest, traffic, params,
                 a_lim, emergency,
             )  # fmt: skip
@@ -369,7 +396,7 @@ def respond(
                     )
                 out.append(
                     Option(m, is_abort, bool(slowed[i]), emergency, float(contact[i]),
-                           float(sep[i]), float(braking[i]), float(rear[i]))
+                           float(sep[i]), float(braking[i]), float(rear[i]), bool(gap_ok[i]))
                 )  # fmt: skip
         return out
 

@@ -366,8 +366,18 @@ def test_lag_accelerating_into_the_gap_mid_change_aborts_back_to_the_home_lane_c
     )  # fmt: skip
     tau = np.linspace(0.0, ab.trajectory.duration, 50)
     got, want = ab.trajectory.evaluate(tau), ref.evaluate(tau)
-    for f in ("x", "y", "vx", "vy", "ax", "ay"):
+    # the lateral profile is replan's; so is the speed profile, unless the abort at the current
+    # speed would end closer behind B than the time gap: then it slows down (lcplanner.braking)
+    lon = ("x", "vx", "ax") if ab.decision.kind is DecisionKind.ABORT else ()
+    for f in ("y", "vy", "ay", *lon):
         np.testing.assert_allclose(getattr(got, f), getattr(want, f), atol=1e-9)
+    if not lon:
+        assert ab.decision.kind is DecisionKind.SLOW_DOWN
+        T = ab.trajectory.duration
+        gap = b_now.rear + b_now.speed * T - float(ab.at(ab.t_end).x[0])
+        v_end = float(ab.at(ab.t_end).vx[0])
+        assert gap >= required_gap(v_end, b_now.speed, P, lag=False)[0]
+        assert float(ab.trajectory.evaluate(tau).ax.min()) >= P.a_min - 1e-9
     assert p.state.aborts == 1 and p.state.last_abort == p.reason
     assert run_status(p.state) == "aborted"
 
