@@ -21,6 +21,7 @@ from .clearance import (
     profile,
     remaining_clearance,
 )
+from .longitudinal import LonCommand, LonMode, longitudinal_command
 from .neighbours import leader
 from .observation import Manoeuvre, Observation, Phase, Plan, PlannerState, Road, VehicleState
 from .params import Limits, PlannerParams
@@ -28,6 +29,7 @@ from .replans import RELAXED, abort_candidate, slow_end
 from .safety import check_lane, required_gap
 
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
+_ACC_ZERO = 1e-6  # [m/s^2] x'' this close to 0 lets a change (x''(0) = 0) start without a jump
 
 
 def plan(observation: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -45,17 +47,51 @@ def plan(observation: Observation, state: PlannerState, params: PlannerParams) -
     Returns
     -------
     Plan
-        ``plan.state.manoeuvre`` is the trajectory to follow now (``None``: car-following in the
-        current lane); ``plan.reason`` says why, in one line.
+        ``plan.state.manoeuvre`` is the trajectory to follow now; where there is none,
+        ``plan.longitudinal`` is the ego's longitudinal command in its lane; ``plan.reason`` says
+        why, in one line.
     """
     phase = state.phase
     if phase in _ACTING:
-        return _acting(observation, state, params)
-    if phase is Phase.KEEP_LANE:
-        return _keep_lane(observation, state, params)
-    if phase is Phase.PASS:
-        return _passing(observation, state, params)
-    return Plan(state, "done: no further manoeuvre")
+        out = _acting(observation, state, params)
+    elif phase is Phase.KEEP_LANE:
+        out = _keep_lane(observation, state, params)
+    elif phase is Phase.PASS:
+        out = _passing(observation, state, params)
+    else:
+        out = Plan(state, "done: no further manoeuvre")
+    return _with_longitudinal(observation, out, params)
+
+
+def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Plan:
+    """The plan with the ego's longitudinal command where no manoeuvre drives it (rule 8)."""
+    if out.longitudinal is not None or (
+        out.state.phase in _ACTING and out.state.manoeuvre is not None
+    ):
+        return out
+    cmd = longitudinal_command(obs, params, obs.target_speed, a_emergency=params.a_emergency)
+    return _lon_plan(out, cmd)
+
+
+def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
+    if cmd.emergency:  # named in the reason (the trace) and flagged as data
+        reason = f"{out.reason}; emergency brake: {cmd.text()}"
+        return dataclasses.replace(out, reason=reason, emergency=True, longitudinal=cmd)
+    return dataclasses.replace(out, longitudinal=cmd)
+
+
+def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan | None:
+    """Rule 8: a change starts at x'' = 0; before it, x'' is brought there at the jerk limit.
+
+    ``None`` when x'' is 0 already (the change may start); otherwise the plan of this step.
+    """
+    if abs(obs.ego.acc) <= _ACC_ZERO:
+        return None
+    cmd = longitudinal_command(
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, ease=True
+    )
+    what = "easing x'' to 0 before the change" if cmd.mode is LonMode.EASE else "braking first"
+    return _lon_plan(Plan(state, f"{why}; {what} ({cmd.text()})"), cmd)
 
 
 def run_status(state: PlannerState, behaviour: str = "overtake") -> str:
@@ -138,6 +174,9 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
         return _refuse(state, f"keep lane: {why}; {gaps.describe()}")
     if ego.speed < MIN_SPEED:
         return _refuse(state, f"keep lane: ego speed {ego.speed:.2f} m/s too low to plan")
+    easing = _ease(obs, state, params, f"keep lane: {why}; {gaps.describe()}")
+    if easing is not None:
+        return easing
     choice = choose_change(obs, params, home, target, obs.target_speed, lead, back=False)
     if choice.manoeuvre is None:
         return _refuse(
@@ -176,6 +215,9 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
     gaps = check_lane(obs, home, params)
     if not gaps.ok:
         return _refuse(state, f"pass: ahead of B; {gaps.describe()}")
+    easing = _ease(obs, state, params, f"pass: ahead of B; {gaps.describe()}")
+    if easing is not None:
+        return easing
     lead_home = leader(obs, home, params)
     vt = ego.speed
     choice = choose_change(obs, params, ego.lane, home, vt, lead_home, back=True)

@@ -22,9 +22,10 @@ the next decision. The desired x'' is a **jerk-limited Intelligent Driver Model*
    stops, applied as IDM applies its own, -b_kin^2 / b (gentle while b_kin < b, harder beyond:
    Treiber and Kesting 2013, the IDM's "intelligent braking strategy"). A leader dawdling at
    -1 m/s^2 costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
-3. The result is clipped to [a_min, a_max] and, near standstill, to x'' >= -sqrt(2 j v): the brake
-   is released at the jerk limit j so that the ego stands still with x'' = 0 (no stopping jerk).
-4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step.
+3. The result is clipped to [a_min, a_max].
+4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step;
+   braking is released at j from the instant when v = x''^2 / (2 j), so that the ego stands
+   still with x'' = 0 (no stopping jerk).
 5. **Emergency braking** (:attr:`LonMode.EMERGENCY`): where braking within a_min (x'' ramping to
    a_min at the jerk limit, then held until the ego stops) would still touch a vehicle ahead
    predicted as in 2, the command is ``a_emergency`` reached at :data:`EMERGENCY_JERK`. It ends
@@ -90,10 +91,37 @@ class LonCommand:
         return self.mode is LonMode.EMERGENCY
 
     def state_at(self, time: float) -> tuple[float, float, float]:
-        """``(x, v, a)`` at simulation time ``time`` (>= t0): [m], [m/s], [m/s^2]."""
+        """``(x, v, a)`` at simulation time ``time`` (>= t0): [m], [m/s], [m/s^2].
+
+        Braking (not in an emergency) releases the brake at the jerk limit from the instant
+        when v = x''^2 / (2 jerk), so that the ego stands still with x'' = 0.
+        """
         tau = max(time - self.t0, 0.0)
-        s, v, a = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, tau)
-        return self.x0 + s, v, a
+        t_rel = math.inf if self.emergency else self._release_time()
+        if tau <= t_rel:
+            s, v, a = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, tau)
+            return self.x0 + s, v, a
+        s1, v1, a1 = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, t_rel)
+        s2, v2, a2 = _ramp_hold(v1, a1, 0.0, self.jerk, tau - t_rel)
+        return self.x0 + s1 + s2, v2, a2
+
+    def _release_time(self) -> float:
+        """[s] from t0, the first instant with x'' < 0 and v <= x''^2 / (2 jerk) (inf: none)."""
+        v0, a0, at, j = self.v0, self.a0, self.a_target, self.jerk
+        if min(a0, at) >= 0.0 or (v0 <= 0.0 and a0 <= 0.0):
+            return math.inf  # not braking, or standing (then it stays: _ramp_hold)
+        if a0 < 0.0 and v0 <= a0 * a0 / (2.0 * j):
+            return 0.0
+        t_r = abs(at - a0) / j
+        if at < a0:  # x'' falls at j: v - x''^2 / (2 j) = v0 - a0^2 / (2 j) + 2 a0 t - j t^2
+            roots = _quadratic_roots(-j, 2.0 * a0, v0 - a0 * a0 / (2.0 * j))
+            hits = [t for t in roots if 0.0 <= t <= t_r and a0 - j * t < 0.0]
+            if hits:
+                return min(hits)
+        v_r = v0 + a0 * t_r + 0.5 * math.copysign(1.0, at - a0) * j * t_r * t_r
+        if at < 0.0 and v_r > at * at / (2.0 * j):
+            return t_r + (v_r - at * at / (2.0 * j)) / -at
+        return math.inf if at >= 0.0 else t_r
 
     def text(self) -> str:
         """One line for people, e.g. ``follow 'bg0.3': x'' -0.40 -> -0.62 m/s^2``."""
@@ -181,8 +209,6 @@ def longitudinal_command(
             wanted, binding = acc, lead.id
             mode = LonMode.STOP if lead.speed < _STOPPED else LonMode.FOLLOW
     target = min(max(wanted, params.a_min), params.a_max)
-    if target < 0.0:  # stand still with x'' = 0: release the brake in time at the jerk limit
-        target = max(target, -math.sqrt(2.0 * j * v))
     hit = _contact_within_a_min(obs, leaders, params)
     if hit is not None:
         return LonCommand(
@@ -239,8 +265,8 @@ def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
     if roots:
         return min(roots)
     v_r = v0 + a0 * t_r + 0.5 * sgn * jerk * t_r * t_r
-    if v_r <= 0.0:
-        return 0.0  # a stop within the ramp too close to 0 for the roots to resolve it
+    if v_r <= 0.0:  # v touches 0 within the ramp (a double root lost to rounding): at the vertex
+        return min(max(-a0 / (sgn * jerk), 0.0), t_r) if sgn else 0.0
     if a_target < 0.0:
         return t_r + v_r / -a_target
     return math.inf

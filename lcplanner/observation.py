@@ -9,10 +9,14 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
+
+if TYPE_CHECKING:
+    from .longitudinal import LonCommand
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -175,8 +179,12 @@ class Plan:
     braking: harder than ``a_min`` allows (down to ``a_emergency``), decided because nothing
     within ``a_min`` avoids contact. Consecutive emergency steps are one episode (the summary's
     ``emergency_brakes`` counts episodes from this flag, never from the text).
+    ``longitudinal`` is the ego's longitudinal command where no manoeuvre drives it (phases
+    KEEP_LANE, PASS, DONE: :mod:`lcplanner.longitudinal`); ``None`` while a manoeuvre does (or
+    from a planner that leaves it to the simulator's car following).
     """
 
     state: PlannerState
     reason: str = ""
     emergency: bool = False
+    longitudinal: LonCommand | None = None

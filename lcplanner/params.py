@@ -80,10 +80,10 @@ class PlannerParams:
       barely slower than v_t: an engineering choice, like MOBIL's switching threshold.
     - ``follow_time_gap``, ``follow_decel`` (the longitudinal controller outside a lane change,
       :mod:`lcplanner.longitudinal`): the time gap T and the comfortable deceleration b of the
-      Intelligent Driver Model (Treiber, Hennecke and Helbing 2000). 1.5 s lies in the range that
-      ISO 15622 asks adaptive cruise control to offer (one setting within 1.5 to 2.2 s) and is
-      the IDM's usual highway value (Treiber and Kesting 2013: 1.0 to 1.5 s); b = 2 m/s^2 is of
-      the order of the IDM's 1.5 to 2 m/s^2 and two thirds of the paper's a_min.
+      Intelligent Driver Model (Treiber, Hennecke and Helbing 2000). T = 1 s is the IDM's highway
+      value (Treiber and Kesting 2013), the time gap UN R79 asks to keep (``min_time_gap``) and
+      the one SUMO's IDM drove the ego with before the planner took over; b = 2 m/s^2 is of the
+      order of the IDM's 1.5 to 2 m/s^2 and two thirds of the paper's a_min.
     - ``t_step``, ``check_dt``, ``lateral_margin``, ``prediction``, ``retry_interval``,
       ``clearance_buffer``, ``abort_t_min``: engineering choices of this project, each explained
       in its field; none comes from the paper, which checks one trajectory of a fixed scenario.
@@ -145,7 +145,7 @@ class PlannerParams:
         3.0, "[s] a slower B within this time headway is worth overtaking (HCM)", lo=0.0, hi=20.0
     )
     follow_time_gap: float = param(
-        1.5, "[s] time gap kept behind a leader outside a lane change (IDM's T)", lo=0.1, hi=5.0
+        1.0, "[s] time gap kept behind a leader outside a lane change (IDM's T)", lo=0.1, hi=5.0
     )
     follow_decel: float = param(
         2.0,

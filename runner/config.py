@@ -106,6 +106,19 @@ class LeadSection:
 
     speed: float = param(30.558, "[m/s] v_B", **_HELD_SPEED)
     gap: float = param(40.0, "[m] D_r, bumper to bumper at the start", **_GAP)
+    accel: float = param(
+        0.0,
+        "[m/s^2] B's acceleration from lead.accel_start on (< 0: brakes, at most to a stop)",
+        lo=-10.0,
+        hi=5.0,
+    )
+    accel_start: float | None = param(
+        None,
+        "[s] run time at which B's acceleration begins; none: at the ego's first lane change, "
+        "like the target-lane pair's",
+        lo=0.0,
+        hi=3600.0,
+    )
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

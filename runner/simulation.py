@@ -1,8 +1,10 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, SUMO's
-car following otherwise), record (one trace row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
+the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
+SUMO's car following only for a planner that gives no longitudinal command), record (one trace
+row). Only :mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -224,6 +226,8 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
+        self.lon = None  # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
@@ -316,7 +320,14 @@ class _Loop:
         st = self.ego_now
         m = self.state.manoeuvre
         now = self.now
-        if self.controlled and m is not None:
+        lon = self.lon_commanded
+        if self.controlled and lon is not None:
+            # driven by the planner's longitudinal command: the state it gave for now
+            ego = EgoState(
+                x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
+                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        elif self.controlled and m is not None:
             # the state the last move was planned for is the state now (moves land exactly)
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
@@ -354,6 +365,7 @@ class _Loop:
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
+        self.lon = plan.longitudinal
         # the trace shows the reason where the decision changes the phase
         self.row_reason = plan.reason if new.phase is not self.state.phase else ""
         self.state = new
@@ -363,19 +375,42 @@ class _Loop:
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
         self._script_target_actors(now + self.dt)
+        self._script_lead(now + self.dt)
         m = self.state.manoeuvre
+        t_next = now + self.dt
         if m is not None and now < m.t_end - 1e-9:
-            t_next = now + self.dt
             k = m.state_at(t_next)
-            sim.move_to_xy(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]))
+            sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
             self.planned = (k[0], k[1])
             self.commanded, self.commanded_by = (t_next, k), m
+            self.lon_commanded = None
+            self.controlled = True
+        elif self.lon is not None:
+            # the planner's longitudinal command, along the centre of the ego's lane
+            x, v, a = self.lon.state_at(t_next)
+            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            self.planned = None
+            self.lon_commanded = (t_next, v, a)
             self.controlled = True
         else:
             self.planned = None
+            self.lon_commanded = None
             if self.controlled:
                 sim.release(EGO_ID)
                 self.controlled = False
+
+    def _script_lead(self, t_next: float) -> None:
+        """B's scripted acceleration (``lead.accel``) from ``lead.accel_start``, or from the
+        ego's first lane change when that is not given."""
+        lead = self.sc.lead
+        if lead.accel == 0.0:
+            return
+        start = self.lag_start if lead.accel_start is None else self.t_start + lead.accel_start
+        if start is None or t_next <= start:
+            return
+        v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
+        self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
         """Scripted accelerations of the target-lane pair from the ego's first change on."""

@@ -86,6 +86,7 @@ class SumoAdapter:
         self._min_gap: dict[str, float] = {}
         self._context: dict[str, float] = {}
         self._subscribed: set[str] = set()
+        self._driven: set[str] = set()  # vehicles given their speed by drive_to (speed mode 0)
 
     # ------------------------------------------------------------------ life cycle
     def start(
@@ -178,6 +179,7 @@ class SumoAdapter:
         self._min_gap = {}
         self._context = {}
         self._subscribed = set()
+        self._driven = set()
 
     def close(self) -> None:
         """End the simulation (does nothing if none is running)."""
@@ -431,6 +433,20 @@ class SumoAdapter:
         angle = 90.0 - math.degrees(heading)
         self._s.vehicle.moveToXY(veh_id, EDGE_ID, -1, float(x), float(y), angle, 2)
 
+    def drive_to(self, veh_id: str, x: float, y: float, heading: float, speed: float) -> None:
+        """:meth:`move_to_xy`, and SUMO is given the speed [m/s] the vehicle has there.
+
+        With speed mode 0 SUMO neither caps nor changes it: the vehicle reports exactly this
+        speed (and the acceleration from it), and its followers' car following sees it
+        (:meth:`release` restores SUMO's own control).
+        """
+        self.move_to_xy(veh_id, x, y, heading)
+        v = self._s.vehicle
+        if veh_id not in self._driven:
+            v.setSpeedMode(veh_id, 0)
+            self._driven.add(veh_id)
+        v.setSpeed(veh_id, max(float(speed), 0.0))
+
     def hold_speed(self, veh_id: str, speed: float) -> None:
         """Keep the vehicle at ``speed`` [m/s] until :meth:`release`.
 
@@ -443,6 +459,7 @@ class SumoAdapter:
         """Hand the vehicle back to SUMO's car following, from its current speed."""
         self._s.vehicle.setSpeed(veh_id, -1.0)
         self._s.vehicle.setSpeedMode(veh_id, _DEFAULT_SPEED_MODE)
+        self._driven.discard(veh_id)
 
     def set_max_speed(self, veh_id: str, speed: float) -> None:
         """Set the vehicle's maximum (= desired, under car following) speed [m/s]."""

@@ -25,6 +25,7 @@ A_EMERGENCY = -8.0
 DT = 0.05
 LENGTH = 5.0
 Y = -1.8  # the ego's lane centre
+FOLLOW_30 = P.safety_distance + 30.0 * P.follow_time_gap  # [m] following at 30 m/s
 
 
 @dataclasses.dataclass
@@ -101,8 +102,9 @@ def test_stops_behind_a_stopped_car_with_x_dd_zero_at_standstill():
     run = closed_loop(constant(0.0), v0=25.0, gap0=140.0, duration=40.0)
     assert run.v[-1] == 0.0
     assert run.a[-1] == 0.0
-    assert run.gap[-1] == pytest.approx(P.safety_distance, abs=0.1)  # stops s0 behind it
-    assert run.gap.min() >= P.safety_distance - 0.1
+    # stops s0 behind it (less the few cm that releasing the brake at the jerk limit rolls on)
+    assert run.gap[-1] == pytest.approx(P.safety_distance, abs=0.3)
+    assert run.gap.min() >= P.safety_distance - 0.3
     assert jerk_steps_ok(run)
     assert LonMode.EMERGENCY not in run.modes  # 140 m are enough within a_min
     assert run.a.min() >= P.a_min - 1e-9
@@ -110,10 +112,10 @@ def test_stops_behind_a_stopped_car_with_x_dd_zero_at_standstill():
 
 
 def test_leader_braking_at_6_to_a_stop_the_ego_brakes_in_an_emergency_without_contact():
-    # following at the settled gap, the leader brakes at 6 m/s^2 to a stop: within a_min the
-    # ego would need about 160 m, it has 48 + 75 m: the emergency brake is needed and named
+    # following at the time gap, the leader brakes at 6 m/s^2 to a stop: within a_min the
+    # ego would need about 160 m, it has 33 + 75 m: the emergency brake is needed and named
     lead = constant(30.0, -6.0, t_brake=1.0)
-    run = closed_loop(lead, v0=30.0, gap0=P.safety_distance + 30.0 * 1.5, duration=20.0)
+    run = closed_loop(lead, v0=30.0, gap0=FOLLOW_30, duration=20.0)
     assert run.gap.min() > 0.0
     assert run.v[-1] == 0.0
     emergency = [m is LonMode.EMERGENCY for m in run.modes]
@@ -129,7 +131,7 @@ def test_leader_braking_at_6_to_a_stop_the_ego_brakes_in_an_emergency_without_co
 
 def test_leader_braking_gently_needs_no_emergency():
     lead = constant(30.0, -2.0, t_brake=1.0)
-    run = closed_loop(lead, v0=30.0, gap0=P.safety_distance + 30.0 * 1.5, duration=25.0)
+    run = closed_loop(lead, v0=30.0, gap0=FOLLOW_30, duration=25.0)
     assert run.gap.min() >= P.safety_distance - 0.5
     assert LonMode.EMERGENCY not in run.modes
     assert run.a.min() >= P.a_min - 1e-9
@@ -199,6 +201,52 @@ def test_command_profile_is_consistent_and_never_runs_backwards(v0, a0, a_target
     np.testing.assert_allclose(
         (np.diff(v) / h)[moving], 0.5 * (a[1:] + a[:-1])[moving], atol=jerk * h + 1e-6
     )
-    # x'' changes at the given jerk at most, except where it stops (a jump to 0 at v = 0)
-    da = np.abs(np.diff(a))[moving]
-    assert np.all(da <= jerk * h + 1e-9)
+    # x'' changes at the given jerk at most, and also where it stops: braking is released in time
+    # (v = x''^2 / (2 jerk)) unless it was already too late at the start
+    da = np.abs(np.diff(a))
+    if not (a0 < 0.0 and v0 < a0 * a0 / (2.0 * jerk)):
+        assert np.all(da <= jerk * h + 1e-9)
+    else:
+        assert np.all(da[moving] <= jerk * h + 1e-9)
+
+
+def test_the_behaviour_planner_carries_the_command_in_every_phase_without_a_manoeuvre():
+    from lcplanner.behaviour import plan
+    from lcplanner.observation import Phase, PlannerState
+
+    ego = EgoState(0.0, Y, 30.0, 0.0, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+    stopped = VehicleState("B", 45.0, Y, 0.0, 0.0, LENGTH, 1.8, 0)  # 40 m ahead: emergency
+    for phase in (Phase.KEEP_LANE, Phase.PASS, Phase.DONE):
+        out = plan(Observation(0.0, ego, (stopped,)), PlannerState(phase=phase), P)
+        assert out.state.manoeuvre is None
+        assert out.longitudinal is not None and out.longitudinal.mode is LonMode.EMERGENCY
+        assert out.emergency  # flagged as data ...
+        assert "emergency brake" in out.reason  # ... and named
+        assert out.longitudinal.a_target == P.a_emergency
+    free = plan(Observation(0.0, ego, ()), PlannerState(), P)
+    assert not free.emergency and free.longitudinal.mode is LonMode.CRUISE
+
+
+def test_a_change_starts_only_at_x_dd_zero_after_easing_at_the_jerk_limit():
+    from lcplanner.behaviour import plan
+    from lcplanner.observation import Phase, PlannerState
+
+    # B at 27 m/s 40 m ahead, slower than v_t, the passing lane free: a change is wanted
+    # while x'' = 0.8 m/s^2
+    b = VehicleState("B", 40.0 + LENGTH, Y, 27.0, 0.0, LENGTH, 1.8, 0)
+    x, v, a, t = 0.0, 27.0, 0.8, 0.0
+    state = PlannerState()
+    for _ in range(20):
+        ego = EgoState(x, Y, v, a, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+        bt = dataclasses.replace(b, x=b.x + 27.0 * t)
+        out = plan(Observation(t, ego, (bt,)), state, P)
+        state = out.state
+        if state.phase is Phase.CHANGE:
+            break
+        assert out.longitudinal.mode is LonMode.EASE
+        x, v, a_next = out.longitudinal.state_at(t + DT)
+        assert abs(a_next - a) <= P.lon_jerk_max * DT + 1e-12
+        a, t = a_next, t + DT
+    assert state.phase is Phase.CHANGE
+    assert a == 0.0  # the change (x''(0) = 0) starts without a jump
+    assert state.manoeuvre.trajectory.lon(0.0, 2) == 0.0
