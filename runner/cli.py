@@ -18,6 +18,7 @@ from .config import ConfigError
 SUBCOMMANDS = (
     "runner.run_command",
     "runner.sweep",
+    "runner.search",
     "runner.figures",
     "runner.compare",
     "runner.plots",

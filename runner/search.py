@@ -1,0 +1,896 @@
+"""Criticality search: ``lcsim search SEARCH.toml --out FILE.csv``.
+
+A search file is a sweep file (``base``, ``seeds``, ``[random]`` ranges) plus an optional
+``[search]`` table. The ``[random]`` ranges are the *logical scenario*; instead of sampling them
+uniformly, an optimiser (Optuna's TPE sampler by default, CMA-ES as an option) proposes concrete
+scenarios in batches, the batch runs on the sweep's worker pool (or Dask), and every run's
+*criticality* (:class:`Criticality`) is told back, so that later batches concentrate where the
+planner gets into trouble.
+
+Determinism: the sampler is seeded, a batch's points are asked for in order, and the results are
+told in run order once the whole batch has finished, never in completion order. The batch size
+does not depend on the number of workers (unless fewer points than workers would leave some idle,
+see :func:`batch_size`), so the same file gives the same CSV with one or two workers.
+
+Resume: the rows already in the CSV are checked against the points the seeded optimiser proposes
+again, re-told batch by batch, and only the runs missing from the file are run; the search then
+goes on exactly as if it had not been interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import csv
+import dataclasses
+import difflib
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml
+from .results import STATUSES, SUMMARY_COLUMNS
+from .results import cell as _cell
+from .sweep import Run, RunFunction, parse_sweep, simulate
+
+__all__ = [
+    "ALGORITHMS",
+    "Criticality",
+    "SearchFile",
+    "SearchReport",
+    "SearchSettings",
+    "add_parser",
+    "batch_size",
+    "is_critical",
+    "load_search",
+    "main",
+    "parse_search",
+    "run_search",
+    "scenario_toml",
+]
+
+ALGORITHMS = ("tpe", "cmaes", "random")
+MAX_BUDGET = 1_000_000
+#: The benchmark's (and the report's) definition of a critical run: a collision or TTC below this.
+CRITICAL_TTC = 2.0  # [s]
+_TOP_KEYS = ("base", "seeds", "random", "search")
+_SEARCH_KEYS = ("algorithm", "batch", "budget", "seed", "startup", "top", "criticality")
+
+
+# --- criticality ----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Criticality:
+    """How critical one run was: a weighted sum of four terms, larger is more critical.
+
+    ``criticality = collision * [collided] + ttc * exp(-min_ttc_s / ttc_scale)
+    + gap * exp(-min_gap_m / gap_scale) + braking * min(1, -min_lon_acc / braking_scale)``
+
+    Each term but the collision's lies in [0, 1]; a term whose metric is empty (no vehicle in the
+    ego's path, so no TTC or gap) is 0. With the default weights the three near-miss terms add up
+    to at most 1, so any collision (>= 1) ranks above every run without one; then a low TTC, then
+    a small gap, then hard braking. The README gives the reasons for the defaults.
+    """
+
+    collision: float = 1.0  # weight of a collision (status collision or collisions > 0)
+    ttc: float = 0.5  # weight of the time to collision term
+    ttc_scale: float = 2.0  # [s] TTC at which its term has fallen to 1/e
+    gap: float = 0.3  # weight of the gap term
+    gap_scale: float = 10.0  # [m] gap at which its term has fallen to 1/e
+    braking: float = 0.2  # weight of the braking term
+    braking_scale: float = 8.0  # [m/s^2] deceleration at which its term saturates at 1
+
+    def score(self, row: Mapping[str, Any]) -> float | None:
+        """The criticality of a summary row (values or CSV cells); ``None`` for an error row."""
+        status = str(row.get("status") or "")
+        if status in ("", "error"):
+            return None
+        collisions = _number(row.get("collisions"))
+        collided = status == "collision" or (collisions is not None and collisions > 0)
+        ttc = _number(row.get("min_ttc_s"))
+        gap = _number(row.get("min_gap_m"))
+        acc = _number(row.get("min_lon_acc"))
+        near_ttc = math.exp(-max(ttc, 0.0) / self.ttc_scale) if ttc is not None else 0.0
+        near_gap = math.exp(-max(gap, 0.0) / self.gap_scale) if gap is not None else 0.0
+        hard_braking = min(1.0, max(0.0, -acc) / self.braking_scale) if acc is not None else 0.0
+        return float(
+            self.collision * collided
+            + self.ttc * near_ttc
+            + self.gap * near_gap
+            + self.braking * hard_braking
+        )
+
+
+def is_critical(row: Mapping[str, Any], ttc_below: float = CRITICAL_TTC) -> bool:
+    """A collision, or a minimum TTC below ``ttc_below`` (the benchmark's definition)."""
+    if str(row.get("status") or "") == "collision":
+        return True
+    collisions = _number(row.get("collisions"))
+    ttc = _number(row.get("min_ttc_s"))
+    return (collisions is not None and collisions > 0) or (ttc is not None and ttc < ttc_below)
+
+
+def _number(value: Any) -> float | None:
+    """A finite float from a value or a CSV cell; ``None`` for empty, NaN or text."""
+    if value is None or isinstance(value, bool):
+        return None
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+# --- the search file ------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class SearchSettings:
+    """The ``[search]`` table."""
+
+    algorithm: str = "tpe"  # tpe, cmaes or random (Optuna's samplers)
+    batch: int = 8  # points proposed at once, before any of them is told
+    budget: int | None = None  # points in all; default [random] n
+    seed: int = 0  # of the sampler
+    startup: int = 10  # random points before the model (TPE's n_startup_trials)
+    top: int = 5  # most critical scenarios written as scenario files
+    criticality: Criticality = dataclasses.field(default_factory=Criticality)
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchFile:
+    """A validated search file.
+
+    Attributes
+    ----------
+    path
+        The file, or ``None`` when built from a mapping.
+    base
+        The scenario every point starts from.
+    seeds
+        The ``seeds`` list, or ``None`` (each point then runs once with the base's seed).
+    ranges
+        ``(key, (low, high))`` of ``[random]``, in file order: the logical scenario.
+    settings
+        The ``[search]`` table.
+    """
+
+    path: Path | None
+    base: Scenario
+    seeds: tuple[int, ...] | None
+    ranges: tuple[tuple[str, tuple[Any, Any]], ...]
+    settings: SearchSettings
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The searched keys, one CSV column each."""
+        return tuple(k for k, _ in self.ranges if k != "scenario.seed")
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The CSV's header: the sweep's columns, then ``criticality``."""
+        return ("run_id", "seed", *self.keys, *SUMMARY_COLUMNS, "criticality")
+
+    @property
+    def runs_per_point(self) -> int:
+        return len(self.seeds) if self.seeds is not None else 1
+
+
+def load_search(path: Path) -> SearchFile:
+    """Read and validate a search file; ConfigError (one line, naming file and key) if bad."""
+    path = Path(path)
+    return parse_search(read_toml(path), path)
+
+
+def parse_search(data: Mapping[str, Any], path: Path | None = None) -> SearchFile:
+    """Validate the contents of a search file; ``path`` names it in errors and anchors ``base``."""
+    source = None if path is None else str(path)
+
+    def fail(message: str, key: str | None = None) -> ConfigError:
+        return ConfigError(message, source, key)
+
+    for name in data:
+        if name not in _TOP_KEYS:
+            raise fail(_unknown_top(name), name)
+    random = data.get("random")
+    if random is None:
+        raise fail('[random]: missing; the logical scenario, "key" = [low, high] entries', "random")
+    if not isinstance(random, dict):
+        raise fail(f"random = {_show(random)}: must be a table [random]", "random")
+    settings = _parse_settings(data.get("search", {}), random, fail)
+    # The sweep's own validation of base, seeds and the ranges; [random] n is the default budget
+    # only, so one sample is enough to check the ranges against the base scenario.
+    probe = {k: v for k, v in data.items() if k != "search"}
+    probe["random"] = {**random, "n": 1, "sample_seed": 0}
+    sweep = parse_sweep(probe, path)
+    if sweep.seeds is not None and "scenario.seed" in dict(sweep.random):
+        raise fail("scenario.seed: set by seeds; search it in one place only", "scenario.seed")
+    return SearchFile(path, sweep.base, sweep.seeds, sweep.random, settings)
+
+
+def _unknown_top(name: str) -> str:
+    if name == "grid":
+        return (
+            "[grid]: a search explores [random] ranges only; give fixed values in the base "
+            "scenario, or search the key over a [random] range"
+        )
+    try:
+        key_spec(name)
+    except ConfigError:
+        close = difflib.get_close_matches(name, _TOP_KEYS, n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        return f"{name}: unknown key{hint}; a search file has base, seeds, [random] and [search]"
+    return f"{name}: a scenario key at the top level; search it under [random]"
+
+
+def _parse_settings(
+    table: Any, random: Mapping[str, Any], fail: Callable[..., ConfigError]
+) -> SearchSettings:
+    if not isinstance(table, dict):
+        raise fail(f"search = {_show(table)}: must be a table [search]", "search")
+    for name in table:
+        if name not in _SEARCH_KEYS:
+            close = difflib.get_close_matches(name, _SEARCH_KEYS, n=1, cutoff=0.6)
+            hint = f" (did you mean search.{close[0]}?)" if close else ""
+            raise fail(
+                f"search.{name}: unknown key{hint}; [search] has {', '.join(_SEARCH_KEYS)}",
+                f"search.{name}",
+            )
+
+    def integer(name: str, default: int | None, lo: int, hi: int) -> int | None:
+        value = table.get(name, default)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise fail(
+                f"search.{name} = {_show(value)}: must be an integer in [{lo}, {hi}]",
+                f"search.{name}",
+            )
+        return value
+
+    algorithm = table.get("algorithm", "tpe")
+    if algorithm not in ALGORITHMS:
+        raise fail(
+            f"search.algorithm = {_show(algorithm)}: must be one of "
+            + ", ".join(f'"{a}"' for a in ALGORITHMS),
+            "search.algorithm",
+        )
+    n = random.get("n")
+    default_budget = n if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else None
+    seed = integer("seed", None, 0, 2**32 - 1)
+    if seed is None:
+        # Like the sweep's samples: seeded by the file itself ([random] sample_seed, else a hash
+        # of the [random] table), so that the file fixes the search. Optuna takes 32 bits.
+        sample_seed = random.get("sample_seed")
+        if isinstance(sample_seed, int) and not isinstance(sample_seed, bool) and sample_seed >= 0:
+            seed = sample_seed % 2**32
+        else:
+            canonical = json.dumps(random, sort_keys=True, separators=(",", ":"), default=str)
+            seed = int.from_bytes(hashlib.sha256(canonical.encode()).digest()[:4], "big")
+    return SearchSettings(
+        algorithm=algorithm,
+        batch=integer("batch", 8, 1, 10_000),
+        budget=integer("budget", default_budget, 1, MAX_BUDGET),
+        seed=seed,
+        startup=integer("startup", 10, 0, MAX_BUDGET),
+        top=integer("top", 5, 0, 1000),
+        criticality=_parse_criticality(table.get("criticality", {}), fail),
+    )
+
+
+_CRITICALITY_SCALES = ("ttc_scale", "gap_scale", "braking_scale")
+
+
+def _parse_criticality(table: Any, fail: Callable[..., ConfigError]) -> Criticality:
+    if not isinstance(table, dict):
+        raise fail(
+            f"search.criticality = {_show(table)}: must be a table [search.criticality]",
+            "search.criticality",
+        )
+    names = [f.name for f in dataclasses.fields(Criticality)]
+    values = {}
+    for name, value in table.items():
+        key = f"search.criticality.{name}"
+        if name not in names:
+            close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+            hint = f" (did you mean search.criticality.{close[0]}?)" if close else ""
+            raise fail(f"{key}: unknown key{hint}; it has {', '.join(names)}", key)
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        if name in _CRITICALITY_SCALES:
+            if not (number and math.isfinite(value) and value > 0):
+                raise fail(f"{key} = {_show(value)}: must be a number in (0, inf)", key)
+        elif not (number and math.isfinite(value) and value >= 0):
+            raise fail(f"{key} = {_show(value)}: must be a number in [0, inf)", key)
+        values[name] = float(value)
+    return Criticality(**values)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, dict):
+        return "(a table)"
+    return repr(value)
+
+
+# --- the optimiser --------------------------------------------------------------------------------
+
+
+def batch_size(search: SearchFile, workers: int) -> int:
+    """Points per batch: ``[search] batch``, raised so that a batch has a run for every worker."""
+    return max(search.settings.batch, -(-workers // search.runs_per_point))
+
+
+def _optuna():
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    return optuna
+
+
+def _sampler(settings: SearchSettings, batch: int):
+    optuna = _optuna()
+    if settings.algorithm == "random":
+        return optuna.samplers.RandomSampler(seed=settings.seed)
+    if settings.algorithm == "cmaes":
+        # One CMA-ES generation per batch; the startup points come from a seeded random sampler.
+        return optuna.samplers.CmaEsSampler(
+            seed=settings.seed,
+            n_startup_trials=settings.startup,
+            popsize=max(batch, 2),
+            independent_sampler=optuna.samplers.RandomSampler(seed=settings.seed),
+            warn_independent_sampling=False,
+        )
+    # Multivariate TPE models the keys jointly (critical regions are conjunctions: a close gap
+    # *and* hard braking); the constant liar counts the batch's pending points as bad, so that one
+    # batch spreads out instead of proposing the same point eight times.
+    return optuna.samplers.TPESampler(
+        seed=settings.seed,
+        n_startup_trials=settings.startup,
+        multivariate=True,
+        constant_liar=True,
+    )
+
+
+def _distributions(search: SearchFile) -> dict[str, Any]:
+    from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+    out: dict[str, Any] = {}
+    for key, (low, high) in search.ranges:
+        spec = key_spec(key)
+        if spec.bounds.choices is not None:
+            allowed = [c for c in spec.bounds.choices if low <= c <= high]
+            out[key] = CategoricalDistribution(allowed)
+        elif spec.kind is int:
+            out[key] = IntDistribution(int(low), int(high))
+        else:
+            out[key] = FloatDistribution(float(low), float(high))
+    return out
+
+
+def _point(search: SearchFile, params: Mapping[str, Any]) -> dict[str, Any]:
+    """A trial's parameters as scenario values, rounded as the sweep's random samples are."""
+    point = {}
+    for key, (low, high) in search.ranges:
+        value = params[key]
+        spec = key_spec(key)
+        if spec.kind is float and spec.bounds.choices is None:
+            # 7 significant digits keep the CSV readable; the run uses exactly the written value.
+            value = min(max(float(f"{float(value):.7g}"), low), high)
+        elif spec.kind is int:
+            value = int(value)
+        point[key] = value
+    return point
+
+
+def _runs_of(search: SearchFile, index: int, point: Mapping[str, Any]) -> list[Run]:
+    try:
+        scenario = search.base.with_values(point)
+    except ConfigError as e:  # a cross-key rule the ranges alone do not exclude
+        where = ", ".join(f"{k}={_cell(v)}" for k, v in point.items())
+        raise ConfigError(f"at {where}: {e.message}", _source(search), e.key) from None
+    values = tuple((k, point[k]) for k in search.keys)
+    seeds = search.seeds if search.seeds is not None else (scenario.scenario.seed,)
+    runs = []
+    for i, seed in enumerate(seeds):
+        seeded = dataclasses.replace(scenario.scenario, seed=seed)
+        runs.append(
+            Run(
+                index * len(seeds) + i, seed, values, dataclasses.replace(scenario, scenario=seeded)
+            )
+        )
+    return runs
+
+
+def _source(search: SearchFile) -> str | None:
+    return None if search.path is None else str(search.path)
+
+
+# --- the results file -----------------------------------------------------------------------------
+
+
+class _SearchResults:
+    """The search CSV: appended and flushed row by row, rewritten in run order at the end."""
+
+    def __init__(self, path: Path, columns: Sequence[str], resume: bool, overwrite: bool) -> None:
+        self.path = path
+        self.columns = tuple(columns)
+        self.rows: dict[int, list[str]] = {}
+        exists = path.exists() and path.stat().st_size > 0
+        if exists and resume:
+            self.rows = self._read_existing()
+        elif exists and not overwrite:
+            raise ConfigError(
+                "exists; --resume to finish it, or --overwrite to start again", str(path)
+            )
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.rewrite()  # also on resume: drops a line cut short by a crash before appending
+        self._file: TextIO | None = path.open("a", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._file, lineterminator="\n")
+
+    def _read_existing(self) -> dict[int, list[str]]:
+        text = self.path.read_text(encoding="utf-8")
+        if not text.endswith("\n"):
+            text = text[: text.rfind("\n") + 1]
+        lines = list(csv.reader(io.StringIO(text)))
+        if not lines or tuple(lines[0]) != self.columns:
+            raise ConfigError(
+                "its columns are not this search's; not resuming (use another --out)",
+                str(self.path),
+            )
+        rows: dict[int, list[str]] = {}
+        for cells in lines[1:]:
+            if len(cells) == len(self.columns) and cells[0].isdigit():
+                rows.setdefault(int(cells[0]), cells)
+        return rows
+
+    def check(self, run: Run) -> None:
+        """ConfigError if the file's row of ``run.run_id`` is of another point or seed."""
+        cells = self.rows.get(run.run_id)
+        expected = _identity(run)
+        if cells is not None and cells[: len(expected)] != expected:
+            raise ConfigError(
+                f"run {run.run_id} has {', '.join(cells[: len(expected)])}, this search proposes "
+                f"{', '.join(expected)}: the file is from another search (other ranges, seeds, "
+                "[search] settings or number of workers); not resuming",
+                str(self.path),
+            )
+
+    def add(self, cells: list[str]) -> None:
+        self.rows[int(cells[0])] = cells
+        if self._file is not None:
+            self._writer.writerow(cells)
+            self._file.flush()
+
+    def rewrite(self) -> None:
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        with tmp.open("w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f, lineterminator="\n")
+            writer.writerow(self.columns)
+            writer.writerows(self.rows[k] for k in sorted(self.rows))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        self.rewrite()
+
+
+def _identity(run: Run) -> list[str]:
+    return [str(run.run_id), str(run.seed), *(_cell(v) for _, v in run.values)]
+
+
+# --- the concrete scenarios -----------------------------------------------------------------------
+
+
+def scenario_toml(scenario: Scenario, header: Sequence[str] = ()) -> str:
+    """A scenario file that :func:`runner.config.load_scenario` reads back as ``scenario``.
+
+    Every key is written (not only the searched ones), so the file does not depend on defaults;
+    floats are written in their shortest round-trip form. ``header`` lines become comments.
+    """
+    lines = [f"# {line}" for line in header]
+    for table, values in scenario.to_dict().items():
+        lines += ["", f"[{table}]"]
+        lines += _toml_table(table, values)
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _toml_table(prefix: str, values: Mapping[str, Any]) -> list[str]:
+    lines, nested = [], []
+    for name, value in values.items():
+        key = f"{prefix}.{name}"
+        if isinstance(value, dict):
+            nested += ["", f"[{key}]", *_toml_table(key, value)]
+        elif value is None:
+            if key_spec(key).default is not None:
+                lines.append(f'{name} = "none"')
+            # else: absent is the default (e.g. no target-lane vehicle)
+        else:
+            lines.append(f"{name} = {_toml_value(value)}")
+    return lines + nested
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a TOML basic string
+    raise TypeError(f"cannot write {value!r} to a scenario file")
+
+
+def critical_paths(out: Path, k: int) -> list[Path]:
+    """Where the ``k`` most critical scenarios of the search CSV ``out`` are written."""
+    return [out.with_name(f"{out.stem}_critical_{rank}.toml") for rank in range(1, k + 1)]
+
+
+def _write_critical(
+    out: Path, search: SearchFile, runs: Mapping[int, Run], rows: Mapping[int, list[str]]
+) -> list[tuple[Path, Run, list[str]]]:
+    """The ``[search] top`` most critical runs as scenario files next to ``out`` (rank order)."""
+    at = {c: i for i, c in enumerate(search.columns)}
+    scored = []
+    for run_id, cells in rows.items():
+        score = _number(cells[at["criticality"]])
+        if score is not None and run_id in runs:
+            scored.append((-score, run_id))
+    scored.sort()
+    written = []
+    for path, (_, run_id) in zip(critical_paths(out, search.settings.top), scored, strict=False):
+        run, cells = runs[run_id], rows[run_id]
+        header = [
+            f"Rank {len(written) + 1} by criticality in the search {out.name}: run_id {run_id}, "
+            f"criticality {cells[at['criticality']]}",
+            f"status {cells[at['status']]}: {cells[at['message']]}",
+            ", ".join(
+                f"{c} {cells[at[c]] or '-'}"
+                for c in ("min_ttc_s", "min_gap_m", "min_lon_acc", "collisions")
+            ),
+            "searched: " + ", ".join(f"{k} = {_cell(v)}" for k, v in run.values),
+            f"reproduce: lcsim run {path.name}",
+        ]
+        text = scenario_toml(run.scenario, header)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+        if load_scenario(path) != run.scenario:  # a bug of the writer, never of the input
+            raise RuntimeError(f"{path} does not read back as the scenario of run {run_id}")
+        written.append((path, run, cells))
+    return written
+
+
+# --- the search -----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchReport:
+    """What a finished (or interrupted) search wrote."""
+
+    path: Path
+    total: int  # runs the budget stands for
+    counts: Mapping[str, int]  # rows by status
+    critical: int  # rows with a collision or TTC < CRITICAL_TTC
+    first_critical: tuple[int, ...]  # run_ids of the critical rows, in run order
+    top: tuple[tuple[Path, int, float], ...]  # (scenario file, run_id, criticality)
+    ran: int  # runs executed by this call
+    interrupted: bool = False
+
+    @property
+    def done(self) -> int:
+        return sum(self.counts.values())
+
+    def table(self) -> str:
+        """Runs by status, critical runs, then the most critical scenarios."""
+        lines = [f"{'status':<14}{'runs':>8}"]
+        lines += [f"{s:<14}{self.counts[s]:>8}" for s in STATUSES if self.counts.get(s)]
+        of = "" if self.done == self.total else f"  of {self.total}"
+        lines.append(f"{'total':<14}{self.done:>8}{of}")
+        lines.append(f"{'critical':<14}{self.critical:>8}  (collision or TTC < {CRITICAL_TTC:g} s)")
+        if self.top:
+            lines += ["", "most critical:"]
+            lines += [f"  {c:8.4f}  run {r:<6} {p}" for p, r, c in self.top]
+        return "\n".join(lines)
+
+
+def run_search(
+    search: SearchFile,
+    out: Path,
+    *,
+    budget: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    run_fn: RunFunction = simulate,
+    progress: bool | None = None,
+    stream: TextIO | None = None,
+) -> SearchReport:
+    """Search the logical scenario of ``search`` for critical runs; write the CSV and the top files.
+
+    Parameters
+    ----------
+    search
+        The validated search file (:func:`load_search`).
+    out
+        The search CSV; the most critical scenarios go next to it (:func:`critical_paths`).
+    budget
+        Points to propose in all (each runs once per seed); default ``[search] budget``, then
+        ``[random] n``.
+    workers
+        Local worker processes (or workers of ``--scheduler local``); default: the CPUs available.
+    scheduler
+        ``None`` for the local pool, ``"local"`` for a Dask LocalCluster, else a Dask address.
+    resume
+        Re-tell the rows already in ``out`` to the optimiser and run only what is missing.
+    overwrite
+        Start again although ``out`` exists.
+    run_fn
+        ``Scenario -> summary row``, picklable by reference; default :func:`simulate` (SUMO).
+    progress
+        Force the progress bar on or off; default: a bar when ``stream`` is a terminal.
+    stream
+        Where progress goes; default ``sys.stderr``.
+    """
+    from . import sweep as _sweep
+
+    stream = sys.stderr if stream is None else stream
+    workers = workers or _sweep._cpu_count()
+    budget = budget if budget is not None else search.settings.budget
+    if budget is None:
+        raise ConfigError(
+            "--budget N is required: the file has no [search] budget and no [random] n",
+            _source(search),
+            "--budget",
+        )
+    batch = batch_size(search, workers)
+    optuna = _optuna()
+    study = optuna.create_study(direction="maximize", sampler=_sampler(search.settings, batch))
+    distributions = _distributions(search)
+    results = _SearchResults(Path(out), search.columns, resume, overwrite)
+    at = {c: i for i, c in enumerate(search.columns)}
+    total = budget * search.runs_per_point
+    counts0 = collections.Counter(cells[at["status"]] for cells in results.rows.values())
+    bar = _sweep._Progress(total, counts0, stream, progress)
+    score = search.settings.criticality.score
+    runs: dict[int, Run] = {}
+    ran = 0
+    interrupted = False
+    try:
+        for start in range(0, budget, batch):
+            trials = [study.ask(distributions) for _ in range(min(batch, budget - start))]
+            batch_runs = []
+            for i, trial in enumerate(trials):
+                batch_runs += _runs_of(search, start + i, _point(search, trial.params))
+            for run in batch_runs:
+                results.check(run)
+                runs[run.run_id] = run
+            todo = [run for run in batch_runs if run.run_id not in results.rows]
+            if resume:
+                for run in batch_runs:
+                    if run.run_id in results.rows:
+                        _check_criticality(results, run, at, score)
+
+            def on_result(run: Run, row: Mapping[str, Any]) -> None:
+                cells = _identity(run) + [_cell(row.get(c)) for c in SUMMARY_COLUMNS]
+                named = dict(zip(search.columns, cells, strict=False))
+                cells.append(_cell(score(named)))
+                results.add(cells)
+                detail = str(row.get("detail") or "")
+                bar.update(run, dict(zip(SUMMARY_COLUMNS, cells[at["status"] :], strict=False)),
+                           detail)  # fmt: skip
+
+            if todo:
+                _execute(todo, run_fn, workers, scheduler, on_result, stream)
+                ran += len(todo)
+            missing = [r.run_id for r in batch_runs if r.run_id not in results.rows]
+            if missing:  # the pool stopped early (Ctrl-C reached it as an interruption)
+                interrupted = True
+                break
+            n = search.runs_per_point
+            for i, trial in enumerate(trials):
+                values = [
+                    _number(results.rows[r.run_id][at["criticality"]])
+                    for r in batch_runs[i * n : (i + 1) * n]
+                ]
+                values = [v for v in values if v is not None]
+                if values:
+                    # The worst seed: a point is as critical as its most critical run.
+                    study.tell(trial, max(values))
+                else:
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+        results.close()
+    top = _write_critical(Path(out), search, runs, results.rows) if not interrupted else []
+    return _report(search, results, total, top, ran, interrupted)
+
+
+def _check_criticality(results: _SearchResults, run: Run, at: Mapping[str, int], score) -> None:
+    cells = results.rows[run.run_id]
+    named = dict(zip(results.columns, cells, strict=True))
+    if cells[at["criticality"]] != _cell(score(named)):
+        raise ConfigError(
+            f"run {run.run_id}: its criticality {cells[at['criticality']] or '(empty)'} is not "
+            "what [search.criticality] gives now; the file is from another search; not resuming",
+            str(results.path),
+        )
+
+
+def _execute(
+    runs: Sequence[Run],
+    run_fn: RunFunction,
+    workers: int,
+    scheduler: str | None,
+    on_result: Callable[[Run, Mapping[str, Any]], None],
+    stream: TextIO,
+) -> None:
+    from . import sweep as _sweep
+
+    if scheduler is None:
+        _sweep._run_local(runs, run_fn, workers, on_result)
+    else:
+        _sweep._run_dask(runs, run_fn, scheduler, workers, on_result, stream)
+
+
+def _report(
+    search: SearchFile,
+    results: _SearchResults,
+    total: int,
+    top: Sequence[tuple[Path, Run, list[str]]],
+    ran: int,
+    interrupted: bool,
+) -> SearchReport:
+    at = {c: i for i, c in enumerate(search.columns)}
+    counts = collections.Counter(cells[at["status"]] for cells in results.rows.values())
+    critical = tuple(
+        run_id
+        for run_id in sorted(results.rows)
+        if is_critical(dict(zip(search.columns, results.rows[run_id], strict=True)))
+    )
+    shown = tuple((p, run.run_id, float(cells[at["criticality"]])) for p, run, cells in top)
+    return SearchReport(
+        results.path, total, dict(counts), len(critical), critical, shown, ran, interrupted
+    )
+
+
+# --- the command line -----------------------------------------------------------------------------
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``lcsim search`` on argparse ``subparsers``; its ``func`` is :func:`main`."""
+    from .sweep import _positive_int, _run_function
+
+    p = subparsers.add_parser(
+        "search",
+        help="search the [random] ranges of a sweep-like file for critical scenarios",
+        description=(
+            "Search the logical scenario given by the [random] ranges of a sweep-like file for "
+            "critical concrete scenarios (collisions, low TTC, small gaps, hard braking): an "
+            "optimiser (Optuna's TPE by default) proposes points in batches, runs them in SUMO "
+            "on local worker processes or a Dask cluster, and learns from their criticality. "
+            "Writes one summary row per run, with a criticality column, and the most critical "
+            "scenarios as scenario files next to the CSV (FILE_critical_1.toml, ...)."
+        ),
+        epilog=(
+            'search file: base = "scenario.toml"; seeds = [1]; [random] "target.lead_gap" = '
+            '[10.0, 80.0], ... (n = default budget); [search] algorithm = "tpe" | "cmaes" | '
+            '"random", batch = 8, budget = 100, seed = 1, startup = 10, top = 5; '
+            "[search.criticality] collision = 1.0, ttc = 0.5, ttc_scale = 2.0, gap = 0.3, "
+            "gap_scale = 10.0, braking = 0.2, braking_scale = 8.0."
+        ),
+    )
+    p.add_argument("search_file", metavar="SEARCH.toml", type=Path, help="the search file")
+    p.add_argument("--out", type=Path, metavar="FILE.csv", help="the search CSV (required)")
+    p.add_argument(
+        "--budget",
+        type=_positive_int,
+        metavar="N",
+        help="points to propose (each run once per seed); default [search] budget or [random] n",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="worker processes (default: the CPU count); with --scheduler local, Dask workers",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local",
+        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a "
+        "LocalCluster; needs pip install 'lcsim[dask]'",
+    )
+    again = p.add_mutually_exclusive_group()
+    again.add_argument(
+        "--resume",
+        action="store_true",
+        help="re-tell the rows already in FILE.csv to the optimiser, then go on",
+    )
+    again.add_argument(
+        "--overwrite", action="store_true", help="start again although FILE.csv exists"
+    )
+    p.add_argument(
+        "--no-progress",
+        dest="progress",
+        action="store_false",
+        default=None,
+        help="no progress bar, plain progress lines",
+    )
+    p.add_argument("--run-function", type=_run_function, default=simulate, help=argparse.SUPPRESS)
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """The ``lcsim search`` handler: 0 done without error rows, 1 otherwise, 130 interrupted."""
+    search = load_search(args.search_file)
+    if args.out is None:
+        raise ConfigError("--out FILE.csv is required", key="--out")
+    try:
+        report = run_search(
+            search,
+            args.out,
+            budget=args.budget,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            run_fn=args.run_function,
+            progress=args.progress,
+        )
+    except RuntimeError as e:
+        print(f"lcsim: search failed: {' '.join(str(e).split())}", file=sys.stderr)
+        return 1
+    print(report.table())
+    if report.interrupted:
+        print(
+            f"interrupted: {report.done} of {report.total} runs in {report.path}; "
+            "--resume to finish",
+            file=sys.stderr,
+        )
+        return 130
+    print(f"wrote {report.path}")
+    errors = report.counts.get("error", 0)
+    if errors:
+        print(f"{errors} runs failed (status=error, see the message column)", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _standalone(argv: Sequence[str] | None = None) -> int:
+    """``python -m runner.search SEARCH.toml ...``, with the CLI's error convention (exit 2)."""
+    parser = argparse.ArgumentParser(prog="lcsim")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["search", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.func(args)
+    except ConfigError as e:
+        print(f"lcsim: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(_standalone())
