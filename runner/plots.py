@@ -233,6 +233,13 @@ def write_plots(csv: Path, out: Path) -> list[Path]:
         else:
             written.append(save(metric_lines(df, keys[0], stem), out / f"{stem}_metrics.png"))
         written.append(save(status_chart(df, keys, stem), out / f"{stem}_status.png"))
+        if "criticality" in df.columns:  # a search's CSV (lcsim search)
+            from . import search_plots
+
+            chart = search_plots.criticality_chart(df, stem)
+            written.append(save(chart, out / f"{stem}_criticality.png"))
+            chart = search_plots.space_chart(df, keys, stem)
+            written.append(save(chart, out / f"{stem}_space.png"))
     return written
 
 

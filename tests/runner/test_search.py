@@ -320,3 +320,15 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(search, tm
     assert without_wall(read_rows(cut)) == without_wall(read_rows(full))
     for a, b in zip(critical_paths(cut, 3), critical_paths(full, 3), strict=True):
         assert a.read_text().replace("cut", "full") == b.read_text()
+
+
+def test_lcsim_plot_draws_criticality_and_the_explored_space_of_a_search(search, tmp_path):
+    from png_support import assert_png
+
+    out = tmp_path / "s.csv"
+    quiet(search, out, budget=16)
+    assert lcsim(["plot", str(out), "--out", str(tmp_path / "plots")]) == 0
+    names = sorted(p.name for p in (tmp_path / "plots").iterdir())
+    assert names == ["s_criticality.png", "s_heatmaps.png", "s_space.png", "s_status.png"]
+    for name in names:
+        assert_png(tmp_path / "plots" / name)
