@@ -332,3 +332,10 @@ def test_lcsim_plot_draws_criticality_and_the_explored_space_of_a_search(search,
     assert names == ["s_criticality.png", "s_heatmaps.png", "s_space.png", "s_status.png"]
     for name in names:
         assert_png(tmp_path / "plots" / name)
+
+
+def test_the_example_search_file_is_valid():
+    example = Path(__file__).parents[2] / "examples" / "search.toml"
+    search = load_search(example)
+    assert len(search.keys) >= 6 and search.settings.budget == 100
+    assert search.base.traffic.flow == 0.0 and search.base.scenario.duration == 20.0
