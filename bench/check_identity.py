@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -166,29 +167,29 @@ def _leaves(v: object, where: str = ""):
 
 
 def _extent(a: object, b: object) -> str:
-    """How large a difference is, where both runs have the same shape: the number of differing
-    values, the largest absolute difference of the floats, and which texts differ."""
+    """How large a difference is, where both runs have the same shape: which fields differ
+    (trace columns, summary keys, manoeuvre fields), how many values, and the largest absolute
+    difference between two numbers."""
     la, lb = list(_leaves(a)), list(_leaves(b))
     if [p for p, _ in la] != [p for p, _ in lb]:
         return "different shapes (rows or manoeuvres added or lost)"
-    n_float = n_other = 0
-    worst, worst_at, texts = 0.0, "", []
+    n_diff, worst, worst_at = 0, 0.0, ""
+    fields: dict[str, int] = {}
     for (path, x), (_, y) in zip(la, lb, strict=True):
         if x == y:
             continue
+        n_diff += 1
+        field = re.sub(r"\[\d+\]", "[]", path)
+        fields[field] = fields.get(field, 0) + 1
         try:
             dx = abs(float.fromhex(x) - float.fromhex(y))  # type: ignore[arg-type]
         except (TypeError, ValueError):
-            n_other += 1
-            texts.append(path)
             continue
-        n_float += 1
-        if dx > worst or dx != dx:
+        if dx > worst:  # NaN against a number does not count here (it is in the fields)
             worst, worst_at = dx, path
-    out = f"{n_float} floats differ, largest by {worst:.3g} ({worst_at})"
-    if n_other:
-        out += f"; {n_other} other values differ (first: {', '.join(texts[:3])})"
-    return out
+    where = ", ".join(f"{f} ({n})" for f, n in fields.items())
+    largest = f"{worst:.3g} ({worst_at})"
+    return f"{n_diff} values differ, in {where}; largest numeric difference {largest}"
 
 
 def _show(v: object) -> str:

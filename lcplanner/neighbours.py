@@ -1,62 +1,97 @@
-"""Who is around the ego: the nearest vehicle ahead and behind in a lane, within sensing range.
+"""Who is around the ego in a lane: lead, lag and alongside, within sensing range.
 
-Part of the behaviour planner (docs/planner.md); used by its phases, its change search and its
-replans.
+The one neighbourhood query of the project: the planner's phases, its change search and replans
+(:func:`leader`, :func:`follower`), the gap check (:func:`lcplanner.safety.check_lane`) and the
+runner's recorded gaps all ask :func:`lane_neighbours`, so that the gaps the planner decides on
+are the gaps the trace records.
+
+Sensing range is the sensor's own definition (SUMO's context subscription): a vehicle is seen when
+its front bumper is within ``sensing_range`` of the ego's along the road.
 """
 
 from __future__ import annotations
 
-from .observation import Observation, VehicleState
+import dataclasses
+import math
+from collections.abc import Iterable
+
+from .observation import EgoState, Observation, VehicleState
 from .params import PlannerParams
 
 
-def leader(obs: Observation, lane: int, params: PlannerParams) -> VehicleState | None:
-    """The nearest vehicle in ``lane`` whose rear is ahead of the ego's front.
+@dataclasses.dataclass(frozen=True, slots=True)
+class LaneNeighbours:
+    """The vehicles of one lane around the ego at one instant."""
+
+    lane: int
+    lead: VehicleState | None  # nearest whose rear is ahead of the ego's front (None: nobody)
+    lag: VehicleState | None  # nearest whose front is behind the ego's rear (None: nobody)
+    alongside: tuple[VehicleState, ...]  # overlapping the ego along the road
+    lead_gap: float = math.inf  # [m] ego's front to the lead's rear; inf without a lead
+    lag_gap: float = math.inf  # [m] the lag's front to the ego's rear; inf without a lag
+
+
+def lane_neighbours(
+    ego: EgoState | VehicleState,
+    neighbours: Iterable[VehicleState],
+    lane: int,
+    sensing_range: float,
+) -> LaneNeighbours:
+    """Lead, lag and the vehicles alongside the ego in ``lane``.
 
     Parameters
     ----------
-    obs
-        The observation.
+    ego
+        The ego (its front bumper ``x`` and its ``rear``, in metres along the road).
+    neighbours
+        The other vehicles (any lanes).
     lane
-        The lane searched.
-    params
-        ``params.sensing_range`` [m] bounds the distance from the ego's front to its rear.
+        The lane looked at.
+    sensing_range
+        [m] vehicles whose front bumper is farther than this from the ego's are not seen.
 
     Returns
     -------
-    VehicleState or None
-        ``None`` when there is none within sensing range.
+    LaneNeighbours
+        Gaps are bumper to bumper.
     """
-    ego = obs.ego
-    ahead = [
-        v
-        for v in obs.neighbours
-        if v.lane == lane and v.rear >= ego.x and v.rear - ego.x <= params.sensing_range
-    ]
-    return min(ahead, key=lambda v: v.rear, default=None)
+    front, rear = ego.x, ego.rear
+    lead = lag = None
+    alongside = []
+    for v in neighbours:
+        if v.lane != lane or abs(v.x - front) > sensing_range:
+            continue
+        if v.rear >= front:
+            if lead is None or v.rear < lead.rear:
+                lead = v
+        elif v.x <= rear:
+            if lag is None or v.x > lag.x:
+                lag = v
+        else:
+            alongside.append(v)
+    return LaneNeighbours(
+        lane,
+        lead,
+        lag,
+        tuple(alongside),
+        math.inf if lead is None else lead.rear - front,
+        math.inf if lag is None else rear - lag.x,
+    )
+
+
+def neighbourhood(obs: Observation, lane: int, params: PlannerParams) -> LaneNeighbours:
+    """:func:`lane_neighbours` of the observation's ego in ``lane``, within
+    ``params.sensing_range``."""
+    return lane_neighbours(obs.ego, obs.neighbours, lane, params.sensing_range)
+
+
+def leader(obs: Observation, lane: int, params: PlannerParams) -> VehicleState | None:
+    """The lead of ``lane`` (:func:`neighbourhood`): the nearest vehicle whose rear is ahead of
+    the ego's front, or ``None``."""
+    return neighbourhood(obs, lane, params).lead
 
 
 def follower(obs: Observation, lane: int, params: PlannerParams) -> VehicleState | None:
-    """The nearest vehicle in ``lane`` whose front is behind the ego's rear.
-
-    Parameters
-    ----------
-    obs
-        The observation.
-    lane
-        The lane searched.
-    params
-        ``params.sensing_range`` [m] bounds the distance from its front to the ego's rear.
-
-    Returns
-    -------
-    VehicleState or None
-        ``None`` when there is none within sensing range.
-    """
-    ego = obs.ego
-    behind = [
-        v
-        for v in obs.neighbours
-        if v.lane == lane and v.x <= ego.rear and ego.rear - v.x <= params.sensing_range
-    ]
-    return max(behind, key=lambda v: v.x, default=None)
+    """The lag of ``lane`` (:func:`neighbourhood`): the nearest vehicle whose front is behind the
+    ego's rear, or ``None``."""
+    return neighbourhood(obs, lane, params).lag

@@ -90,24 +90,6 @@ class Observation:
     target_speed: float = 36.111  # [m/s] v_t, the speed the ego wants to drive
     home_lane: int = 0  # the lane the ego started in and returns to
 
-    def leader(self, lane: int) -> VehicleState | None:
-        """Nearest vehicle in ``lane`` whose rear is ahead of the ego's front."""
-        ahead = [v for v in self.neighbours if v.lane == lane and v.rear >= self.ego.x]
-        return min(ahead, key=lambda v: v.rear, default=None)
-
-    def follower(self, lane: int) -> VehicleState | None:
-        """Nearest vehicle in ``lane`` whose front is behind the ego's rear."""
-        behind = [v for v in self.neighbours if v.lane == lane and v.x <= self.ego.rear]
-        return max(behind, key=lambda v: v.x, default=None)
-
-    def alongside(self, lane: int) -> tuple[VehicleState, ...]:
-        """Vehicles in ``lane`` overlapping the ego longitudinally."""
-        return tuple(
-            v
-            for v in self.neighbours
-            if v.lane == lane and v.rear < self.ego.x and v.x > self.ego.rear
-        )
-
 
 class Phase(enum.Enum):
     """The behaviour planner's states (trace column ``phase``)."""

@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from .neighbours import lane_neighbours
 from .observation import EgoState, Observation, VehicleState
 from .params import PlannerParams
 
@@ -219,15 +220,13 @@ def check_lane(observation: Observation, lane: int, params: PlannerParams) -> Ga
     normally the lag vehicle).
     """
     ego = observation.ego
-    seen = tuple(
-        v
-        for v in observation.neighbours
-        if v.lane == lane and abs(v.x - ego.x) <= params.sensing_range
+    near = lane_neighbours(ego, observation.neighbours, lane, params.sensing_range)
+    return GapReport(
+        lane,
+        lead_check(ego, near.lead, params),
+        lag_check(ego, near.lag, params),
+        tuple(v.id for v in near.alongside),
     )
-    lead = min((v for v in seen if v.rear >= ego.x), key=lambda v: v.rear, default=None)
-    lag = max((v for v in seen if v.x <= ego.rear), key=lambda v: v.x, default=None)
-    alongside = tuple(v.id for v in seen if v.rear < ego.x and v.x > ego.rear)
-    return GapReport(lane, lead_check(ego, lead, params), lag_check(ego, lag, params), alongside)
 
 
 __all__ = [

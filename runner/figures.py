@@ -586,7 +586,7 @@ def fig_sumo_run(result: Any, sc: Scenario):
     c.legend(loc="upper right", fontsize=7)
     c.set_title(
         "(c) gaps to the nearest vehicles in range, lanes relative to the ego's current one "
-        "(< 0: alongside)",
+        "(as the planner sees them)",
         loc="left", fontsize=8.5,
     )  # fmt: skip
     # how the first change was chosen, from its decision record (the run's summary says it in

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -440,7 +441,7 @@ class _Loop:
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
-        gaps = _gaps(st, neighbours, lane)
+        gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
             t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
@@ -601,23 +602,18 @@ def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
     return "changed", "SUMO's model changed lane and did not return"
 
 
-def _gaps(ego: VehicleState, neighbours, lane: int) -> tuple[float, float, float]:
-    """Bumper-to-bumper gaps to the leader in the ego's lane and to the nearest leader and
-    follower in the other lane; NaN where there is none within range."""
+def _gaps(
+    ego: VehicleState, neighbours: tuple[VehicleState, ...], lane: int, sensing_range: float
+) -> tuple[float, float, float]:
+    """Bumper-to-bumper gaps to the lead in the ego's lane and to the lead and lag of the other
+    lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
+    there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    lead = t_lead = t_lag = math.nan
-    for v in neighbours:
-        if v.lane == lane and v.x > ego.x:
-            g = v.x - v.length - ego.x
-            if not g >= lead:
-                lead = g
-        elif v.lane == other:
-            if v.x > ego.x:
-                g = v.x - v.length - ego.x
-                if not g >= t_lead:
-                    t_lead = g
-            else:
-                g = ego.x - ego.length - v.x
-                if not g >= t_lag:
-                    t_lag = g
-    return lead, t_lead, t_lag
+    own = lane_neighbours(ego, neighbours, lane, sensing_range)
+    near = lane_neighbours(ego, neighbours, other, sensing_range)
+    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
+    return (
+        lead if math.isfinite(lead) else math.nan,
+        t_lead if math.isfinite(t_lead) else math.nan,
+        t_lag if math.isfinite(t_lag) else math.nan,
+    )

@@ -17,6 +17,7 @@ from lcplanner.safety import required_gap
 from runner.config import load_scenario
 from runner.network import lane_center_y
 from runner.simulation import run_scenario
+from runner.traffic import VEHICLE_LENGTH
 
 pytestmark = pytest.mark.sumo
 
@@ -101,8 +102,11 @@ def test_no_change_starts_while_the_lag_gap_is_unsafe(lag_speed):
         v = tr["speed"][i]
         need, _ = required_gap(v_lag, v, sc.planner, lag=True, v_ego=v)
         assert gap >= need - 0.1, f"change at {tr['time'][i]:.2f} s: lag gap {gap:.1f} < {need:.1f}"
-    # while the lag was close behind the ego, the ego kept its lane
-    close = np.asarray(tr["gap_target_lag"]) < 20.0
+    # while the lag was close behind the ego or alongside it (then neither lead nor lag: the
+    # bodies overlap along the road), the ego kept its lane
+    lag_x, x = lag[:, 0], np.asarray(tr["x"], float)
+    alongside = np.abs(lag_x - x) < VEHICLE_LENGTH  # NaN (lag out of range) compares False
+    close = (np.asarray(tr["gap_target_lag"]) < 20.0) | alongside
     assert close.sum() > 20
     assert np.all(np.asarray(tr["lane"])[close] == 0)
     if lag_speed == 30.0:
