@@ -1,8 +1,10 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, SUMO's
-car following otherwise), record (one trace row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
+the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
+SUMO's car following only for a planner that gives no longitudinal command), record (one trace
+row). Only :mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -246,6 +249,8 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
+        self.lon = None  # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
@@ -345,7 +350,14 @@ class _Loop:
         st = self.ego_now
         m = self.state.manoeuvre
         now = self.now
-        if self.controlled and m is not None:
+        lon = self.lon_commanded
+        if self.controlled and lon is not None:
+            # driven by the planner's longitudinal command: the state it gave for now
+            ego = EgoState(
+                x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
+                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        elif self.controlled and m is not None:
             # the state the last move was planned for is the state now (moves land exactly)
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
@@ -385,6 +397,7 @@ class _Loop:
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
+        self.lon = plan.longitudinal
         # the trace shows the reason where the decision changes the phase or the manoeuvre
         # (a slow-down, an emergency braking) or starts emergency braking
         changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
@@ -397,29 +410,54 @@ class _Loop:
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
         self._script_target_actors(now + self.dt)
+        self._script_lead(now + self.dt)
         m = self.state.manoeuvre
+        t_next = now + self.dt
         if m is not None and now < m.t_end - 1e-9:
-            t_next = now + self.dt
             k = m.state_at(t_next)
-            sim.move_to_xy(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]))
+            sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
             self.planned = (k[0], k[1])
             self.commanded, self.commanded_by = (t_next, k), m
+            self.lon_commanded = None
+            self.controlled = True
+        elif self.lon is not None:
+            # the planner's longitudinal command, along the centre of the ego's lane
+            x, v, a = self.lon.state_at(t_next)
+            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            self.planned = None
+            self.lon_commanded = (t_next, v, a)
             self.controlled = True
         else:
             self.planned = None
+            self.lon_commanded = None
             if self.controlled:
                 sim.release(EGO_ID)
                 self.controlled = False
 
+    def _script_lead(self, t_next: float) -> None:
+        """B's scripted acceleration (``lead.accel``) from ``lead.accel_start``, or from the
+        ego's first lane change when that is not given."""
+        lead = self.sc.lead
+        if lead.accel == 0.0:
+            return
+        start = self.lag_start if lead.accel_start is None else self.t_start + lead.accel_start
+        if start is None or t_next <= start:
+            return
+        v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
+        self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        if lead.accel < 0.0 and LEAD_ID not in self.hard_braking:
+            self.sim.allow_hard_braking(LEAD_ID)  # beyond the type's decel, as scripted
+            self.hard_braking.add(LEAD_ID)
+        self.sim.hold_speed(LEAD_ID, v)
+
     def _script_target_actors(self, t_next: float) -> None:
-        """Scripted accelerations of B and the target-lane pair from the ego's first change on."""
+        """Scripted accelerations of the target-lane pair from the ego's first change on."""
         if self.lag_start is None:
             return
         tgt = self.sc.target
         for vid, v0, acc in (
             (TARGET_LAG_ID, tgt.lag_speed, tgt.lag_accel),
             (TARGET_LEAD_ID, tgt.lead_speed, tgt.lead_accel),
-            (LEAD_ID, self.sc.lead.speed, self.sc.lead.accel),
         ):
             if v0 is None or acc == 0.0:
                 continue
@@ -450,7 +488,7 @@ class _Loop:
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
-        gaps = _gaps(st, neighbours, lane)
+        gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
             t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
@@ -611,23 +649,18 @@ def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
     return "changed", "SUMO's model changed lane and did not return"
 
 
-def _gaps(ego: VehicleState, neighbours, lane: int) -> tuple[float, float, float]:
-    """Bumper-to-bumper gaps to the leader in the ego's lane and to the nearest leader and
-    follower in the other lane; NaN where there is none within range."""
+def _gaps(
+    ego: VehicleState, neighbours: tuple[VehicleState, ...], lane: int, sensing_range: float
+) -> tuple[float, float, float]:
+    """Bumper-to-bumper gaps to the lead in the ego's lane and to the lead and lag of the other
+    lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
+    there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    lead = t_lead = t_lag = math.nan
-    for v in neighbours:
-        if v.lane == lane and v.x > ego.x:
-            g = v.x - v.length - ego.x
-            if not g >= lead:
-                lead = g
-        elif v.lane == other:
-            if v.x > ego.x:
-                g = v.x - v.length - ego.x
-                if not g >= t_lead:
-                    t_lead = g
-            else:
-                g = ego.x - ego.length - v.x
-                if not g >= t_lag:
-                    t_lag = g
-    return lead, t_lead, t_lag
+    own = lane_neighbours(ego, neighbours, lane, sensing_range)
+    near = lane_neighbours(ego, neighbours, other, sensing_range)
+    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
+    return (
+        lead if math.isfinite(lead) else math.nan,
+        t_lead if math.isfinite(t_lead) else math.nan,
+        t_lag if math.isfinite(t_lag) else math.nan,
+    )
