@@ -72,7 +72,10 @@ def test_b_braking_at_6_while_followed_the_ego_brakes_without_collision():
     assert s["emergency_brakes"] >= 1  # ... and flagged (Plan.emergency)
     assert s["max_lon_jerk"] > sc.planner.lon_jerk_max  # the brake built up faster than j ...
     t = np.asarray(tr["time"], float)
-    after = t > 3.0  # ... but once braking within a_min avoids contact again, x'' is smooth
+    # ... but once braking within a_min avoids contact again, x'' is smooth (B brakes at the
+    # full 6 m/s^2 it is scripted to, beyond its type's decel: a second emergency episode may
+    # follow the first, so "again" is after the last step below a_min)
+    after = t > t[lon < sc.planner.a_min - 1e-6].max() + 1e-9
     da = np.abs(np.diff(lon))[after[1:]]
     assert da.max() <= sc.planner.lon_jerk_max * sc.scenario.step_length + 1e-9
 
