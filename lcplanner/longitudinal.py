@@ -54,7 +54,6 @@ EMERGENCY_JERK = 40.0
 #: more than this and the change waits until the braking need has passed
 EASE_MAX = 1.0
 _DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
-_CHECK_DT = 0.1  # [s] sampling of the emergency check's braking profile
 _STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
 
 
@@ -99,10 +98,10 @@ class LonCommand:
         tau = max(time - self.t0, 0.0)
         t_rel = math.inf if self.emergency else self._release_time()
         if tau <= t_rel:
-            s, v, a = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, tau)
+            s, v, a = _profile(self.v0, self.a0, self.a_target, self.jerk, tau)
             return self.x0 + s, v, a
-        s1, v1, a1 = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, t_rel)
-        s2, v2, a2 = _ramp_hold(v1, a1, 0.0, self.jerk, tau - t_rel)
+        s1, v1, a1 = _profile(self.v0, self.a0, self.a_target, self.jerk, t_rel)
+        s2, v2, a2 = _profile(v1, a1, 0.0, self.jerk, tau - t_rel)
         return self.x0 + s1 + s2, v2, a2
 
     def _release_time(self) -> float:
@@ -240,18 +239,70 @@ def _contact_within_a_min(
     if not leaders:
         return None
     t_stop = _stop_time(v0, a0, params.a_min, j)
-    d_stop = float(_ramp_hold(v0, a0, params.a_min, j, np.array([t_stop]))[0][0])
-    near = [lead for lead in leaders if lead.rear - ego.x < d_stop]
-    if not near:
-        return None  # the ego stops short of where each leader is now (none moves backwards)
-    tau = np.append(np.arange(0.0, t_stop, _CHECK_DT), t_stop)
-    s_ego, _, _ = _ramp_hold(v0, a0, params.a_min, j, tau)
-    for lead in sorted(near, key=lambda x: x.rear):
-        a_l = min(lead.acc, 0.0)
-        s_lead, _, _ = _ramp_hold(lead.speed, a_l, a_l, 1.0, tau)
-        if np.min(lead.rear - ego.x + s_lead - s_ego) < 0.0:
+    d_stop = _profile(v0, a0, params.a_min, j, t_stop)[0]
+    for lead in sorted(leaders, key=lambda x: x.rear):
+        gap = lead.rear - ego.x
+        if gap >= d_stop:
+            break  # the ego stops short of where it is now (no vehicle moves backwards)
+        if _touches(gap, v0, a0, params.a_min, j, lead.speed, lead.acc, t_stop):
             return lead
     return None
+
+
+def _touches(
+    gap: float, v0: float, a0: float, a_min: float, j: float, v_l: float, a_l: float, t_se: float
+) -> bool:
+    """Does the ego, braking within a_min from (v0, a0) and standing at ``t_se``, touch a leader
+    ``gap`` ahead at ``v_l`` keeping ``min(a_l, 0)`` until it stops?
+
+    Exact, in plain floats: the gap is smallest where the relative speed changes sign or at a
+    breakpoint of either profile (the end of the ego's ramp, either stop), so it is evaluated
+    there only.
+    """
+    a_l = min(a_l, 0.0)
+    v_l = max(v_l, 0.0)
+    t_sl = v_l / -a_l if a_l < 0.0 else math.inf
+    t_r = abs(a_min - a0) / j
+    sgn = math.copysign(1.0, a_min - a0) if a_min != a0 else 0.0
+    v_r = v0 + a0 * t_r + 0.5 * sgn * j * t_r * t_r
+    cuts = sorted({0.0, t_se, *(t for t in (t_r, t_sl) if 0.0 < t < t_se)})
+    times = list(cuts)
+    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        # relative speed v_l(t) - v_e(t) = c2 t^2 + c1 t + c0 on (lo, hi)
+        c2, c1, c0 = 0.0, 0.0, 0.0
+        if mid < t_sl:
+            c1, c0 = a_l, v_l
+        if mid < t_r:
+            c2, c1, c0 = -0.5 * sgn * j, c1 - a0, c0 - v0
+        else:
+            c1, c0 = c1 - a_min, c0 - (v_r - a_min * t_r)
+        times.extend(t for t in _quadratic_roots(c2, c1, c0) if lo < t < hi)
+    for t in times:
+        te = min(t, t_sl)
+        s_lead = v_l * te + 0.5 * a_l * te * te
+        if gap + s_lead - _profile(v0, a0, a_min, j, t)[0] < 0.0:
+            return True
+    return False
+
+
+def _profile(v0: float, a0: float, a_target: float, jerk: float, t: float):
+    """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
+    t_stop = _stop_time(v0, a0, a_target, jerk)
+    stopped = t >= t_stop
+    if stopped:
+        t = t_stop
+    t_r = abs(a_target - a0) / jerk
+    sgn = math.copysign(1.0, a_target - a0) if a_target != a0 else 0.0
+    tr = min(t, t_r)
+    th = max(t - t_r, 0.0)
+    a = a0 + sgn * jerk * tr if t <= t_r else a_target
+    v = v0 + a0 * tr + 0.5 * sgn * jerk * tr * tr
+    s = v0 * tr + 0.5 * a0 * tr * tr + sgn * jerk * tr**3 / 6.0 + v * th + 0.5 * a_target * th * th
+    v += a_target * th
+    if stopped:
+        return s, 0.0, 0.0
+    return s, max(v, 0.0), a
 
 
 def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:

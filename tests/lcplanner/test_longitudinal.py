@@ -250,3 +250,29 @@ def test_a_change_starts_only_at_x_dd_zero_after_easing_at_the_jerk_limit():
     assert state.phase is Phase.CHANGE
     assert a == 0.0  # the change (x''(0) = 0) starts without a jump
     assert state.manoeuvre.trajectory.lon(0.0, 2) == 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(0.0, 60.0),  # gap
+    st.floats(0.0, 40.0),  # ego speed
+    st.floats(-6.0, 2.0),  # ego x''
+    st.floats(0.0, 40.0),  # leader speed
+    st.floats(-9.0, 2.0),  # leader x''
+)
+def test_emergency_test_is_the_exact_minimum_of_the_gap(gap, v0, a0, v_l, a_l):
+    """The closed-form contact test against the gap sampled every millisecond."""
+    from lcplanner.longitudinal import _stop_time, _touches
+
+    t_se = _stop_time(v0, a0, P.a_min, P.lon_jerk_max)
+    tau = np.append(np.arange(0.0, t_se, 1e-3), t_se)
+    s_e, _ = braking_profile(v0, a0, P.a_min, P.lon_jerk_max, tau)
+    a = min(a_l, 0.0)
+    te = np.minimum(tau, v_l / -a if a < 0 else np.inf)
+    g = gap + v_l * te + 0.5 * a * te * te - s_e
+    touches = _touches(gap, v0, a0, P.a_min, P.lon_jerk_max, v_l, a_l, t_se)
+    # sampling misses the true minimum by at most |relative x''| (1 ms)^2 / 8
+    if g.min() < -1e-4:
+        assert touches
+    if touches:
+        assert g.min() < 1e-4
