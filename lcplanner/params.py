@@ -7,6 +7,7 @@ runner's scenario validator reads these declarations.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +21,29 @@ FloatArray = NDArray[np.float64]
 COMFORT_LIMITS = frozenset({"lat_acc_max", "lat_jerk_max", "lon_jerk_max"})
 
 
+#: The limits of a trajectory, each declared once: ``name: (default, doc, bounds)``. Both
+#: :class:`Limits` (a trajectory's check) and :class:`PlannerParams` (the ``[planner]`` table)
+#: take their fields from here, so the two cannot disagree on a default or a range.
+_LIMITS: dict[str, tuple[float, str, dict[str, Any]]] = {
+    "a_max": (2.0, "[m/s^2] bound of f_a (paper)", {"lo": 0.0, "hi": 10.0, "lo_open": True}),
+    "a_min": (-3.0, "[m/s^2] bound of x'' (paper)", {"lo": -10.0, "hi": 0.0, "hi_open": True}),
+    "lat_acc_max": (1.0, "[m/s^2] |y''| bound (UN R79)", {"lo": 0.0, "hi": 10.0, "lo_open": True}),
+    "lat_jerk_max": (
+        5.0,
+        "[m/s^3] |y'''| bound (UN R79)",
+        {"lo": 0.0, "hi": 50.0, "lo_open": True},
+    ),
+    "lon_jerk_max": (5.0, "[m/s^3] |x'''| bound", {"lo": 0.0, "hi": 50.0, "lo_open": True}),
+}
+
+
+def _limit(name: str) -> Any:
+    """A new dataclass field for limit ``name`` from its one declaration in ``_LIMITS``; a
+    comfort limit also accepts ``None``, where the field's type allows it (it is then off)."""
+    default, doc, bounds = _LIMITS[name]
+    return param(default, doc, optional=name in COMFORT_LIMITS, **bounds)
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class Limits:
     """Dynamic and comfort limits a trajectory must respect.
@@ -27,27 +51,16 @@ class Limits:
     The paper's limits are ``a_min <= x''`` and ``f_a <= a_max`` (section III-D). The comfort
     limits default to UN Regulation No. 79 (automated lane change, ACSF category C): lateral
     acceleration at most 1 m/s^2 and lateral jerk at most 5 m/s^3 (moving average over 0.5 s in the
-    regulation; here taken pointwise, which is stricter). ``None`` switches a comfort limit off.
+    regulation; here taken pointwise, which is stricter), and the longitudinal jerk to the same
+    5 m/s^3. ``None`` switches a comfort limit off. Defaults and ranges are those of the
+    ``[planner]`` table (:class:`PlannerParams`): both come from one declaration.
     """
 
-    a_max: float = param(
-        2.0, "[m/s^2] upper bound of x'' and of f_a (paper)", lo=0.0, hi=20.0, lo_open=True
-    )
-    a_min: float = param(-3.0, "[m/s^2] lower bound of x'' (paper)", lo=-20.0, hi=0.0, hi_open=True)
-    lat_acc_max: float | None = param(
-        1.0, "[m/s^2] |y''| bound (UN R79 5.6.4.2.3)", lo=0.0, hi=20.0, lo_open=True, optional=True
-    )
-    lat_jerk_max: float | None = param(
-        5.0,
-        "[m/s^3] |y'''| bound (UN R79 5.6.4.2.3)",
-        lo=0.0,
-        hi=100.0,
-        lo_open=True,
-        optional=True,
-    )
-    lon_jerk_max: float | None = param(
-        None, "[m/s^3] |x'''| bound (off by default)", lo=0.0, hi=100.0, lo_open=True
-    )
+    a_max: float = _limit("a_max")
+    a_min: float = _limit("a_min")
+    lat_acc_max: float | None = _limit("lat_acc_max")
+    lat_jerk_max: float | None = _limit("lat_jerk_max")
+    lon_jerk_max: float | None = _limit("lon_jerk_max")
     min_speed: float = param(
         0.0, "[m/s] x' must stay above this (paper: forward motion)", lo=0.0, hi=100.0
     )
@@ -114,8 +127,8 @@ class PlannerParams:
     safety_distance: float = param(
         3.0, "[m] D_s of eq. 9 and the margin around neighbours", lo=0.0, hi=50.0
     )
-    a_max: float = param(2.0, "[m/s^2] bound of f_a (paper)", lo=0.0, hi=10.0, lo_open=True)
-    a_min: float = param(-3.0, "[m/s^2] bound of x'' (paper)", lo=-10.0, hi=0.0, hi_open=True)
+    a_max: float = _limit("a_max")
+    a_min: float = _limit("a_min")
     a_emergency: float = param(
         -8.0,
         "[m/s^2] hardest braking the planner may command (< a_min), only when no trajectory "
@@ -125,9 +138,9 @@ class PlannerParams:
         hi_open=True,
     )
     comfort: bool = param(True, "check the comfort limits below", choices=(True, False))
-    lat_acc_max: float = param(1.0, "[m/s^2] |y''| bound (UN R79)", lo=0.0, hi=10.0, lo_open=True)
-    lat_jerk_max: float = param(5.0, "[m/s^3] |y'''| bound (UN R79)", lo=0.0, hi=50.0, lo_open=True)
-    lon_jerk_max: float = param(5.0, "[m/s^3] |x'''| bound", lo=0.0, hi=50.0, lo_open=True)
+    lat_acc_max: float = _limit("lat_acc_max")
+    lat_jerk_max: float = _limit("lat_jerk_max")
+    lon_jerk_max: float = _limit("lon_jerk_max")
     t_min: float = param(3.0, "[s] shortest lane-change duration", lo=0.5, hi=30.0)
     t_max: float = param(10.0, "[s] longest lane-change duration", lo=0.5, hi=30.0)
     min_time_gap: float = param(

@@ -301,9 +301,9 @@ def test_a_large_a6_drives_the_car_backwards():
     """a6 t^3 (t - T)^3 adds 3 a6 t^2 (t - T)^2 (2 t - T) to x': at a6 = 0.1, T = 5 s about
     -17 m/s before mid-change, so from 10 m/s the car reverses at about 7 m/s."""
     tr = plan_lane_change(10.0, 10.0, 5.0, lon_order=6, a6=0.1)
-    expected = reference_violations(tr, Limits(a_max=20.0, a_min=-20.0))
+    expected = reference_violations(tr, Limits(a_max=10.0, a_min=-10.0))
     assert "forward" in expected and expected["forward"][1] < -5.0
-    assert_report(tr, Limits(a_max=20.0, a_min=-20.0), expected)
+    assert_report(tr, Limits(a_max=10.0, a_min=-10.0), expected)
 
 
 @prop
