@@ -16,8 +16,9 @@ import numpy as np
 from .params import COMFORT_LIMITS
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
 
-if TYPE_CHECKING:  # clearance imports this module
+if TYPE_CHECKING:  # clearance and longitudinal import this module
     from .clearance import Profile
+    from .longitudinal import LonCommand
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -247,8 +248,12 @@ class Plan:
     braking: harder than ``a_min`` allows (down to ``a_emergency``), decided because nothing
     within ``a_min`` avoids contact. Consecutive emergency steps are one episode (the summary's
     ``emergency_brakes`` counts episodes from this flag, never from the text).
+    ``longitudinal`` is the ego's longitudinal command where no manoeuvre drives it (phases
+    KEEP_LANE, PASS, DONE: :mod:`lcplanner.longitudinal`); ``None`` while a manoeuvre does (or
+    from a planner that leaves it to the simulator's car following).
     """
 
     state: PlannerState
     reason: str = ""
     emergency: bool = False
+    longitudinal: LonCommand | None = None
