@@ -19,9 +19,10 @@ the next decision. The desired x'' is a **jerk-limited Intelligent Driver Model*
    2013), which does not brake hard for a small excess.
 2. **A braking leader, predicted at constant acceleration until it stops**: the kinematic
    deceleration b_kin = v^2 / (2 (s + v_l^2 / (2 |a_l|) - s_0)) to stop behind the point where it
-   stops, applied as IDM applies its own, -b_kin^2 / b (gentle while b_kin < b, harder beyond:
-   Treiber and Kesting 2013, the IDM's "intelligent braking strategy"). A leader dawdling at
-   -1 m/s^2 costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
+   stops, in IDM's law in place of its interaction term: a (1 - (v / v_0)^4) - b_kin^2 / b
+   (gentle while b_kin < b, harder beyond: Treiber and Kesting 2013, the IDM's "intelligent
+   braking strategy"); the smaller of the two laws is taken. A leader dawdling at -1 m/s^2
+   costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
 3. The result is clipped to [a_min, a_max].
 4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step;
    braking is released at j from the instant when v = x''^2 / (2 j), so that the ego stands
@@ -156,18 +157,20 @@ def idm_acceleration(
     ``gap = inf`` gives the free-road term alone.
     """
     a, b = params.a_max, params.follow_decel
-    acc = _free(v, v_des, a, b)
+    free = _free(v, v_des, a, b)
     if not math.isfinite(gap):
-        return acc
+        return free
     s = max(gap, 1e-3)
     s_star = params.safety_distance + max(
         0.0, v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
     )
-    acc -= a * (s_star / s) ** 2
+    acc = free - a * (s_star / s) ** 2
     if a_lead < 0.0:
+        # the same law with the leader's predicted stop in place of its present speed: the free
+        # term less the intelligent braking of the kinematic deceleration
         room = s + v_lead * v_lead / (-2.0 * a_lead) - params.safety_distance
         b_kin = v * v / (2.0 * room) if room > 0.0 else math.inf
-        acc = min(acc, -(b_kin * b_kin) / b)
+        acc = min(acc, free - (b_kin * b_kin) / b)
     return acc
 
 

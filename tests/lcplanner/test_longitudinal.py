@@ -129,6 +129,15 @@ def test_leader_braking_at_6_to_a_stop_the_ego_brakes_in_an_emergency_without_co
     assert np.abs(np.diff(run.a)).max() <= EMERGENCY_JERK * DT + 1e-9
 
 
+def test_a_far_leader_dawdling_does_not_hold_the_ego_back():
+    # SUMO's background (Krauss, sigma 0.5) brakes lightly now and then: a leader 100 m ahead
+    # at 25 m/s braking at 0.5 m/s^2 must not keep an ego at 21 m/s from accelerating
+    ego = EgoState(0.0, Y, 21.0, 0.0, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+    lead = VehicleState("B", 100.0 + LENGTH, Y, 25.0, -0.5, LENGTH, 1.8, 0)
+    cmd = longitudinal_command(Observation(0.0, ego, (lead,)), P, 36.0, a_emergency=A_EMERGENCY)
+    assert cmd.a_target > 0.8 * P.a_max * (1.0 - (21.0 / 36.0) ** 4)
+
+
 def test_leader_braking_gently_needs_no_emergency():
     lead = constant(30.0, -2.0, t_brake=1.0)
     run = closed_loop(lead, v0=30.0, gap0=FOLLOW_30, duration=25.0)
