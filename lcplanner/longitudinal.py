@@ -315,11 +315,14 @@ def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
     if v0 <= 0.0 and (a0 < 0.0 or (a0 == 0.0 and sgn <= 0.0)):
         return 0.0  # standing, and not pulling away
     # during the ramp: v0 + a0 t + sgn jerk t^2 / 2 = 0 (the first root after 0 is a stop)
-    roots = [t for t in _quadratic_roots(0.5 * sgn * jerk, a0, v0) if 0.0 < t <= t_r]
+    all_roots = _quadratic_roots(0.5 * sgn * jerk, a0, v0)
+    roots = [t for t in all_roots if 0.0 < t <= t_r]
     if roots:
         return min(roots)
     v_r = v0 + a0 * t_r + 0.5 * sgn * jerk * t_r * t_r
-    if v_r <= 0.0:  # v touches 0 within the ramp (a double root lost to rounding): at the vertex
+    if v_r <= 0.0:  # v reaches 0 within the ramp, at a root lost to rounding: one rounded to 0
+        if any(t == 0.0 for t in all_roots):  # (v0 tiny), or a double root (at the vertex)
+            return 0.0
         return min(max(-a0 / (sgn * jerk), 0.0), t_r) if sgn else 0.0
     if a_target < 0.0:
         return t_r + v_r / -a_target
