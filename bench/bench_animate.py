@@ -4,7 +4,8 @@ animating a 60-s run (issue 14).
     python bench/bench_animate.py             # options: --runs N (default 6) --mp4
 
 1. The loop with and without the recording ``lcsim animate`` needs (one list append per step:
-   the ego's state and the neighbours the planner already observed), side by side: the default
+   the ego's state and the neighbours the planner already observed; ``run_scenario(...,
+   keep_seen=True)``, as lcsim run does), side by side: the default
    scenario (60 s, 1200 veh/h/lane), runs alternating on and off, median wall time of
    ``run_scenario`` and the ratio.
 2. Writing scenario.toml, neighbours.csv and manoeuvres.csv, against writing trace.csv.
@@ -15,6 +16,7 @@ animating a 60-s run (issue 14).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import statistics
 import sys
@@ -35,28 +37,25 @@ from runner.results import (  # noqa: E402
 )
 
 
-class _Sink(list):
-    """A list that keeps nothing: the loop without the animation's recording."""
-
-    def append(self, item) -> None:  # noqa: D102
-        pass
-
-
 def _run(recording: bool):
-    init = simulation._Loop.__init__
+    """(wall [s], CPU of this process [s] (libsumo runs in it), time in Python's garbage
+    collector [s], result) of one default run."""
+    in_gc, began = [0.0], [0.0]
 
-    def no_recording(self, *a, **kw):
-        init(self, *a, **kw)
-        self.seen = _Sink()
+    def clock(phase, _info):
+        if phase == "start":
+            began[0] = time.perf_counter()
+        else:
+            in_gc[0] += time.perf_counter() - began[0]
 
-    if not recording:
-        simulation._Loop.__init__ = no_recording
+    gc.callbacks.append(clock)
     try:
-        t0 = time.perf_counter()
-        result = simulation.run_scenario(load_scenario(None))
-        return time.perf_counter() - t0, result
+        c0, t0 = time.process_time(), time.perf_counter()
+        result = simulation.run_scenario(load_scenario(None), keep_seen=recording)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
-        simulation._Loop.__init__ = init
+        gc.callbacks.remove(clock)
+    return wall, cpu, in_gc[0], result
 
 
 def main() -> int:
@@ -65,17 +64,26 @@ def main() -> int:
     ap.add_argument("--mp4", action="store_true", help="also time an MP4 (needs imageio-ffmpeg)")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
-    on, off = [], []
+    on, off, cpu_on, cpu_off, gc_on, gc_off = [], [], [], [], [], []
     result = None
     for _ in range(args.runs):
-        w, result = _run(True)
+        w, c, g, result = _run(True)
         on.append(w)
-        w, r_off = _run(False)
+        cpu_on.append(c)
+        gc_on.append(g)
+        w, c, g, r_off = _run(False)
         off.append(w)
+        cpu_off.append(c)
+        gc_off.append(g)
         assert len(r_off.seen) == 0 and len(result.seen) == len(result.trace["time"])
-    m_on, m_off = statistics.median(on), statistics.median(off)
     print(f"1. run_scenario, default 60-s run, median of {args.runs} each, alternating:")
-    print(f"   with recording {m_on:.3f} s, without {m_off:.3f} s, ratio {m_on / m_off:.3f}")
+    for what, a, b in (("wall", on, off), ("CPU", cpu_on, cpu_off), ("in gc", gc_on, gc_off)):
+        m_on, m_off = statistics.median(a), statistics.median(b)
+        print(
+            f"   {what}: with recording {m_on:.3f} s, without {m_off:.3f} s, "
+            f"ratio {m_on / m_off:.3f}"
+        )
+    print(f"   load average after: {os.getloadavg()[0]:.2f}")
     assert result is not None
     sc = load_scenario(None)
     with tempfile.TemporaryDirectory() as tmp:

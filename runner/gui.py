@@ -18,7 +18,7 @@ import numpy as np
 
 from .charts import NEIGHBOUR, PHASE_COLOURS
 
-VIEW_WIDTH = 250.0  # [m] of road across the view: the planned path ahead and the gaps around
+VIEW_WIDTH = 160.0  # [m] of road across the view: the cars readable, the plan ahead in sight
 PLAN_LINE = "lcsim_plan"  # polygon id of the planned trajectory
 PLAN_RGBA = (255, 127, 14, 255)  # runner.charts.PLAN
 PLAN_DT = 0.1  # [s] sampling of the drawn trajectory

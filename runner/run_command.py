@@ -122,7 +122,7 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         result = run_scenario(
-            scenario, backend=backend, gui=args.gui, view=view,
+            scenario, backend=backend, gui=args.gui, view=view, keep_seen=True,
             fcd_file=out / "fcd.xml" if args.fcd else None,
         )  # fmt: skip
     except GuiUnavailable as e:  # the machine, not the run: nothing is written

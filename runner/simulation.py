@@ -85,8 +85,9 @@ class RunResult:
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
     # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
-    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and per trace row the
-    # run time, the ego's state and every vehicle within sensing range
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and (only with
+    # ``run_scenario(..., keep_seen=True)``) per trace row the run time, the ego's state and
+    # every vehicle within sensing range
     manoeuvre_times: tuple[float, ...] = ()
     t_start: float = 0.0
     seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
@@ -142,6 +143,7 @@ def run_scenario(
     driver: str = "planner",
     measure: bool = True,
     view: Any = None,
+    keep_seen: bool = False,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -168,6 +170,10 @@ def run_scenario(
     view
         With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
         one with its default options).
+    keep_seen
+        Keep the ego's and the neighbours' states of every step in ``RunResult.seen`` (what
+        ``lcsim run`` writes to neighbours.csv). Off by default: a sweep does not need them, and
+        an hour-long run would hold some hundred MB of them.
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -198,6 +204,8 @@ def run_scenario(
         )  # fmt: skip
         try:
             loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
+            if not keep_seen:
+                loop.seen = None
             loop.warm_up(warm)
             loop.place_actors()
             loop.run() if measure else loop.step_only()
@@ -210,7 +218,7 @@ def run_scenario(
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
-        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
     )  # fmt: skip
 
 
@@ -251,7 +259,7 @@ class _Loop:
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
         self.manoeuvre_times: list[float] = []
-        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] | None = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -427,7 +435,8 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
-        self.seen.append((t_run, st, neighbours))
+        if self.seen is not None:
+            self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:

@@ -129,6 +129,26 @@ def test_the_view_follows_the_ego_coloured_by_its_phase(gui_run):
         assert abs(rows.mean() - h / 2) < 0.08 * h, f.name
 
 
+def test_the_planned_trajectory_is_drawn_while_a_manoeuvre_is_driven(gui_run):
+    import matplotlib.image as mpimg
+
+    from runner.gui import PLAN_RGBA
+
+    out, _ = gui_run
+    trace = pd.read_csv(out / "run" / "trace.csv")
+    seen = set()
+    for f in sorted((out / "shots").glob("*.png")):
+        step = int(f.stem.split("_")[1])
+        phase = trace["phase"].iloc[step - 1]
+        img = (mpimg.imread(f)[..., :3] * 255).astype(int)
+        orange = (np.abs(img - np.array(PLAN_RGBA[:3])).max(axis=2) <= 40).sum()
+        acting = phase in ("change", "change_back", "abort")
+        # a line of some hundred pixels while a manoeuvre runs, removed when it has ended
+        assert (orange > 200) if acting else (orange == 0), (f.name, phase, orange)
+        seen.add(acting)
+    assert seen == {True, False}  # both cases were looked at
+
+
 def test_the_window_stays_open_without_quit_on_end(display, tmp_path):
     p = lcsim(
         "run", "--gui", "--delay", "0", "--out", str(tmp_path), "--quiet",
