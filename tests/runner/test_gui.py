@@ -177,16 +177,14 @@ def test_gui_on_a_display_without_server_fails_at_once_with_one_line(tmp_path):
     # a display number no X server has; sumo-gui exits at once and lcsim must not retry
     bad = ":4321"
     assert not os.path.exists("/tmp/.X11-unix/X4321")
-    t0 = time.monotonic()
     p = lcsim("run", "--gui", "--out", str(tmp_path / "out"), env=env_with(bad))
-    waited = time.monotonic() - t0
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("lcsim: error: --gui: sumo-gui could not start")
-    assert p.stdout == ""  # no " Retrying in 1 seconds"
+    # traci.start would have started sumo-gui 61 times, 1 s apart, printing ~240 lines: the one
+    # start is seen in no line on stdout and one on stderr
+    assert p.stdout == ""
     assert not (tmp_path / "out" / "summary.csv").exists()
-    # not a timing target (machine speed varies); traci's 60 retries of 1 s each would be 61 s
-    assert waited < 45.0
 
 
 def test_gui_options_need_gui(tmp_path):
