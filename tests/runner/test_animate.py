@@ -223,3 +223,37 @@ def test_bad_run_folders_and_outputs_are_exit_2_with_one_line(run_dir, tmp_path)
         assert expected in lines[0]
         assert "Traceback" not in p.stderr
     assert not (tmp_path / "a.gif").exists()
+
+
+def test_the_planned_path_is_drawn_only_while_a_manoeuvre_is_driven(run_dir, gif):
+    from runner.charts import PLAN
+
+    trace = pd.read_csv(run_dir / "trace.csv")
+    frames = gif_frames(gif)
+    times = expected_times(trace, FPS, SPEED)
+    seen = set()
+    for k in range(0, len(frames), 5):
+        row = trace.iloc[int(np.argmin(np.abs(trace["time"].to_numpy() - times[k])))]
+        rows, cols = pixels_of(frames[k], PLAN)
+        acting = row["phase"] in ("change", "change_back", "abort")
+        if acting:
+            # the path starts at the ego and runs ahead of it
+            assert rows.size > 50, (k, row["phase"])
+            cam = animate.Camera(float(row["x"]), *frames[k].shape[1::-1], 0)
+            assert cols.min() >= cam.px(row["x"] - 6.0)
+        else:
+            assert rows.size == 0, (k, row["phase"])
+        seen.add(acting)
+    assert seen == {True, False}
+
+
+def test_the_safety_areas_are_drawn_around_the_neighbours(run_dir, gif):
+    frames = gif_frames(gif)
+    blend = tuple(
+        round(b * (1 - animate.AREA_ALPHA / 255) + c * animate.AREA_ALPHA / 255)
+        for b, c in zip(animate.ROAD, animate.AREA, strict=True)
+    )
+    hex_blend = "#" + "".join(f"{c:02x}" for c in blend)
+    for f in frames[::30]:
+        rows, _ = pixels_of(f, hex_blend, tol=8)
+        assert rows.size > 100  # B's area at least (B is always within range here)
