@@ -98,6 +98,8 @@ def _one(args: tuple[int, list[str]]) -> dict:
     # the first steps are SUMO inserting the actors the runner places, before any decision
     hard = int(((lon < p.a_min - LON_TOL) & ~planned & (t >= 1.0)).sum())
     first = float(lon[t < 1.0].min(initial=0.0))
+    # x'' continuity (issue 9): steps changing x'' by more than lon_jerk_max * dt
+    jumps = int((np.abs(np.diff(lon)) > p.lon_jerk_max * sc.scenario.step_length + 1e-6).sum())
     return {
         "seed": seed,
         "status": s["status"],
@@ -111,6 +113,8 @@ def _one(args: tuple[int, list[str]]) -> dict:
         "min_lon_acc": float(lon[t >= 1.0].min(initial=0.0)),
         "first_second_hard": first < p.a_min - LON_TOL,
         "aborts": int(s["aborts"]),
+        "jerk_jumps": jumps,
+        "emergency_brakes": int(s.get("emergency_brakes", 0)),
         "decision": np.asarray(r.decision_times, float),
         "cpu": np.asarray(cpu, float),
     }
@@ -145,6 +149,8 @@ def main() -> None:
     bad_rows = sum(o.get("bad_rows", 0) for o in out)
     hard = [o for o in out if o.get("hard_brake_rows", 0)]
     n_first = sum(bool(o.get("first_second_hard")) for o in out)
+    n_emergency = sum(bool(o.get("emergency_brakes")) for o in out)
+    n_jumps = sum(bool(o.get("jerk_jumps")) and not o.get("emergency_brakes") for o in out)
     d = np.concatenate([o["decision"] for o in out]) * 1e3
     c = np.concatenate([o["cpu"] for o in out]) * 1e3
     med, p99 = (np.median(d), np.percentile(d, 99)) if d.size else (np.nan, np.nan)
@@ -177,8 +183,10 @@ def main() -> None:
         ("decision CPU time per step, max [ms]", f"{c.max(initial=0):.3f}", "", ""),
         ("steps with CPU time > 1 ms", f"{(c > 1.0).mean():.2%}", "", ""),
         ("steps preempted (wall - CPU > 0.5 ms)", f"{preempted:.2%}", "", ""),
-        ("runs with SUMO braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
+        ("runs braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
         ("  ... in the first 1 s (actors' insertion)", f"{n_first}", "", ""),
+        ("runs with emergency braking", f"{n_emergency}", "", ""),
+        ("runs without it, x'' step > lon_jerk_max dt", f"{n_jumps}", "0", verdict(not n_jumps)),
     ]  # fmt: skip
     for r in rows:
         print(f"{r[0]:<44} {r[1]:>12} {r[2]:>10}  {r[3]}")
@@ -189,8 +197,8 @@ def main() -> None:
                   f"plans {o.get('bad_plans')}, rows {o.get('bad_rows')}, "
                   f"worst {o.get('worst')}")  # fmt: skip
     for o in hard[:10]:
-        print(f"  seed {o['seed']}: {o['status']}, SUMO braked to {o['min_lon_acc']:.2f} m/s^2 "
-              "outside a manoeuvre")  # fmt: skip
+        print(f"  seed {o['seed']}: {o['status']}, braked to {o['min_lon_acc']:.2f} m/s^2 "
+              f"outside a manoeuvre, {o.get('emergency_brakes')} emergency brakes")  # fmt: skip
     if args.csv:
         import csv
 

@@ -267,7 +267,9 @@ def _touches(
     t_sl = v_l / -a_l if a_l < 0.0 else math.inf
     t_r = abs(a_min - a0) / j
     sgn = math.copysign(1.0, a_min - a0) if a_min != a0 else 0.0
-    v_r = v0 + a0 * t_r + 0.5 * sgn * j * t_r * t_r
+    sj = sgn * j
+    v_r = v0 + a0 * t_r + 0.5 * sj * t_r * t_r
+    s_r = v0 * t_r + 0.5 * a0 * t_r * t_r + sj * t_r**3 / 6.0
     cuts = sorted({0.0, t_se, *(t for t in (t_r, t_sl) if 0.0 < t < t_se)})
     times = list(cuts)
     for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
@@ -277,14 +279,19 @@ def _touches(
         if mid < t_sl:
             c1, c0 = a_l, v_l
         if mid < t_r:
-            c2, c1, c0 = -0.5 * sgn * j, c1 - a0, c0 - v0
+            c2, c1, c0 = -0.5 * sj, c1 - a0, c0 - v0
         else:
             c1, c0 = c1 - a_min, c0 - (v_r - a_min * t_r)
         times.extend(t for t in _quadratic_roots(c2, c1, c0) if lo < t < hi)
-    for t in times:
+    for t in times:  # all within [0, t_se]: the ego's profile before its stop
         te = min(t, t_sl)
         s_lead = v_l * te + 0.5 * a_l * te * te
-        if gap + s_lead - _profile(v0, a0, a_min, j, t)[0] < 0.0:
+        if t <= t_r:
+            s_ego = v0 * t + 0.5 * a0 * t * t + sj * t**3 / 6.0
+        else:
+            th = t - t_r
+            s_ego = s_r + v_r * th + 0.5 * a_min * th * th
+        if gap + s_lead - s_ego < 0.0:
             return True
     return False
 
