@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 from .candidates import MIN_SPEED, choose_change
 from .clearance import (
@@ -133,7 +134,8 @@ def manoeuvre_limits(manoeuvre: Manoeuvre, params: PlannerParams) -> Limits:
     relaxed = manoeuvre.decision.relaxed
     if not relaxed:
         return params.limits
-    return dataclasses.replace(params.limits, **dict.fromkeys(relaxed))
+    off: dict[str, Any] = dict.fromkeys(relaxed)
+    return dataclasses.replace(params.limits, **off)
 
 
 def passing_lane(road: Road, home: int) -> int | None:
@@ -145,7 +147,7 @@ def passing_lane(road: Road, home: int) -> int | None:
     return None
 
 
-def _refuse(state: PlannerState, reason: str, **changes: object) -> Plan:
+def _refuse(state: PlannerState, reason: str, **changes: Any) -> Plan:
     return Plan(dataclasses.replace(state, last_refusal=reason, **changes), reason)
 
 

@@ -52,10 +52,9 @@ class Traffic:
             )
             or [()] * 7
         )
-        arr = [np.asarray(c, dtype=float) for c in cols]
-        return Traffic(
-            tuple(v.id for v in seen), *arr, np.asarray([v.lane for v in seen], dtype=int)
-        )
+        x, y, speed, acc, length, width, heading = (np.asarray(c, dtype=float) for c in cols)
+        lane = np.asarray([v.lane for v in seen], dtype=int)
+        return Traffic(tuple(v.id for v in seen), x, y, speed, acc, length, width, heading, lane)
 
     def predict(self, tau: FloatArray, mode: str) -> tuple[FloatArray, FloatArray]:
         """Front x and speed ``(n, m)`` at times ``tau`` from now."""
@@ -206,7 +205,19 @@ def _exempt(lane: NDArray[np.int_], x: FloatArray, ego: EgoState, dest_lane: int
     return (lane != dest_lane) & (x <= ego.rear)
 
 
-def _grown(xf, y, vn, ln, wn, hn, ve, exempt, ds, tg, margin):
+def _grown(
+    xf: FloatArray,
+    y: FloatArray,
+    vn: FloatArray,
+    ln: FloatArray,
+    wn: FloatArray,
+    hn: FloatArray,
+    ve: float | FloatArray,
+    exempt: NDArray[np.bool_],
+    ds: float,
+    tg: float,
+    margin: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Centre x, y, length and width of the neighbours' safety-critical areas (rule 5): each
     body grown at its rear by ``ds + tg max(ve - vn, 0)``, at its front (unless ``exempt``) by
     ``ds + tg max(vn - ve, 0)`` and by ``margin`` each side; everything broadcasts."""

@@ -11,7 +11,9 @@ one row of padded coefficients per candidate, for batches.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from functools import cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -59,7 +61,7 @@ def _show(x: ArrayLike) -> str:
     return f"array with values in [{np.nanmin(bad):g}, {np.nanmax(bad):g}]"
 
 
-def _closed_form(terms, T: float, *args) -> Polynomial:
+def _closed_form(terms: Callable[..., list[Any]], T: float, *args: Any) -> Polynomial:
     """``Polynomial(terms(*args))`` for valid inputs, with a ValueError naming T where a power
     of T overflows or underflows (Python floats raise, or a coefficient is inf)."""
     try:
@@ -138,7 +140,7 @@ def check_lon_scalars(
         check_positive("d", d, "m")
 
 
-def lon_terms(order, vi, vt, T, a6, d):
+def lon_terms(order: int, vi: Any, vt: Any, T: Any, a6: Any, d: Any) -> list[Any]:
     """Coefficients [a0, ..., a_order] as plain arithmetic on floats or on NumPy arrays.
 
     ``d=None`` takes eq. 10's distance. Inputs are assumed valid (see the public functions).
@@ -220,7 +222,7 @@ def check_lat_scalars(w: float, T: float) -> None:
         check_positive("|w|", abs(w) if isinstance(w, int | float) else w, "m")
 
 
-def lat_terms(order, w, T):
+def lat_terms(order: int, w: Any, T: Any) -> list[Any]:
     """Coefficients [b0, ..., b_order] as plain arithmetic on floats or NumPy arrays."""
     k_of_power = _LATERAL[order]
     out = [0.0 * w] * (max(k_of_power) + 1)  # not order + 1: an order of 5.0 is accepted

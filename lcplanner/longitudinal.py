@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import Any
 
 import numpy as np
 
@@ -285,7 +286,9 @@ def _quadratic_roots(a: float, b: float, c: float) -> list[float]:
     return [q / a, c / q]
 
 
-def _ramp_hold(v0: float, a0: float, a_target: float, jerk: float, tau):
+def _ramp_hold(
+    v0: float, a0: float, a_target: float, jerk: float, tau: Any
+) -> tuple[Any, Any, Any]:  # floats for a float tau, arrays for an array
     """Distance, speed and x'' at ``tau`` (float or array) of the ramp-and-hold profile, with a
     stop at v = 0 (then it stands: distance held, speed and x'' 0)."""
     t = np.asarray(tau, dtype=float)

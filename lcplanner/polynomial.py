@@ -96,7 +96,7 @@ class Polynomial:
         # terms that cannot matter on the interval (rounding-size leading coefficients) would
         # send roots to infinity: drop them at their size on [t0, t1]
         size = np.abs(d) * max(1.0, abs(t0), abs(t1)) ** np.arange(d.size)
-        keep = np.flatnonzero(size > 1e-14 * size.max()) if size.max() > 0 else []
+        keep = np.flatnonzero(size > 1e-14 * size.max()) if size.max() > 0 else np.zeros(0, int)
         d = d[: keep[-1] + 1] if len(keep) else d[:1]
         ts = [t0, t1]
         if d.size > 1:
@@ -278,10 +278,10 @@ def solve_boundary_values(
     rhs: list[FloatArray] = []
     jj = np.arange(n)
     for at_end, conds in ((False, start), (True, end)):
-        for k, value in enumerate(conds):
-            if value is None:
+        for k, cond in enumerate(conds):
+            if cond is None:
                 continue
-            if not math.isfinite(value):
+            if not math.isfinite(cond):
                 raise BoundaryValueError(f"condition on derivative {k} is not finite")
             # d^k/dt^k of q_j s^j with s = t/T is T^-k q_j j!/(j-k)! s^(j-k)
             if at_end:
@@ -290,7 +290,7 @@ def solve_boundary_values(
                 row = np.where(jj == k, float(math.factorial(k)), 0.0)
             rows.append(row)
             # Python's float power, term by term: NumPy's integer power rounds differently
-            rhs.append(np.array([value * t**k for t in t_list]))
+            rhs.append(np.array([cond * t**k for t in t_list]))
     n_eq, n_free = len(rows), len(free)
     if n_eq != n_free:
         what = "under" if n_eq < n_free else "over"

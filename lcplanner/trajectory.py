@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -128,7 +129,8 @@ class ConstraintReport:
         self._violations: tuple[Violation, ...] | None = tuple(violations)
         self._broken: tuple[str, ...] | None = tuple(v.constraint for v in violations)
         self._ok = not self._broken
-        self._pending: tuple | None = None
+        # the check's own samples, until the report's details are worked out from them
+        self._pending: tuple[Any, ...] | None = None
 
     @classmethod
     def _deferred(cls, *pending: object) -> ConstraintReport:
@@ -151,10 +153,12 @@ class ConstraintReport:
     def broken(self) -> tuple[str, ...]:
         """Names of the broken constraints, in the order of ``CONSTRAINTS``."""
         if self._broken is None:
-            flags, v, _, end, fa, _, _, limits = self._pending
+            pending = self._pending
+            assert pending is not None  # set by _deferred whenever _broken is None
+            flags, v, _, end, fa, _, _, limits = pending
             if fa is None:
                 fa = np.hypot(v[1], v[3])
-                self._pending = (*self._pending[:4], fa, *self._pending[5:])
+                self._pending = (*pending[:4], fa, *pending[5:])
             fa_broken = max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL
             hits = (flags[0], fa_broken, *flags[1:])
             self._broken = tuple(n for n, hit in zip(CONSTRAINTS, hits, strict=True) if hit)
@@ -165,7 +169,9 @@ class ConstraintReport:
         """The worst breach of each broken constraint: where, and by how much."""
         if self._violations is None:
             names = list(self.broken)
-            _, v, peak, end, fa, T, dt, limits = self._pending
+            pending = self._pending
+            assert pending is not None  # set by _deferred whenever _violations is None
+            _, v, peak, end, fa, T, dt, limits = pending
             rows = _Rows(v, peak.tolist(), end.tolist(), fa)
             self._violations = _violations(rows, T, dt, limits, names)
             self._pending = None
@@ -214,6 +220,7 @@ def _violations(
         return (e, T) if e > value else (value, time)
 
     out = []
+    bound: float | None
     for name in names:
         if name == "f_a":
             fa = rows.fa if rows.fa is not None else np.hypot(v[1], v[3])
@@ -237,6 +244,7 @@ def _violations(
                 "lat_jerk": ((7, 8), limits.lat_jerk_max),
                 "lon_jerk": ((5, 6), limits.lon_jerk_max),
             }[name]
+            assert bound is not None  # only a limit that is set can be broken
             value, time = worst_of(*rs)
             excess = value - bound
         # motion must be strictly forward, so x' equal to its bound is a breach as well
@@ -260,6 +268,8 @@ class LaneChangeTrajectory:
     """
 
     __slots__ = ("_lon", "_lat", "_sizes", "_packed", "duration", "_table")
+    _lon: Polynomial | None
+    _lat: Polynomial | None
 
     def __init__(self, lon: Polynomial, lat: Polynomial, duration: float) -> None:
         if not (isinstance(duration, int | float) and 0 < duration < math.inf):
@@ -427,9 +437,9 @@ def _check_map() -> FloatArray:
     out = np.zeros((2 * WIDTH, len(_CHECK_COLS), WIDTH))
     for row, (axis, k, sign) in enumerate(_CHECK_COLS):
         out[axis * WIDTH : (axis + 1) * WIDTH, row, :] = sign * d[k].T
-    out = out.reshape(2 * WIDTH, len(_CHECK_COLS) * WIDTH)
-    out.setflags(write=False)
-    return out
+    flat = out.reshape(2 * WIDTH, len(_CHECK_COLS) * WIDTH)
+    flat.setflags(write=False)
+    return flat
 
 
 _CHECK_MAP = _check_map()
@@ -448,7 +458,7 @@ def _samples(t: FloatArray, v: FloatArray) -> TrajectorySamples:
 @lru_cache(maxsize=256)
 def _grid_powers(n: int, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Times k dt for k < n, their powers as rows (n, W), and the same transposed (W, n)."""
-    t = np.arange(n) * dt
+    t = np.arange(n, dtype=np.float64) * dt
     p = vandermonde(t, WIDTH)
     p_t = np.ascontiguousarray(p.T)
     for a in (t, p, p_t):
@@ -507,7 +517,7 @@ def plan_lane_change(
     check_order("lon_order", lon_order, LON_ORDERS)  # before it selects a formula below
     check_order("lat_order", lat_order, LAT_ORDERS)
     if lon_order == 5 and d is None:
-        d = lane_change_distance(T, vi, vt)
+        d = float(lane_change_distance(T, vi, vt))
     if lon_order != 6:
         a6 = 0.0
     # the closed forms' own checks and formulas, without building Polynomial objects
@@ -580,7 +590,7 @@ def replan(
     if lon_order == 4:
         lon = quartic
     else:
-        dist = quartic(T) if d is None else d
+        dist = float(quartic(T)) if d is None else d
         check_positive("d", dist, "m")
         fixed = {6: a6} if lon_order == 6 else None
         lon = solve_boundary_value(lon_order, T, start, [dist, vt, 0.0], fixed)
@@ -665,7 +675,7 @@ def evaluate_candidates(
 @lru_cache(maxsize=16)
 def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
     """(4, n_steps, WIDTH): value and first three derivatives' rows of the Vandermonde matrix."""
-    t = np.arange(n_steps) * dt
+    t = np.arange(n_steps, dtype=np.float64) * dt
     v = vandermonde(t, WIDTH)
     out = np.einsum("mi,kij->kmj", v, derivative_stack(WIDTH))
     out.setflags(write=False)

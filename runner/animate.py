@@ -244,8 +244,8 @@ def areas_of(run: Run, fr: Frame) -> list[tuple[np.ndarray, str]]:
         speed, lat_speed = k[2], k[3]
         dest = fr.manoeuvre.to_lane
     elif fr.phase == "keep_lane":
-        dest = passing_lane(road, home)
-        dest = e.lane if dest is None else dest
+        passing = passing_lane(road, home)
+        dest = e.lane if passing is None else passing
     elif fr.phase == "pass":
         dest = home
     else:

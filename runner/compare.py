@@ -111,6 +111,7 @@ def run_compare(
                            "message": f"worker failed: {type(e).__name__}: {e}"}  # fmt: skip
             if progress is not None:
                 r = rows[i]
+                assert r is not None  # just set
                 progress(f"[{n}/{len(todo)}] {label}, {name}, seed {sc.scenario.seed}: "
                          f"{r['status']}")  # fmt: skip
     return [r for r in rows if r is not None]

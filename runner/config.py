@@ -22,7 +22,7 @@ import types
 import typing
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import lcplanner.params
 from lcplanner.fields import Bounds, param
@@ -257,7 +257,7 @@ class KeySpec:
 
 def _root_tables() -> dict[str, type]:
     return {
-        f.name: (_planner_class() if f.name == "planner" else f.default_factory)
+        f.name: (_planner_class() if f.name == "planner" else cast(type, f.default_factory))
         for f in dataclasses.fields(Scenario)
     }
 
@@ -480,11 +480,11 @@ def _build_table(
         raise
     except (ValueError, TypeError) as e:
         # A cross-field rule of the class itself (e.g. t_min <= t_max).
-        message, table = " ".join(str(e).split()), ".".join(prefix)
+        message, where = " ".join(str(e).split()), ".".join(prefix)
         first = message.split(" ", 1)[0]
-        if first.startswith(table + "."):
+        if first.startswith(where + "."):
             raise fail(message, first) from None
-        raise fail(f"[{table}]: {message}", table) from None
+        raise fail(f"[{where}]: {message}", where) from None
 
 
 def _as_dict(obj: Any) -> Any:

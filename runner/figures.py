@@ -147,7 +147,7 @@ def _a6_colours(family: tuple[float, ...]) -> list:
     neg = sorted((a for a in family if a < 0), reverse=True)
     pos = sorted(a for a in family if a > 0)
     blues, purples = colormaps["Blues"], colormaps["Purples"]
-    out = []
+    out: list[Any] = []  # a colour: a name or an RGBA tuple
     for a in family:
         if a == 0:
             out.append("k")
@@ -364,7 +364,7 @@ def fig7(s: Setup):
     lines = ax.get_lines()[:1] + right.get_lines()
     ax.legend(
         lines,
-        [ln.get_label() for ln in lines],
+        [str(ln.get_label()) for ln in lines],
         loc="upper left",
         bbox_to_anchor=(0.0, 0.8),
         fontsize=7.5,
@@ -529,8 +529,8 @@ def fig_sumo_run(result: Any, sc: Scenario):
                 label=names[vid] + " (front bumper)",
             )
     # where everybody is every 5 s: markers at the same instants
-    marks = np.flatnonzero(np.isclose(np.mod(t + 1e-6, 5.0), 0.0, atol=1e-3))
-    marks = [i for i in marks if xlo <= x[i] <= xhi]
+    every_5s = np.flatnonzero(np.isclose(np.mod(t + 1e-6, 5.0), 0.0, atol=1e-3))
+    marks = [i for i in every_5s if xlo <= x[i] <= xhi]
     a.plot(x[marks], y[marks], "o", color=EGO, ms=4)
     for i in marks:
         a.annotate(f"{t[i]:.0f} s", (x[i], y[i]), xytext=(0, 5), textcoords="offset points",

@@ -132,7 +132,7 @@ def heatmaps(df, keys: list[str], title: str):
         ax.set_ylabel(ky)
         ax.set_title(name, fontsize=9)
         bar = fig.colorbar(im, ax=ax, shrink=0.85, label=unit or "share")
-        bar.formatter.set_useOffset(False)
+        bar.formatter.set_useOffset(False)  # type: ignore[attr-defined]  # a ScalarFormatter
     rest = f"; mean over {', '.join(keys[2:])} too" if len(keys) > 2 else ""
     fig.suptitle(f"{title}: {len(df)} runs, {df['seed'].nunique()} seeds per point{rest} "
                  "('–': no value, e.g. no approach so no TTC)", fontsize=9.5)  # fmt: skip

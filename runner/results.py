@@ -150,7 +150,9 @@ def write_rows(
     return out
 
 
-def write_columns(path: str | os.PathLike[str], columns: Mapping[str, Sequence[Any]]) -> Path:
+def write_columns(
+    path: str | os.PathLike[str], columns: Mapping[str, Sequence[Any] | np.ndarray]
+) -> Path:
     """Write equal-length columns (for example a trace) as CSV, atomically."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

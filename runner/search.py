@@ -256,6 +256,11 @@ def _parse_settings(
             )
         return value
 
+    def count(name: str, default: int, lo: int, hi: int) -> int:
+        value = integer(name, default, lo, hi)
+        assert value is not None  # the default is a number
+        return value
+
     algorithm = table.get("algorithm", "tpe")
     if algorithm not in ALGORITHMS:
         raise fail(
@@ -277,11 +282,11 @@ def _parse_settings(
             seed = int.from_bytes(hashlib.sha256(canonical.encode()).digest()[:4], "big")
     return SearchSettings(
         algorithm=algorithm,
-        batch=integer("batch", 8, 1, 10_000),
+        batch=count("batch", 8, 1, 10_000),
         budget=integer("budget", default_budget, 1, MAX_BUDGET),
         seed=seed,
-        startup=integer("startup", 10, 0, MAX_BUDGET),
-        top=integer("top", 5, 0, 1000),
+        startup=count("startup", 10, 0, MAX_BUDGET),
+        top=count("top", 5, 0, 1000),
         criticality=_parse_criticality(table.get("criticality", {}), fail),
     )
 
@@ -557,7 +562,7 @@ def _write_critical(
         if score is not None and run_id in runs:
             scored.append((-score, run_id))
     scored.sort()
-    written = []
+    written: list[tuple[Path, Run, list[str]]] = []
     for path, (_, run_id) in zip(critical_paths(out, search.settings.top), scored, strict=False):
         run, cells = runs[run_id], rows[run_id]
         header = [
@@ -714,10 +719,10 @@ def run_search(
                     _number(results.rows[r.run_id][at["criticality"]])
                     for r in batch_runs[i * n : (i + 1) * n]
                 ]
-                values = [v for v in values if v is not None]
-                if values:
+                finite = [v for v in values if v is not None]
+                if finite:
                     # The worst seed: a point is as critical as its most critical run.
-                    study.tell(trial, max(values))
+                    study.tell(trial, max(finite))
                 else:
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
     except KeyboardInterrupt:

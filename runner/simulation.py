@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.longitudinal import LonCommand
 from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
@@ -249,7 +250,8 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
-        self.lon = None  # the planner's longitudinal command of this step (Plan.longitudinal)
+        # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon: LonCommand | None = None
         self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
@@ -286,9 +288,9 @@ class _Loop:
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]
         t = sc.target
-        if t.has_lead:
+        if t.lead_gap is not None:  # has_lead, spelled so that the type checker narrows it
             ahead.append(x0 + t.lead_gap + length)
-        lag_front = x0 - length - t.lag_gap if t.has_lag else None
+        lag_front = x0 - length - t.lag_gap if t.lag_gap is not None else None
         # the ego's lane, from behind the ego to beyond B, holds no one else: B is its leader
         sim.remove_vehicles_between(x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, lanes=[own])
         if t.has_lead or t.has_lag:
@@ -301,9 +303,9 @@ class _Loop:
         # scenario gaps forever, so every actor is forced in at its exact place
         actors = [(EGO_ID, EGO_TYPE, own, x0, sc.ego.speed, False)]
         actors.append((LEAD_ID, LEAD_TYPE, own, b_front, sc.lead.speed, True))
-        if t.has_lead:
+        if t.lead_speed is not None:  # (gap, speed) come in pairs: has_lead
             actors.append((TARGET_LEAD_ID, ACTOR_TYPE, other, ahead[1], t.lead_speed, True))
-        if t.has_lag:
+        if lag_front is not None and t.lag_speed is not None:  # has_lag
             actors.append((TARGET_LAG_ID, ACTOR_TYPE, other, lag_front, t.lag_speed, True))
         for vid, vtype, lane, pos, speed, _held in actors:
             ego_by_sumo = vid == EGO_ID and self.driver != "planner"
@@ -515,6 +517,7 @@ class _Loop:
         first = self.monitor.first
         status, message = self._status()
         p = self.params
+        lc: tuple[float, ...]
         if m is not None:
             lc = (
                 round(m.t0 - self.t_start, 6),

@@ -28,7 +28,6 @@ import subprocess
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import traci.constants as tc
@@ -192,11 +191,10 @@ class SumoAdapter:
             args += ["--quit-on-end", "true" if gui_quit_on_end else "false"]
         args += [str(a) for a in extra_args]
         if backend == "libsumo":
-            module: ModuleType
-            import libsumo as module
+            import libsumo
 
-            module.start(args)
-            self._sumo = module
+            libsumo.start(args)
+            self._sumo = libsumo
         else:
             self._sumo, self._proc = _start_traci(args, gui)
             self._keep_gui = gui and not gui_quit_on_end

@@ -40,7 +40,7 @@ def _num(x: float) -> str:
     return "0" if text in ("", "-0") else text
 
 
-def _vtype(type_id: str, params: dict[str, str] | None = None, **attrs: str) -> str:
+def _vtype(type_id: str, params: dict[str, str] | None = None, /, **attrs: str) -> str:
     body = " ".join(f"{k}={quoteattr(v)}" for k, v in attrs.items())
     if not params:
         return f'    <vType id="{type_id}" {body}/>'

@@ -1,4 +1,5 @@
-"""The code stays lint-clean: ruff (configured in pyproject.toml) over the whole repository."""
+"""The code stays lint-clean: ruff over the whole repository, and mypy over lcplanner and runner
+(both configured in pyproject.toml)."""
 
 from __future__ import annotations
 
@@ -23,4 +24,15 @@ def test_ruff_check_passes():
 def test_ruff_format_is_applied():
     p = subprocess.run([*_ruff(), "format", "--check", "."], cwd=ROOT, capture_output=True,
                        text=True)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
+def _mypy() -> list[str]:
+    exe = shutil.which("mypy", path=str(Path(sys.executable).parent)) or shutil.which("mypy")
+    return [exe] if exe else [sys.executable, "-m", "mypy"]
+
+
+def test_mypy_passes():
+    # the files and settings are pyproject.toml's [tool.mypy] (its cache: .mypy_cache/)
+    p = subprocess.run(_mypy(), cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0, p.stdout + p.stderr
