@@ -297,7 +297,9 @@ def _touches(
     return False
 
 
-def _profile(v0: float, a0: float, a_target: float, jerk: float, t: float):
+def _profile(
+    v0: float, a0: float, a_target: float, jerk: float, t: float
+) -> tuple[float, float, float]:
     """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
     t_stop = _stop_time(v0, a0, a_target, jerk)
     stopped = t >= t_stop
