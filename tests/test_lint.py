@@ -3,10 +3,13 @@
 
 from __future__ import annotations
 
+import importlib.util
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,5 +37,8 @@ def _mypy() -> list[str]:
 
 def test_mypy_passes():
     # the files and settings are pyproject.toml's [tool.mypy] (its cache: .mypy_cache/)
-    p = subprocess.run(_mypy(), cwd=ROOT, capture_output=True, text=True)
+    cmd = _mypy()
+    if cmd[0] == sys.executable and importlib.util.find_spec("mypy") is None:
+        pytest.fail("mypy is not installed: pip install -e '.[test]' (the test extra pins it)")
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0, p.stdout + p.stderr
