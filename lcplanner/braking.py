@@ -61,6 +61,7 @@ from .safety import required_gap
 from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 HORIZON = 6.0  # [s] candidates are compared over at least this long from now
 BRAKING_STEP = 0.5  # [m/s^2] safe candidates whose braking differs by less than this tie
@@ -150,7 +151,7 @@ def _paths(
     y0: float,
     dt: float,
     v_floor: float,
-):
+) -> tuple[EgoPath, FloatArray]:
     """Sampled paths ``(k, m)`` of candidates sharing the duration T, with their tails: beyond T
     x'' is held at its end value until the speed is down to ``v_floor`` (then constant), y at its
     end; over max(T, HORIZON).
@@ -224,9 +225,10 @@ def _group(
     params: PlannerParams,
     a_lim: float,
     emergency: bool,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
     """Candidates of one lateral profile: the planned speed (if given) and the slow-downs that
-    meet the limits. Returns lon rows, contact, clearance, braking, end accelerations, slowed."""
+    meet the limits. Returns lon rows, front contact [s], clearance [m], braking [m/s^2], rear
+    contact [s], slowed, end gap kept."""
     ego = obs.ego
     now_vx, now_ax = ego.speed, ego.acc
     lon = _slow_lon(now_vx, now_ax, T, a_lim)
