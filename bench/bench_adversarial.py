@@ -218,7 +218,7 @@ def harsh(rows: list[dict], k: int) -> list[dict]:
 
 
 def write_harsh(rows: list[dict], folder: Path, k: int) -> list[Path]:
-    """One scenario TOML per harsh draw, for ``lcsim compare``."""
+    """One scenario TOML per harsh draw (of ``rows``), for ``lcsim compare``."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for r in harsh(rows, k):
@@ -233,6 +233,45 @@ def write_harsh(rows: list[dict], folder: Path, k: int) -> list[Path]:
         path.write_text(f"# bench_adversarial draw {r['index']}\n" + text, encoding="utf-8")
         paths.append(path)
     return paths
+
+
+def harsh_draws(seed: int, n: int, k: int) -> list[dict]:
+    """The ``k`` harshest of draws ``0..n-1``, chosen from their keys alone (as :func:`harsh`):
+    avoidable at t = 0 (B's braking need at most 8 m/s^2), flow >= 1500, a leader braking or a
+    lag accelerating at 3 m/s^2 or more; rows as the CSV's (``index`` and the keys)."""
+    from lcplanner.safety import braking_to_avoid
+
+    rows = []
+    for i in range(n):
+        d = draw(seed, i)
+        need = braking_to_avoid(float(d["lead.gap"]), float(d["ego.speed"]),
+                                float(d["lead.speed"]))  # fmt: skip
+        rows.append({"index": i, **d, "status": "", "start_unavoidable": str(need > 8.0)})
+    return harsh(rows, k)
+
+
+def run_harsh_compare(seed: int, n: int, k: int, folder: Path, workers: int) -> Path:
+    """Write the harsh draws as TOMLs in ``folder`` and run them, seed as drawn, with the
+    planner (default orders x6 y5) and SUMO's LC2013 and SL2015 through ``lcsim compare``'s own
+    run function (:func:`runner.compare.run_one`, one process per run); ``folder/compare.csv``."""
+    import concurrent.futures as cf
+
+    from runner.compare import COLUMNS, run_one
+    from runner.config import load_scenario
+    from runner.results import write_rows
+
+    chosen = harsh_draws(seed, n, k)
+    paths = write_harsh(chosen, folder, k)
+    jobs = []
+    for path in paths:
+        sc = load_scenario(path)
+        for label, kind in (("planner x6 y5", "planner"), ("SUMO LC2013", "lc2013"),
+                            ("SUMO SL2015", "sl2015")):  # fmt: skip
+            jobs.append((label, kind, path.stem, sc))
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
+        rows = list(pool.map(run_one, jobs))
+    return write_rows(folder / "compare.csv", COLUMNS, rows)
 
 
 def compare_report(path: Path, out=sys.stdout) -> None:
@@ -262,7 +301,17 @@ def main() -> None:
     ap.add_argument("--harsh-out", type=Path, help="with --report: write harsh TOMLs here")
     ap.add_argument("--harsh", type=int, default=24, help="how many harsh scenarios (24)")
     ap.add_argument("--compare", type=Path, help="report an lcsim compare CSV of them")
+    ap.add_argument(
+        "--harsh-compare",
+        type=Path,
+        metavar="DIR",
+        help="pick the harsh draws from their keys, run planner / LC2013 / SL2015",
+    )
     args = ap.parse_args()
+    if args.harsh_compare:
+        path = run_harsh_compare(args.seed, args.n, args.harsh, args.harsh_compare, args.workers)
+        compare_report(path)
+        return
     if args.compare:
         compare_report(args.compare)
         return
@@ -278,9 +327,17 @@ def main() -> None:
     ctx = mp.get_context("spawn")
     t0 = time.perf_counter()
     out: list[dict] = []
+    live = None
+    if args.csv:  # rows are written as they come (a long run stopped early keeps them)
+        live = args.csv.with_name(args.csv.name + ".partial")
+        write_csv(live, [])
     with ctx.Pool(args.workers, initializer=_init_worker, maxtasksperchild=1) as pool:
         for o in pool.imap_unordered(_one, jobs):
             out.append(o)
+            if live is not None:
+                with live.open("a", newline="") as f:
+                    row = [_cell(o.get(c)) for c in (*OUT_COLUMNS, "changed_lane")]
+                    csv.writer(f, lineterminator="\n").writerow(row)
             if len(out) % 20 == 0:
                 print(f"  {len(out)}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s",
                       flush=True)  # fmt: skip
@@ -289,6 +346,8 @@ def main() -> None:
           f"{time.perf_counter() - t0:.0f} s wall")  # fmt: skip
     if args.csv:
         write_csv(args.csv, out)
+        if live is not None:
+            live.unlink()
     report(out)
 
 

@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any
 
-from .braking import respond
+from .braking import handover_need, respond
 from .candidates import MIN_SPEED, choose_change
 from .clearance import (
     EPS,
@@ -266,9 +266,14 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         prof = profile(man, params.check_dt)
         state = dataclasses.replace(state, profile=prof)
     label = state.phase.value
-    if state.phase is not Phase.ABORT and obs.time >= state.hold_until:
+    # where the plan would hand over a state that needs harder braking than follow_decel for a
+    # braking vehicle ahead, its rest is unsafe although it stays clear until its end
+    handover = handover_need(obs, man, prof, params)
+    braking_ahead = handover is not None
+    if state.phase is not Phase.ABORT and obs.time >= state.hold_until and not braking_ahead:
         # a vehicle that cut in ahead in the destination lane may leave the plan's end too close
-        # behind it: the end speed is then lowered to its speed (rule 6)
+        # behind it: the end speed is then lowered to its speed (rule 6); not for a braking
+        # lead, whose speed is no end speed: the braking re-check below answers it
         adj = slow_end(obs, man, prof, params)
         if adj is not None and adj.manoeuvre is not None:
             new = dataclasses.replace(
@@ -277,12 +282,18 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
             return Plan(new, adj.reason)
         if adj is not None:  # no better end from here: not again before retry_interval
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
-    if nobody_near(obs, man, prof, params):  # the common case, without arrays
+    hands_over_badly = handover is not None and handover[0] > params.follow_decel
+    if not hands_over_badly and nobody_near(obs, man, prof, params):  # the common case
         return Plan(state, f"{label}: remaining plan clear (nobody near)")
     traffic = Traffic.of(obs, params)
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
-    if clear > 0.0:
+    if clear > 0.0 and not hands_over_badly:
         return Plan(state, f"{label}: remaining plan clear ({clear_text(clear)})")
+    if clear > 0.0 and handover is not None:
+        who = (
+            f"it would end needing {handover[0]:.1f} m/s^2 of braking for {handover[1]!r} "
+            f"(braking ahead), more than follow_decel = {params.follow_decel:g} m/s^2"
+        )
     # the plan has become unsafe: continue or abort, each at the planned speed or slowed down,
     # and emergency braking only where none of those avoids contact (lcplanner.braking)
     contact = float(first_contact(path, traffic, obs.ego, man.to_lane, params)[0])

@@ -52,12 +52,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .clearance import EPS, EgoPath, Traffic, first_contact, min_clearance
+from .clearance import EPS, EgoPath, Profile, Traffic, first_contact, min_clearance
 from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
-from .safety import required_gap
+from .safety import braking_to_avoid, required_gap
 from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 
 FloatArray = NDArray[np.float64]
@@ -323,6 +323,35 @@ def _lon_rest(man: Manoeuvre, s: float) -> FloatArray:
     return c
 
 
+def handover_need(
+    obs: Observation, man: Manoeuvre, prof: Profile, params: PlannerParams
+) -> tuple[float, str] | None:
+    """The braking [m/s^2] the ego would need when ``man`` ends to stay ``safety_distance``
+    behind a *braking* vehicle ahead in its destination lane, and that vehicle's id; ``None``
+    when no vehicle ahead there brakes (plain floats, every step).
+
+    The vehicle is predicted at its constant deceleration until it stops, the ego at the plan's
+    end state; the need is :func:`~lcplanner.safety.braking_to_avoid` from then on.
+    """
+    ego = obs.ego
+    rem = max(man.t_end - obs.time, 0.0)
+    x_end, v_end = float(prof.x[-1]), float(prof.vx[-1])
+    worst: tuple[float, str] | None = None
+    for v in obs.neighbours:
+        if v.acc >= 0.0 or v.x <= ego.x or v.lane != man.to_lane:
+            continue
+        if v.x - ego.x > params.sensing_range:
+            continue
+        t_e = min(rem, v.speed / -v.acc)
+        x_lead = v.rear + v.speed * t_e + 0.5 * v.acc * t_e * t_e
+        v_lead = max(v.speed + v.acc * t_e, 0.0)
+        gap = x_lead - x_end - params.safety_distance
+        need = braking_to_avoid(gap, v_end, v_lead, v.acc if v_lead > 0.0 else 0.0)
+        if worst is None or need > worst[0]:
+            worst = (need, v.id)
+    return worst
+
+
 def respond(
     obs: Observation,
     man: Manoeuvre,
@@ -443,4 +472,4 @@ def _best_of_kinds(options: list[Option]) -> list[Option]:
     return list(kinds.values())
 
 
-__all__ = ["BRAKING_STEP", "HORIZON", "Option", "respond", "shifted"]
+__all__ = ["BRAKING_STEP", "HORIZON", "Option", "handover_need", "respond", "shifted"]

@@ -141,6 +141,13 @@ class TargetSection:
     lag_accel: float = param(
         0.0, "[m/s^2] the lag's acceleration from the ego's first lane change on", lo=-10.0, hi=5.0
     )
+    accel_start: float | None = param(
+        None,
+        "[s] run time at which the pair's accelerations begin; none: at the ego's first lane "
+        "change",
+        lo=0.0,
+        hi=3600.0,
+    )
 
     def __post_init__(self) -> None:
         for gap, speed in (("lead_gap", "lead_speed"), ("lag_gap", "lag_speed")):

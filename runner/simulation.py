@@ -461,17 +461,19 @@ class _Loop:
         self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
-        """Scripted accelerations of the target-lane pair from the ego's first change on."""
-        if self.lag_start is None:
-            return
+        """Scripted accelerations of the target-lane pair from ``target.accel_start``, or from
+        the ego's first lane change when that is not given."""
         tgt = self.sc.target
+        start = self.lag_start if tgt.accel_start is None else self.t_start + tgt.accel_start
+        if start is None or t_next <= start:
+            return
         for vid, v0, acc in (
             (TARGET_LAG_ID, tgt.lag_speed, tgt.lag_accel),
             (TARGET_LEAD_ID, tgt.lead_speed, tgt.lead_accel),
         ):
             if v0 is None or acc == 0.0:
                 continue
-            v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
+            v = min(max(v0 + acc * (t_next - start), 0.0), 60.0)
             self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
             if acc < 0.0 and vid not in self.hard_braking:
                 # scripted braking beyond the type's decel (4.5 m/s^2) is applied as asked
