@@ -55,7 +55,7 @@ def _from_state(
     """Coefficient rows ``(k, WIDTH)`` of replans from ``state`` (:func:`_state_now`), one per
     T of ``grid``, both displacements from the ego's position now.
 
-    x(t) is the quartic from speed vx and acceleration ax to ``vt`` [m/s] at rest acceleration
+    x(t) is the quartic from speed vx and acceleration ax to ``vt`` [m/s] with x'' = 0
     (the quintic and the sextic with a6 = 0 through the quartic's own end are this quartic);
     y(t) of ``lat_order`` moves by ``w`` [m] and ends at rest.
     """
