@@ -282,6 +282,7 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
 
     # -- set-up -----------------------------------------------------------------------------
     def warm_up(self, warm: float) -> None:
@@ -402,12 +403,16 @@ class _Loop:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason
+        was_emergency = self.emergency_now
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
         self.lon = plan.longitudinal
-        # the trace shows the reason where the decision changes the phase
-        self.row_reason = plan.reason if new.phase is not self.state.phase else ""
+        # the trace shows the reason where the decision changes the phase or the manoeuvre
+        # (a slow-down, an emergency braking) or starts emergency braking
+        changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
+        started = plan.emergency and not was_emergency
+        self.row_reason = plan.reason if changed or started else ""
         self.state = new
 
     def apply(self, now: float) -> None:
@@ -450,6 +455,9 @@ class _Loop:
             return
         v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
         self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        if lead.accel < 0.0 and LEAD_ID not in self.hard_braking:
+            self.sim.allow_hard_braking(LEAD_ID)  # beyond the type's decel, as scripted
+            self.hard_braking.add(LEAD_ID)
         self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
@@ -465,6 +473,10 @@ class _Loop:
                 continue
             v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
             self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
+            if acc < 0.0 and vid not in self.hard_braking:
+                # scripted braking beyond the type's decel (4.5 m/s^2) is applied as asked
+                self.sim.allow_hard_braking(vid)
+                self.hard_braking.add(vid)
             self.sim.hold_speed(vid, v)
 
     def record(self) -> None:
