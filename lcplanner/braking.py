@@ -85,11 +85,12 @@ class Option:
     end_gap_ok: bool = True  # it ends at least the required gap behind the destination's lead
 
     @property
-    def key(self) -> tuple[float, float, int | float]:
+    def key(self) -> tuple[float, float, float]:
         """Ranking where nothing is safe (larger is better): the ego running into a vehicle
         ahead is worse than one behind (predicted at its speed, as if it never braked) reaching
         the ego, which is worse than entering an area."""
-        return (self.contact, self.rear_contact, math.floor(self.clearance / _CLEAR_STEP))
+        c = self.clearance
+        return (self.contact, self.rear_contact, c if math.isinf(c) else math.floor(c / _CLEAR_STEP))
 
     @property
     def safe(self) -> bool:
