@@ -90,7 +90,8 @@ class Option:
         ahead is worse than one behind (predicted at its speed, as if it never braked) reaching
         the ego, which is worse than entering an area."""
         c = self.clearance
-        return (self.contact, self.rear_contact, c if math.isinf(c) else math.floor(c / _CLEAR_STEP))
+        binned = c if math.isinf(c) else math.floor(c / _CLEAR_STEP)
+        return (self.contact, self.rear_contact, binned)
 
     @property
     def safe(self) -> bool:
