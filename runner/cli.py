@@ -10,6 +10,7 @@ import argparse
 import importlib
 import os
 import sys
+import typing
 from collections.abc import Sequence
 
 from .config import ConfigError
@@ -27,9 +28,9 @@ SUBCOMMANDS = (
 class _Parser(argparse.ArgumentParser):
     """argparse, with usage errors as one line and exit status 2 (the contract's form)."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
-        where = "" if self.prog == "lcsim" else f"{self.prog}: "
-        sys.stderr.write(f"lcsim: error: {where}{message} (see --help)\n")
+    def error(self, message: str) -> typing.NoReturn:
+        # One prefix: the command is named where to look for help, not before the message again.
+        sys.stderr.write(f"lcsim: error: {message} (see {self.prog} --help)\n")
         raise SystemExit(2)
 
 
@@ -47,13 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name != name:
-                raise
-            continue  # a command not built yet is simply not offered
-        module.add_parser(sub)
+        # No command is skipped: a module missing from the package is an error, not a command
+        # silently dropped from --help.
+        importlib.import_module(name).add_parser(sub)
     return parser
 
 

@@ -2,9 +2,10 @@
 planner (each of the six order combinations: x(t) of order 4, 5 or 6 times y(t) of order 5 or 7)
 and by SUMO's own lane-change models, LC2013 and SL2015 (sublane).
 
-Every run is a process of its own (libsumo holds one simulation per process): a spawned
-``ProcessPoolExecutor`` with one task per child. Output: ``DIR/compare.csv``, one row per (driver,
-scenario, seed) with the summary metrics, and ``DIR/compare.png``, the drivers side by side.
+The runs go to the sweep's worker pool (:func:`runner.pool.run_all`), so a failing run is the same
+``status=error`` row as in a sweep (the message, a worker that died, ``--timeout``), and the exit
+status is 1 when any run errored. Output: ``DIR/compare.csv``, one row per (driver, scenario,
+seed) with the summary metrics, and ``DIR/compare.png``, the drivers side by side.
 
 What the SUMO drivers' metrics mean: they change lane with SUMO's own models (LC2013 moves
 sideways at constant speed over ``--lanechange.duration`` = 3 s, SL2015 in sublane steps), so their
@@ -16,11 +17,9 @@ lane centre to the other lane's centre) for them, and is the planned T for the p
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
-import multiprocessing
-import os
+import dataclasses
 import sys
-import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +28,8 @@ from matplotlib.patches import Patch
 
 from . import charts
 from .charts import STATUS_COLOURS, new_figure, save, style
-from .config import ConfigError, Scenario, load_scenario
+from .config import ConfigError, Scenario, check_input_file, load_scenario
+from .pool import RunFunction, cpu_count, positive_int, positive_seconds, run_all, run_function
 from .results import STATUSES, SUMMARY_COLUMNS, out_path, write_rows
 
 DEFAULT_OUT = Path("results/compare")
@@ -56,26 +56,33 @@ METRICS = (
 )
 
 
-def run_one(job: tuple[str, str, str, Scenario]) -> dict[str, Any]:
-    """One run in this (fresh) process: the summary row, or an error row."""
-    label, kind, name, sc = job
-    row: dict[str, Any] = {"driver": label, "kind": kind, "scenario": name,
-                           "seed": sc.scenario.seed}  # fmt: skip
-    t0 = time.perf_counter()
-    try:
-        from .simulation import run_scenario
+@dataclasses.dataclass(frozen=True, slots=True)
+class Job:
+    """One run of the comparison: a driver on one scenario and seed (a pool task)."""
 
-        summary = run_scenario(sc, driver=kind)
-    except Exception as e:  # one failed run is a row, not the end of the comparison
-        row.update(status="error", message=" ".join(f"{type(e).__name__}: {e}".split()))
-        row["wall_s"] = round(time.perf_counter() - t0, 3)
-        return row
-    s = dict(summary.summary)
-    s.pop("run_id", None)
+    run_id: int  # its index in :func:`jobs`
+    label: str
+    kind: str
+    name: str
+    scenario: Scenario
+
+    @property
+    def payload(self) -> tuple[str, Scenario]:
+        """What :func:`drive` is called with in a worker."""
+        return self.kind, self.scenario
+
+
+def drive(payload: tuple[str, Scenario]) -> dict[str, Any]:
+    """One run with the ego driven by ``kind`` (``"planner"``, ``"lc2013"``, ``"sl2015"``): its
+    summary row. The pool's run function for ``lcsim compare``: runs in a worker process."""
+    kind, sc = payload
+    from .simulation import run_scenario
+
+    summary = dict(run_scenario(sc, driver=kind).summary)
+    summary.pop("run_id", None)
     if kind != "planner":  # SUMO's models use no polynomial
-        s["lon_order"] = s["lat_order"] = None
-    row.update({k: v for k, v in s.items() if k != "seed"})
-    return row
+        summary["lon_order"] = summary["lat_order"] = None
+    return summary
 
 
 def jobs(scenarios: list[tuple[str, Scenario]], seeds: list[int]) -> list[tuple]:
@@ -92,27 +99,37 @@ def jobs(scenarios: list[tuple[str, Scenario]], seeds: list[int]) -> list[tuple]
 
 
 def run_compare(
-    scenarios: list[tuple[str, Scenario]], seeds: list[int], workers: int, progress=None
+    scenarios: list[tuple[str, Scenario]],
+    seeds: list[int],
+    workers: int,
+    progress: Callable[[str], None] | None = None,
+    *,
+    timeout: float | None = None,
+    run_fn: RunFunction = drive,
 ) -> list[dict[str, Any]]:
-    """Run every job, one process each; rows in the order of :func:`jobs`."""
-    todo = jobs(scenarios, seeds)
+    """Run every job on the worker pool; rows in the order of :func:`jobs`.
+
+    A run that fails is a ``status=error`` row, as in a sweep; Ctrl-C stops the pool and
+    propagates (nothing is written).
+    """
+    todo = [Job(i, *job) for i, job in enumerate(jobs(scenarios, seeds))]
     rows: list[dict[str, Any] | None] = [None] * len(todo)
-    ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
-        futures = {pool.submit(run_one, job): i for i, job in enumerate(todo)}
-        for n, fut in enumerate(cf.as_completed(futures), 1):
-            i = futures[fut]
-            label, kind, name, sc = todo[i]
-            try:
-                rows[i] = fut.result()
-            except Exception as e:  # the worker process itself died
-                rows[i] = {"driver": label, "kind": kind, "scenario": name,
-                           "seed": sc.scenario.seed, "status": "error",
-                           "message": f"worker failed: {type(e).__name__}: {e}"}  # fmt: skip
-            if progress is not None:
-                r = rows[i]
-                progress(f"[{n}/{len(todo)}] {label}, {name}, seed {sc.scenario.seed}: "
-                         f"{r['status']}")  # fmt: skip
+    done = 0
+
+    def on_result(job: Job, result: Mapping[str, Any]) -> None:
+        nonlocal done
+        row: dict[str, Any] = {"driver": job.label, "kind": job.kind, "scenario": job.name}
+        row.update((k, v) for k, v in result.items() if k not in ("seed", "detail"))
+        row["seed"] = job.scenario.scenario.seed
+        rows[job.run_id] = row
+        done += 1
+        if progress is not None:
+            detail = f" ({result['detail']})" if result.get("detail") else ""
+            message = f": {row['message']}{detail}" if row["status"] == "error" else ""
+            progress(f"[{done}/{len(todo)}] {job.label}, {job.name}, seed {row['seed']}: "
+                     f"{row['status']}{message}")  # fmt: skip
+
+    run_all(todo, run_fn, workers=workers, timeout=timeout, on_result=on_result)
     return [r for r in rows if r is not None]
 
 
@@ -204,8 +221,7 @@ def _scenarios(paths: list[Path], overrides: list[str]) -> list[tuple[str, Scena
         return [("default", load_scenario(None, overrides))]
     out = []
     for p in paths:
-        if not p.is_file():
-            raise ConfigError(f"{p}: no such scenario file", key="SCENARIO.toml")
+        check_input_file(p, "scenario file", "SCENARIO.toml")
         out.append((p.stem, load_scenario(p, overrides)))
     return out
 
@@ -232,8 +248,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    f"{' '.join(map(str, DEFAULT_SEEDS))})")  # fmt: skip
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one key of every scenario (repeatable)")  # fmt: skip
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="parallel SUMO processes (default: the CPUs available)")  # fmt: skip
+    p.add_argument("--timeout", type=positive_seconds, metavar="S",
+                   help="a run still going after S seconds of wall time is an error")  # fmt: skip
+    # For tests and benchmarks: another MODULE:FUNCTION taking (kind, Scenario), returning a row.
+    p.add_argument("--run-function", type=run_function, default=drive, help=argparse.SUPPRESS)
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=main)
     return p
@@ -244,12 +264,12 @@ def main(args: argparse.Namespace) -> int:
     scenarios = _scenarios(args.scenarios, args.overrides)
     if len(set(args.seeds)) != len(args.seeds):
         raise ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: seeds repeat", key="--seeds")
-    workers = args.workers or len(os.sched_getaffinity(0))
-    if workers < 1:
-        raise ConfigError(f"--workers {workers}: must be >= 1", key="--workers")
+    workers = args.workers or cpu_count()
     out = charts.out_dir(args.out)
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-    rows = run_compare(scenarios, list(args.seeds), workers, say)
+    rows = run_compare(
+        scenarios, list(args.seeds), workers, say, timeout=args.timeout, run_fn=args.run_function
+    )
     csv = write_rows(out / "compare.csv", COLUMNS, rows)
     title = ", ".join(name for name, _ in scenarios) + " scenario"
     with style():
@@ -258,4 +278,7 @@ def main(args: argparse.Namespace) -> int:
         print(medians_table(rows))
         print(f"wrote {csv}, {png}")
     errors = sum(r.get("status") == "error" for r in rows)
-    return 1 if errors == len(rows) else 0
+    if errors:
+        print(f"{errors} runs failed (status=error, see the message column)", file=sys.stderr)
+        return 1
+    return 0

@@ -98,3 +98,20 @@ def test_lcsim_run_writes_identical_traces_for_the_same_seed_and_fcd(tmp_path):
     assert '<vehicle id="ego"' in fcd and "<timestep" in fcd
     summary = (tmp_path / "a" / "summary.csv").read_text().splitlines()
     assert len(summary) == 2 and summary[0].startswith("run_id,seed,status,message")
+
+
+def test_a_subcommand_that_cannot_be_imported_fails_loudly(monkeypatch):
+    """A packaging slip (a command's module missing) is an error, not a command silently dropped
+    from --help."""
+    import runner.cli
+
+    monkeypatch.setattr(runner.cli, "SUBCOMMANDS", (*runner.cli.SUBCOMMANDS, "runner.unpackaged"))
+    with pytest.raises(ModuleNotFoundError) as info:
+        runner.cli.main(["run", "--help"])
+    assert info.value.name == "runner.unpackaged"
+    # the same from the console: a module of the package left out of the wheel
+    code = "import sys; sys.modules['runner.plots'] = None; from runner.cli import main; main()"
+    p = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True)
+    assert p.returncode == 1
+    assert "ModuleNotFoundError" in p.stderr and "runner.plots" in p.stderr
+    assert "usage:" not in p.stdout

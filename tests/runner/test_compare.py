@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import csv
+import os
+import signal
+import time
 
 import pytest
 from png_support import assert_png
 
 from runner import compare
 from runner.cli import main
+from runner.config import load_scenario
+from runner.pool import WORKER_DIED, execute
 
 
 @pytest.mark.sumo
@@ -44,9 +49,63 @@ def test_missing_scenario_file_is_exit_2(tmp_path, capsys):
 
 
 def test_jobs_share_scenario_and_seed_across_drivers():
-    from runner.config import load_scenario
-
     jobs = compare.jobs([("default", load_scenario(None))], [7])
     assert len(jobs) == 8
     assert {j[3].scenario.seed for j in jobs} == {7}
     assert {j[3].traffic for j in jobs} == {jobs[0][3].traffic}
+
+
+def failing_drive(payload):
+    """compare's run function, made to fail three ways: an exception (LC2013), a worker killed
+    (SL2015) and a run that never ends (the planner with x4 y5)."""
+    kind, sc = payload
+    if kind == "lc2013":
+        raise RuntimeError("no route\nfor the ego")
+    if kind == "sl2015":
+        os.kill(os.getpid(), signal.SIGKILL)
+    if kind == "planner" and (sc.planner.lon_order, sc.planner.lat_order) == (4, 5):
+        time.sleep(600)
+    return compare.drive(payload)
+
+
+def raising(scenario):
+    raise RuntimeError("no route\nfor the ego")
+
+
+@pytest.mark.sumo
+def test_compare_runs_on_the_pool_with_the_sweeps_error_rows_and_exits_1(tmp_path, capsys):
+    """A failing run is the sweep's error row (same message for the same exception, a killed
+    worker, a timeout), the other runs complete in real SUMO, and the exit status is 1."""
+    rc = main([
+        "compare", "--out", str(tmp_path), "--seeds", "1", "--workers", "2", "--quiet",
+        "--set", "scenario.duration=8", "--set", "traffic.flow=600", "--timeout", "45",
+        "--run-function", f"{__name__}:failing_drive",
+    ])  # fmt: skip
+    assert rc == 1
+    assert "3 runs failed" in capsys.readouterr().err
+    with (tmp_path / "compare.csv").open() as f:
+        rows = {r["driver"]: r for r in csv.DictReader(f)}
+    assert set(rows) == {d[0] for d in compare.DRIVERS}
+    errors = {d: r["message"] for d, r in rows.items() if r["status"] == "error"}
+    sweep_row = execute(raising, load_scenario(None))  # what a sweep writes for the same failure
+    assert errors == {
+        "SUMO LC2013": sweep_row["message"],
+        "SUMO SL2015": WORKER_DIED,
+        "planner x4 y5": "timed out after 45 s",
+    }
+    assert sweep_row["message"] == "RuntimeError: no route for the ego"
+    for driver, row in rows.items():
+        assert row["seed"] == "1" and row["scenario"] == "default"
+        if driver not in errors:
+            assert float(row["mean_speed"]) > 0
+    assert_png(tmp_path / "compare.png")
+
+
+def test_compare_refuses_workers_0_and_a_bad_timeout(tmp_path, capsys):
+    for bad in (["--workers", "0"], ["--timeout", "0"], ["--workers", "x"]):
+        with pytest.raises(SystemExit) as info:
+            main(["compare", "--out", str(tmp_path / "o"), *bad])
+        assert info.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(f"lcsim: error: argument {bad[0]}: ")
+    assert not (tmp_path / "o").exists()

@@ -10,6 +10,7 @@ import argparse
 import csv
 import io
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from runner.config import ConfigError, load_scenario
+from runner.results_file import fingerprint_path
 from runner.sweep import (
     STATUSES,
     SUMMARY_COLUMNS,
@@ -373,6 +375,7 @@ def test_resume_finishes_a_cut_file(tmp_path):
     lines = full.read_text().splitlines(keepends=True)
     # rows 5, 2 and 0 finished, in that order, and row 7 was being written at the crash
     cut.write_text(lines[0] + lines[6] + lines[3] + lines[1] + lines[8][:10])
+    shutil.copy(fingerprint_path(full), fingerprint_path(cut))  # written when the sweep started
     report = quiet_run(sweep, cut, resume=True, workers=2, run_fn=fake_run)
     assert report.ran == 5 and report.done == 8
     assert without_wall(read_rows(cut)) == without_wall(read_rows(full))
