@@ -39,6 +39,7 @@ __all__ = [
     "ScenarioSection",
     "TargetSection",
     "TrafficSection",
+    "check_input_file",
     "key_spec",
     "load_scenario",
     "parse_override",
@@ -504,6 +505,15 @@ def read_toml(path: Path) -> dict[str, Any]:
         else:
             where = "end of file"
         raise ConfigError(f"invalid TOML at {where}: {message}", str(path)) from None
+
+
+def check_input_file(path: Path, what: str, key: str) -> None:
+    """An input file must be a file: a one-line ConfigError for a missing one (``no such
+    scenario file``) and for a folder (``is a folder, not a scenario file``), ``what`` naming it."""
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder, not a {what}", key=key)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such {what}", key=key)
 
 
 def parse_override(text: str) -> tuple[str, Any]:

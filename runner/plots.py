@@ -18,7 +18,7 @@ import numpy as np
 
 from . import charts
 from .charts import STATUS_COLOURS, new_figure, save, style
-from .config import ConfigError
+from .config import ConfigError, check_input_file
 from .results import STATUSES, out_path
 
 DEFAULT_OUT = Path("results/plots")
@@ -46,8 +46,7 @@ def read_sweep(path: Path):
     """The sweep CSV as a DataFrame and its swept keys; ConfigError for a bad file."""
     import pandas as pd
 
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such sweep CSV file", key="SWEEP.csv")
+    check_input_file(path, "sweep CSV file", "SWEEP.csv")
     try:
         df = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:

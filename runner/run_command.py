@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError, load_scenario
+from .config import check_input_file, load_scenario
 from .results import (
     SUMMARY_COLUMNS,
     TRACE_COLUMNS,
@@ -78,8 +78,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """Handler of ``lcsim run``."""
-    if args.scenario is not None and not args.scenario.is_file():
-        raise ConfigError(f"{args.scenario}: no such scenario file", key="SCENARIO.toml")
+    if args.scenario is not None:
+        check_input_file(args.scenario, "scenario file", "SCENARIO.toml")
     scenario = load_scenario(args.scenario, args.overrides)
     backend = "traci" if args.gui else args.backend
     out = make_out_dir(args.out)
