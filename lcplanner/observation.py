@@ -16,8 +16,9 @@ import numpy as np
 from .params import COMFORT_LIMITS
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
 
-if TYPE_CHECKING:  # clearance imports this module
+if TYPE_CHECKING:  # clearance and longitudinal import this module
     from .clearance import Profile
+    from .longitudinal import LonCommand
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -89,24 +90,6 @@ class Observation:
     road: Road = Road()
     target_speed: float = 36.111  # [m/s] v_t, the speed the ego wants to drive
     home_lane: int = 0  # the lane the ego started in and returns to
-
-    def leader(self, lane: int) -> VehicleState | None:
-        """Nearest vehicle in ``lane`` whose rear is ahead of the ego's front."""
-        ahead = [v for v in self.neighbours if v.lane == lane and v.rear >= self.ego.x]
-        return min(ahead, key=lambda v: v.rear, default=None)
-
-    def follower(self, lane: int) -> VehicleState | None:
-        """Nearest vehicle in ``lane`` whose front is behind the ego's rear."""
-        behind = [v for v in self.neighbours if v.lane == lane and v.x <= self.ego.rear]
-        return max(behind, key=lambda v: v.x, default=None)
-
-    def alongside(self, lane: int) -> tuple[VehicleState, ...]:
-        """Vehicles in ``lane`` overlapping the ego longitudinally."""
-        return tuple(
-            v
-            for v in self.neighbours
-            if v.lane == lane and v.rear < self.ego.x and v.x > self.ego.rear
-        )
 
 
 class Phase(enum.Enum):
@@ -265,8 +248,12 @@ class Plan:
     braking: harder than ``a_min`` allows (down to ``a_emergency``), decided because nothing
     within ``a_min`` avoids contact. Consecutive emergency steps are one episode (the summary's
     ``emergency_brakes`` counts episodes from this flag, never from the text).
+    ``longitudinal`` is the ego's longitudinal command where no manoeuvre drives it (phases
+    KEEP_LANE, PASS, DONE: :mod:`lcplanner.longitudinal`); ``None`` while a manoeuvre does (or
+    from a planner that leaves it to the simulator's car following).
     """
 
     state: PlannerState
     reason: str = ""
     emergency: bool = False
+    longitudinal: LonCommand | None = None

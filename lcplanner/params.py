@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .fields import param, validate
+
+FloatArray = NDArray[np.float64]
 
 #: the comfort limits of :class:`Limits` (checked only if ``PlannerParams.comfort``; an abort
 #: may relax them: ``Decision.relaxed``)
@@ -84,10 +89,10 @@ class PlannerParams:
       barely slower than v_t: an engineering choice, like MOBIL's switching threshold.
     - ``follow_time_gap``, ``follow_decel`` (the longitudinal controller outside a lane change,
       :mod:`lcplanner.longitudinal`): the time gap T and the comfortable deceleration b of the
-      Intelligent Driver Model (Treiber, Hennecke and Helbing 2000). 1.5 s lies in the range that
-      ISO 15622 asks adaptive cruise control to offer (one setting within 1.5 to 2.2 s) and is
-      the IDM's usual highway value (Treiber and Kesting 2013: 1.0 to 1.5 s); b = 2 m/s^2 is of
-      the order of the IDM's 1.5 to 2 m/s^2 and two thirds of the paper's a_min.
+      Intelligent Driver Model (Treiber, Hennecke and Helbing 2000). T = 1 s is the IDM's highway
+      value (Treiber and Kesting 2013), the time gap UN R79 asks to keep (``min_time_gap``) and
+      the one SUMO's IDM drove the ego with before the planner took over; b = 2 m/s^2 is of the
+      order of the IDM's 1.5 to 2 m/s^2 and two thirds of the paper's a_min.
     - ``t_step``, ``check_dt``, ``lateral_margin``, ``prediction``, ``retry_interval``,
       ``clearance_buffer``, ``abort_t_min``: engineering choices of this project, each explained
       in its field; none comes from the paper, which checks one trajectory of a fixed scenario.
@@ -149,7 +154,7 @@ class PlannerParams:
         3.0, "[s] a slower B within this time headway is worth overtaking (HCM)", lo=0.0, hi=20.0
     )
     follow_time_gap: float = param(
-        1.5, "[s] time gap kept behind a leader outside a lane change (IDM's T)", lo=0.1, hi=5.0
+        1.0, "[s] time gap kept behind a leader outside a lane change (IDM's T)", lo=0.1, hi=5.0
     )
     follow_decel: float = param(
         2.0,
@@ -214,6 +219,12 @@ class PlannerParams:
                 f"planner.a_emergency = {self.a_emergency!r}: must be < planner.a_min = "
                 f"{self.a_min!r}"
             )
+
+    def t_grid(self, t_lo: float) -> FloatArray:
+        """[s] the durations searched: ``t_lo, t_lo + t_step, ...`` up to ``t_max`` (empty if
+        ``t_lo > t_max``). Every search and replan takes its T from here."""
+        grid = np.arange(t_lo, self.t_max + 0.5 * self.t_step, self.t_step)
+        return grid[grid <= self.t_max + 1e-9]
 
     @property
     def limits(self) -> Limits:

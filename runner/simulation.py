@@ -1,8 +1,10 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, SUMO's
-car following otherwise), record (one trace row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
+the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
+SUMO's car following only for a planner that gives no longitudinal command), record (one trace
+row). Only :mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -84,6 +87,12 @@ class RunResult:
     decision_times: np.ndarray
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
+    # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and per trace row the
+    # run time, the ego's state and every vehicle within sensing range
+    manoeuvre_times: tuple[float, ...] = ()
+    t_start: float = 0.0
+    seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
 
     def trace_frame(self):
         """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
@@ -135,6 +144,7 @@ def run_scenario(
     planner: Planner | None = None,
     driver: str = "planner",
     measure: bool = True,
+    view: Any = None,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -158,6 +168,9 @@ def run_scenario(
         False (with a SUMO driver only): just step SUMO after placing the actors, with no
         observation or recording at all; the summary is then mostly empty. The benchmark's
         baseline of SUMO's own cost.
+    view
+        With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
+        one with its default options).
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -165,6 +178,10 @@ def run_scenario(
         raise ValueError(f"driver = {driver!r}: must be one of {', '.join(DRIVERS)}")
     wall0 = wallclock.perf_counter()
     plan_fn = (planner or _default_planner()) if driver == "planner" else None
+    if gui and view is None:
+        from .gui import GuiView
+
+        view = GuiView()
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
         warm = warmup_time(sc)
         routes = write_routes(
@@ -180,20 +197,24 @@ def run_scenario(
         sim.start(
             NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
             backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
+            gui_quit_on_end=view.quit_on_end if gui else True,
         )  # fmt: skip
         try:
-            loop = _Loop(sim, sc, plan_fn, driver)
+            loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
             loop.warm_up(warm)
             loop.place_actors()
             loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
-        finally:
-            sim.close()
+        except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+            sim.abort()
+            raise
+        sim.close()
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
-        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres)
-    )
+        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen),
+    )  # fmt: skip
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -213,8 +234,11 @@ def _ego_type_args(sc: Scenario, driver: str) -> dict[str, Any]:
 class _Loop:
     """State of one run; each tick: observe, plan, apply, record."""
 
-    def __init__(self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str):
+    def __init__(
+        self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str, view=None
+    ):
         self.sim = sim
+        self.view = view  # runner.gui.GuiView, or None without sumo-gui
         self.sc = sc
         self.params = sc.planner
         self.planner = planner
@@ -225,10 +249,14 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
+        self.lon = None  # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
+        self.manoeuvre_times: list[float] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -299,12 +327,16 @@ class _Loop:
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
         end = self.t_start + self.sc.scenario.duration - 1e-9
+        if self.view is not None:
+            self.view.start(self)
         while self.now < end:
             obs = self.observe()
             self.decide(obs)
             self.apply(obs.time)
             self.sim.step()
             self.record()
+            if self.view is not None:
+                self.view.update(self)
             if self.monitor.collided:
                 break
 
@@ -317,7 +349,14 @@ class _Loop:
         st = self.ego_now
         m = self.state.manoeuvre
         now = self.now
-        if self.controlled and m is not None:
+        lon = self.lon_commanded
+        if self.controlled and lon is not None:
+            # driven by the planner's longitudinal command: the state it gave for now
+            ego = EgoState(
+                x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
+                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        elif self.controlled and m is not None:
             # the state the last move was planned for is the state now (moves land exactly)
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
@@ -346,6 +385,7 @@ class _Loop:
         new = plan.state
         if new.manoeuvre is not None and new.manoeuvre is not self.state.manoeuvre:
             self.manoeuvres.append((new.phase.value, new.manoeuvre))
+            self.manoeuvre_times.append(round(obs.time - self.t_start, 6))
             if self.first_change is None and new.phase is Phase.CHANGE:
                 self.first_change = new.manoeuvre
             if new.manoeuvre.decision.kind is not DecisionKind.EQ9:
@@ -355,6 +395,7 @@ class _Loop:
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
+        self.lon = plan.longitudinal
         # the trace shows the reason where the decision changes the phase
         self.row_reason = plan.reason if new.phase is not self.state.phase else ""
         self.state = new
@@ -364,19 +405,42 @@ class _Loop:
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
         self._script_target_actors(now + self.dt)
+        self._script_lead(now + self.dt)
         m = self.state.manoeuvre
+        t_next = now + self.dt
         if m is not None and now < m.t_end - 1e-9:
-            t_next = now + self.dt
             k = m.state_at(t_next)
-            sim.move_to_xy(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]))
+            sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
             self.planned = (k[0], k[1])
             self.commanded, self.commanded_by = (t_next, k), m
+            self.lon_commanded = None
+            self.controlled = True
+        elif self.lon is not None:
+            # the planner's longitudinal command, along the centre of the ego's lane
+            x, v, a = self.lon.state_at(t_next)
+            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            self.planned = None
+            self.lon_commanded = (t_next, v, a)
             self.controlled = True
         else:
             self.planned = None
+            self.lon_commanded = None
             if self.controlled:
                 sim.release(EGO_ID)
                 self.controlled = False
+
+    def _script_lead(self, t_next: float) -> None:
+        """B's scripted acceleration (``lead.accel``) from ``lead.accel_start``, or from the
+        ego's first lane change when that is not given."""
+        lead = self.sc.lead
+        if lead.accel == 0.0:
+            return
+        start = self.lag_start if lead.accel_start is None else self.t_start + lead.accel_start
+        if start is None or t_next <= start:
+            return
+        v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
+        self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
         """Scripted accelerations of the target-lane pair from the ego's first change on."""
@@ -399,6 +463,7 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
@@ -411,7 +476,7 @@ class _Loop:
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
-        gaps = _gaps(st, neighbours, lane)
+        gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
             t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
@@ -572,23 +637,18 @@ def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
     return "changed", "SUMO's model changed lane and did not return"
 
 
-def _gaps(ego: VehicleState, neighbours, lane: int) -> tuple[float, float, float]:
-    """Bumper-to-bumper gaps to the leader in the ego's lane and to the nearest leader and
-    follower in the other lane; NaN where there is none within range."""
+def _gaps(
+    ego: VehicleState, neighbours: tuple[VehicleState, ...], lane: int, sensing_range: float
+) -> tuple[float, float, float]:
+    """Bumper-to-bumper gaps to the lead in the ego's lane and to the lead and lag of the other
+    lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
+    there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    lead = t_lead = t_lag = math.nan
-    for v in neighbours:
-        if v.lane == lane and v.x > ego.x:
-            g = v.x - v.length - ego.x
-            if not g >= lead:
-                lead = g
-        elif v.lane == other:
-            if v.x > ego.x:
-                g = v.x - v.length - ego.x
-                if not g >= t_lead:
-                    t_lead = g
-            else:
-                g = ego.x - ego.length - v.x
-                if not g >= t_lag:
-                    t_lag = g
-    return lead, t_lead, t_lag
+    own = lane_neighbours(ego, neighbours, lane, sensing_range)
+    near = lane_neighbours(ego, neighbours, other, sensing_range)
+    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
+    return (
+        lead if math.isfinite(lead) else math.nan,
+        t_lead if math.isfinite(t_lead) else math.nan,
+        t_lag if math.isfinite(t_lag) else math.nan,
+    )
