@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .config import check_input_file, load_scenario
+from .config import ConfigError, check_input_file, load_scenario
 from .results import (
     SUMMARY_COLUMNS,
     TRACE_COLUMNS,
