@@ -24,10 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.patches import Patch
 
-from . import charts
-from .charts import STATUS_COLOURS, new_figure, save, style
 from .config import ConfigError, Scenario, check_input_file, load_scenario
 from .pool import RunFunction, cpu_count, positive_int, positive_seconds, run_all, run_function
 from .results import STATUSES, SUMMARY_COLUMNS, out_path, write_rows
@@ -136,6 +133,10 @@ def run_compare(
 def chart(rows: list[dict[str, Any]], title: str):
     """Dot plots per metric, one row per driver: every seed as a dot, the median as a bar."""
     import pandas as pd
+    from matplotlib.patches import Patch
+
+    from . import charts
+    from .charts import STATUS_COLOURS, new_figure
 
     df = pd.DataFrame(rows)
     labels = [d[0] for d in DRIVERS if d[0] in set(df["driver"])]
@@ -265,7 +266,9 @@ def main(args: argparse.Namespace) -> int:
     if len(set(args.seeds)) != len(args.seeds):
         raise ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: seeds repeat", key="--seeds")
     workers = args.workers or cpu_count()
-    out = charts.out_dir(args.out)
+    from .charts import out_dir, save, style  # matplotlib: not in the workers, which run drive()
+
+    out = out_dir(args.out)
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     rows = run_compare(
         scenarios, list(args.seeds), workers, say, timeout=args.timeout, run_fn=args.run_function

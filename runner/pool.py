@@ -176,6 +176,7 @@ def error_row(message: str, wall_s: float | None = None, detail: str = "") -> di
 
 
 def one_line(e: BaseException) -> str:
+    """An exception as the one-line ``message`` of an error row: ``Type: text``."""
     text = " ".join(str(e).split())
     return f"{type(e).__name__}: {text}" if text else type(e).__name__
 
@@ -194,7 +195,7 @@ def execute(run_fn: RunFunction, payload: Any) -> dict[str, Any]:
         t0 = time.perf_counter()
         try:
             row = dict(run_fn(payload))
-        except Exception as e:  # every failure of a run is a row; the sweep goes on
+        except Exception as e:  # every failure of a run is a row; the batch goes on
             return error_row(one_line(e), time.perf_counter() - t0)
         wall_s = time.perf_counter() - t0  # the run's own time, not the wait for the lock
     if row.get("status") not in STATUSES:

@@ -49,7 +49,9 @@ def test_samples_are_the_polynomials_and_their_derivatives(traj):
     assert s.t[0] == 0.0 and s.t[-1] == T and np.all(np.diff(s.t) > 0)
     for k, (lon_f, lat_f) in enumerate(((s.x, s.y), (s.vx, s.vy), (s.ax, s.ay), (s.jx, s.jy))):
         for field, p in ((lon_f, tr.lon), (lat_f, tr.lat)):
-            tol = REL * deriv_scale(p.coeffs, T, k)
+            # relative to the terms' size, but not below the smallest normal float: with
+            # subnormal coefficients (vt = vi and a6 = 5e-324) rounding is absolute, not relative
+            tol = max(REL * deriv_scale(p.coeffs, T, k), np.finfo(float).tiny)
             np.testing.assert_allclose(field, p(s.t, k), rtol=0, atol=tol)
     assert s.vx[0] == pytest.approx(vi) and s.vx[-1] == pytest.approx(vt)
 

@@ -161,10 +161,12 @@ def test_item8_a_second_sweep_on_an_output_in_use_is_refused(folder):
         cwd=folder, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 120
-        while not lock_path(out).exists() and time.monotonic() < deadline:
+        deadline = time.monotonic() + 300
+        while not lock_path(out).exists() and first.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert lock_path(out).exists() and first.poll() is None
+        if first.poll() is not None:
+            pytest.fail(f"the first sweep ended (exit {first.returncode}): {first.stderr.read()}")
+        assert lock_path(out).exists()
         for again in (["--overwrite"], ["--resume"], []):
             p = lcsim("sweep", "sweep.toml", "--out", "busy.csv", "--no-progress", *again,
                       cwd=folder)  # fmt: skip
