@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.longitudinal import LonCommand
 from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
@@ -88,8 +89,9 @@ class RunResult:
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
     # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
-    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and per trace row the
-    # run time, the ego's state and every vehicle within sensing range
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and (only with
+    # ``run_scenario(..., keep_seen=True)``) per trace row the run time, the ego's state and
+    # every vehicle within sensing range
     manoeuvre_times: tuple[float, ...] = ()
     t_start: float = 0.0
     seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
@@ -145,6 +147,7 @@ def run_scenario(
     driver: str = "planner",
     measure: bool = True,
     view: Any = None,
+    keep_seen: bool = False,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -171,6 +174,10 @@ def run_scenario(
     view
         With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
         one with its default options).
+    keep_seen
+        Keep the ego's and the neighbours' states of every step in ``RunResult.seen`` (what
+        ``lcsim run`` writes to neighbours.csv). Off by default: a sweep does not need them, and
+        an hour-long run would hold some hundred MB of them.
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -201,6 +208,8 @@ def run_scenario(
         )  # fmt: skip
         try:
             loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
+            if not keep_seen:
+                loop.seen = None
             loop.warm_up(warm)
             loop.place_actors()
             loop.run() if measure else loop.step_only()
@@ -213,7 +222,7 @@ def run_scenario(
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
-        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
     )  # fmt: skip
 
 
@@ -249,14 +258,15 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
-        self.lon = None  # the planner's longitudinal command of this step (Plan.longitudinal)
+        # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon: LonCommand | None = None
         self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
         self.manoeuvre_times: list[float] = []
-        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] | None = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -286,9 +296,9 @@ class _Loop:
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]
         t = sc.target
-        if t.has_lead:
+        if t.lead_gap is not None:  # has_lead, spelled so that the type checker narrows it
             ahead.append(x0 + t.lead_gap + length)
-        lag_front = x0 - length - t.lag_gap if t.has_lag else None
+        lag_front = x0 - length - t.lag_gap if t.lag_gap is not None else None
         # the ego's lane, from behind the ego to beyond B, holds no one else: B is its leader
         sim.remove_vehicles_between(x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, lanes=[own])
         if t.has_lead or t.has_lag:
@@ -301,9 +311,9 @@ class _Loop:
         # scenario gaps forever, so every actor is forced in at its exact place
         actors = [(EGO_ID, EGO_TYPE, own, x0, sc.ego.speed, False)]
         actors.append((LEAD_ID, LEAD_TYPE, own, b_front, sc.lead.speed, True))
-        if t.has_lead:
+        if t.lead_speed is not None:  # (gap, speed) come in pairs: has_lead
             actors.append((TARGET_LEAD_ID, ACTOR_TYPE, other, ahead[1], t.lead_speed, True))
-        if t.has_lag:
+        if lag_front is not None and t.lag_speed is not None:  # has_lag
             actors.append((TARGET_LAG_ID, ACTOR_TYPE, other, lag_front, t.lag_speed, True))
         for vid, vtype, lane, pos, speed, _held in actors:
             ego_by_sumo = vid == EGO_ID and self.driver != "planner"
@@ -463,7 +473,8 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
-        self.seen.append((t_run, st, neighbours))
+        if self.seen is not None:
+            self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
@@ -515,6 +526,7 @@ class _Loop:
         first = self.monitor.first
         status, message = self._status()
         p = self.params
+        lc: tuple[float, ...]
         if m is not None:
             lc = (
                 round(m.t0 - self.t_start, 6),
