@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     n = len(compare.DRIVERS) * len(seeds)
     env = {
         **os.environ,
-        "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path]),
+        "PYTHONPATH": str(HERE),
         OVERRIDES_ENV: "\n".join(args.overrides),
     }
     sets = [a for o in args.overrides for a in ("--set", o)]

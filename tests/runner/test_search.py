@@ -305,7 +305,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(search, tm
     quiet(search, full)
     # Killed by its own 19th run (in the third batch of 8): a crash at a fixed point.
     env = {**os.environ, KILL_DIR_ENV: str(tmp_path), KILL_AT_ENV: "19",
-           "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}  # fmt: skip
+           "PYTHONPATH": str(Path(__file__).parent)}  # fmt: skip
     command = [sys.executable, "-m", "runner.search", str(search.path), "--out", str(cut),
                "--workers", "2", "--no-progress",
                "--run-function", "search_support:killing_landscape_run"]  # fmt: skip

@@ -99,7 +99,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(
     cut = tmp_path / "cut.csv"
     # Killed by its own 5th run, in the second batch (runs 3 to 5).
     env = {**os.environ, KILL_DIR_ENV: str(tmp_path), KILL_AT_ENV: "5",
-           "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}  # fmt: skip
+           "PYTHONPATH": str(Path(__file__).parent)}  # fmt: skip
     command = [sys.executable, "-m", "runner.search", str(search_file), "--out", str(cut),
                "--workers", "2", "--no-progress",
                "--run-function", "search_support:killing_simulate"]  # fmt: skip

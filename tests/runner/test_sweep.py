@@ -405,7 +405,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
     quiet_run(sweep, full, workers=2, run_fn=fake_run)
     command = [sys.executable, "-m", "runner.sweep", str(path), "--out", str(cut), "--workers",
                "2", "--run-function", f"{__name__}:stalling_run"]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
     proc = subprocess.Popen(command, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     try:

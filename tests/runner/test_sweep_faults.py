@@ -47,7 +47,9 @@ def files(folder: Path) -> dict[str, bytes]:
 
 
 def env_with_tests() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path])}
+    # This folder only, not this process's sys.path: pytest puts tests/ on it, where the folder
+    # tests/lcplanner would shadow the installed lcplanner package in the subprocess.
+    return {**os.environ, "PYTHONPATH": str(HERE)}
 
 
 @pytest.fixture(scope="module")

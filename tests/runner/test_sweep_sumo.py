@@ -155,7 +155,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted(sweep_file, run_f
                                                                reference, tmp_path):  # fmt: skip
     out = tmp_path / "cut.csv"
     here = str(Path(__file__).parent)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, *sys.path]),
+    env = {**os.environ, "PYTHONPATH": here,
            "LCSIM_TEST_RUN_FUNCTION": run_function}  # fmt: skip
     command = [sys.executable, "-m", "runner.cli", "sweep", str(sweep_file), "--out", str(out),
                "--workers", "2", "--no-progress",
