@@ -56,7 +56,7 @@ from .clearance import EPS, EgoPath, Traffic, first_contact, min_clearance
 from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
-from .polynomial import Polynomial, derivative_matrix
+from .polynomial import Polynomial, derivative_matrix, pad_coeffs, vandermonde
 from .safety import required_gap
 from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 
@@ -138,9 +138,8 @@ def _speed_at(lon: FloatArray, t: float) -> float:
 
 
 def _pad(c: FloatArray) -> FloatArray:
-    out = np.zeros(WIDTH)
-    out[: c.size] = c
-    return out
+    """One coefficient row padded to WIDTH, as a new (writable) array."""
+    return pad_coeffs(c[None, :], WIDTH)[0].copy()
 
 
 def _paths(
@@ -161,7 +160,7 @@ def _paths(
     """
     tau = np.arange(0.0, max(T, HORIZON) + 0.5 * dt, dt)
     tc = np.minimum(tau, T)
-    p = np.power.outer(tc, np.arange(WIDTH, dtype=float)).T  # (W, m)
+    p = vandermonde(tc, WIDTH).T  # (W, m)
     pT = T ** np.arange(WIDTH, dtype=float)
     x = lon @ p
     vx = (lon @ _D1.T) @ p
