@@ -243,10 +243,19 @@ def _contact_within_a_min(
         return None
     t_stop = _stop_time(v0, a0, params.a_min, j)
     d_stop = _profile(v0, a0, params.a_min, j, t_stop)[0]
-    for lead in sorted(leaders, key=lambda x: x.rear):
+    # a bound first: the ego is never farther than min(v_max t, d_stop), and the leader's
+    # distance is concave in t, so it cannot be reached if it is still d_stop ahead at d_stop /
+    # v_max (the common case of following a leader that is not braking hard)
+    v_max = v0 + max(a0, 0.0) ** 2 / (2.0 * j)
+    t_d = d_stop / v_max if v_max > 0.0 else 0.0
+    for lead in leaders:
         gap = lead.rear - ego.x
         if gap >= d_stop:
-            break  # the ego stops short of where it is now (no vehicle moves backwards)
+            continue  # the ego stops short of where it is now (no vehicle moves backwards)
+        v_l, a_l = max(lead.speed, 0.0), min(lead.acc, 0.0)
+        te = min(t_d, v_l / -a_l) if a_l < 0.0 else t_d
+        if gap + v_l * te + 0.5 * a_l * te * te >= d_stop:
+            continue
         if _touches(gap, v0, a0, params.a_min, j, lead.speed, lead.acc, t_stop):
             return lead
     return None

@@ -1,10 +1,11 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
-the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
-SUMO's car following only for a planner that gives no longitudinal command), record (one trace
-row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, with
+its speed given to SUMO too; otherwise the plan's longitudinal command, its speed given to SUMO
+with speed mode 0 so that SUMO moves the ego along its lane at exactly that speed; SUMO's car
+following only for a planner that gives no longitudinal command), record (one trace row). Only
+:mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -424,9 +425,10 @@ class _Loop:
             self.lon_commanded = None
             self.controlled = True
         elif self.lon is not None:
-            # the planner's longitudinal command, along the centre of the ego's lane
-            x, v, a = self.lon.state_at(t_next)
-            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            # the planner's longitudinal command: SUMO drives the ego along its lane (at the
+            # lane centre, where every manoeuvre ends) at exactly the planned speed
+            _, v, a = self.lon.state_at(t_next)
+            sim.drive_at(EGO_ID, v)
             self.planned = None
             self.lon_commanded = (t_next, v, a)
             self.controlled = True

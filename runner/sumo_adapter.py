@@ -489,13 +489,19 @@ class SumoAdapter:
         self._s.vehicle.moveToXY(veh_id, EDGE_ID, -1, float(x), float(y), angle, 2)
 
     def drive_to(self, veh_id: str, x: float, y: float, heading: float, speed: float) -> None:
-        """:meth:`move_to_xy`, and SUMO is given the speed [m/s] the vehicle has there.
-
-        With speed mode 0 SUMO neither caps nor changes it: the vehicle reports exactly this
-        speed (and the acceleration from it), and its followers' car following sees it
-        (:meth:`release` restores SUMO's own control).
-        """
+        """:meth:`move_to_xy`, and SUMO is given the speed [m/s] the vehicle has there
+        (:meth:`drive_at`)."""
         self.move_to_xy(veh_id, x, y, heading)
+        self.drive_at(veh_id, speed)
+
+    def drive_at(self, veh_id: str, speed: float) -> None:
+        """Give the vehicle its speed [m/s] for the next step, along its lane, where it is.
+
+        With speed mode 0 SUMO neither caps nor changes it: the vehicle moves and reports
+        exactly this speed (and the acceleration from it), and its followers' car following
+        sees it (:meth:`release` restores SUMO's own control). Without a :meth:`move_to_xy` it
+        keeps its lateral position (cheaper: a moveToXY costs SUMO about 0.1 ms a step).
+        """
         v = self._s.vehicle
         if veh_id not in self._driven:
             v.setSpeedMode(veh_id, 0)

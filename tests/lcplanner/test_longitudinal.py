@@ -285,3 +285,23 @@ def test_emergency_test_is_the_exact_minimum_of_the_gap(gap, v0, a0, v_l, a_l):
         assert touches
     if touches:
         assert g.min() < 1e-4
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(0.0, 160.0),  # gap
+    st.floats(0.0, 40.0),  # ego speed
+    st.floats(-6.0, 2.0),  # ego x''
+    st.floats(0.0, 40.0),  # leader speed
+    st.floats(-9.0, 2.0),  # leader x''
+)
+def test_emergency_decision_is_the_exact_test_the_bound_only_saves_time(gap, v0, a0, v_l, a_l):
+    from lcplanner.longitudinal import _contact_within_a_min, _stop_time, _touches
+
+    ego = EgoState(0.0, Y, v0, a0, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+    lead = VehicleState("B", gap + LENGTH, Y, v_l, a_l, LENGTH, 1.8, 0)
+    t_se = _stop_time(v0, a0, P.a_min, P.lon_jerk_max)
+    gap = lead.rear - ego.x  # as the controller sees it (rounded)
+    exact = _touches(gap, v0, a0, P.a_min, P.lon_jerk_max, v_l, a_l, t_se)
+    found = _contact_within_a_min(Observation(0.0, ego, (lead,)), [lead], P)
+    assert (found is not None) == exact
