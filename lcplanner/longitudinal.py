@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import Any
 
 import numpy as np
 
@@ -305,7 +306,9 @@ def _touches(
     return False
 
 
-def _profile(v0: float, a0: float, a_target: float, jerk: float, t: float):
+def _profile(
+    v0: float, a0: float, a_target: float, jerk: float, t: float
+) -> tuple[float, float, float]:
     """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
     t_stop = _stop_time(v0, a0, a_target, jerk)
     stopped = t >= t_stop
@@ -358,7 +361,9 @@ def _quadratic_roots(a: float, b: float, c: float) -> list[float]:
     return [q / a, c / q]
 
 
-def _ramp_hold(v0: float, a0: float, a_target: float, jerk: float, tau):
+def _ramp_hold(
+    v0: float, a0: float, a_target: float, jerk: float, tau: Any
+) -> tuple[Any, Any, Any]:  # floats for a float tau, arrays for an array
     """Distance, speed and x'' at ``tau`` (float or array) of the ramp-and-hold profile, with a
     stop at v = 0 (then it stands: distance held, speed and x'' 0)."""
     t = np.asarray(tau, dtype=float)

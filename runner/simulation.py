@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.longitudinal import LonCommand
 from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
@@ -258,7 +259,8 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
-        self.lon = None  # the planner's longitudinal command of this step (Plan.longitudinal)
+        # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon: LonCommand | None = None
         self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
@@ -281,6 +283,7 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
 
     # -- set-up -----------------------------------------------------------------------------
     def warm_up(self, warm: float) -> None:
@@ -295,9 +298,9 @@ class _Loop:
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]
         t = sc.target
-        if t.has_lead:
+        if t.lead_gap is not None:  # has_lead, spelled so that the type checker narrows it
             ahead.append(x0 + t.lead_gap + length)
-        lag_front = x0 - length - t.lag_gap if t.has_lag else None
+        lag_front = x0 - length - t.lag_gap if t.lag_gap is not None else None
         # the ego's lane, from behind the ego to beyond B, holds no one else: B is its leader
         sim.remove_vehicles_between(x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, lanes=[own])
         if t.has_lead or t.has_lag:
@@ -310,9 +313,9 @@ class _Loop:
         # scenario gaps forever, so every actor is forced in at its exact place
         actors = [(EGO_ID, EGO_TYPE, own, x0, sc.ego.speed, False)]
         actors.append((LEAD_ID, LEAD_TYPE, own, b_front, sc.lead.speed, True))
-        if t.has_lead:
+        if t.lead_speed is not None:  # (gap, speed) come in pairs: has_lead
             actors.append((TARGET_LEAD_ID, ACTOR_TYPE, other, ahead[1], t.lead_speed, True))
-        if t.has_lag:
+        if lag_front is not None and t.lag_speed is not None:  # has_lag
             actors.append((TARGET_LAG_ID, ACTOR_TYPE, other, lag_front, t.lag_speed, True))
         for vid, vtype, lane, pos, speed, _held in actors:
             ego_by_sumo = vid == EGO_ID and self.driver != "planner"
@@ -401,12 +404,16 @@ class _Loop:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason
+        was_emergency = self.emergency_now
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
         self.lon = plan.longitudinal
-        # the trace shows the reason where the decision changes the phase
-        self.row_reason = plan.reason if new.phase is not self.state.phase else ""
+        # the trace shows the reason where the decision changes the phase or the manoeuvre
+        # (a slow-down, an emergency braking) or starts emergency braking
+        changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
+        started = plan.emergency and not was_emergency
+        self.row_reason = plan.reason if changed or started else ""
         self.state = new
 
     def apply(self, now: float) -> None:
@@ -450,6 +457,9 @@ class _Loop:
             return
         v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
         self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        if lead.accel < 0.0 and LEAD_ID not in self.hard_braking:
+            self.sim.allow_hard_braking(LEAD_ID)  # beyond the type's decel, as scripted
+            self.hard_braking.add(LEAD_ID)
         self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
@@ -465,6 +475,10 @@ class _Loop:
                 continue
             v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
             self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
+            if acc < 0.0 and vid not in self.hard_braking:
+                # scripted braking beyond the type's decel (4.5 m/s^2) is applied as asked
+                self.sim.allow_hard_braking(vid)
+                self.hard_braking.add(vid)
             self.sim.hold_speed(vid, v)
 
     def record(self) -> None:
@@ -526,6 +540,7 @@ class _Loop:
         first = self.monitor.first
         status, message = self._status()
         p = self.params
+        lc: tuple[float, ...]
         if m is not None:
             lc = (
                 round(m.t0 - self.t_start, 6),

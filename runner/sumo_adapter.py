@@ -28,7 +28,6 @@ import subprocess
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import traci.constants as tc
@@ -192,11 +191,10 @@ class SumoAdapter:
             args += ["--quit-on-end", "true" if gui_quit_on_end else "false"]
         args += [str(a) for a in extra_args]
         if backend == "libsumo":
-            module: ModuleType
-            import libsumo as module
+            import libsumo
 
-            module.start(args)
-            self._sumo = module
+            libsumo.start(args)
+            self._sumo = libsumo
         else:
             self._sumo, self._proc = _start_traci(args, gui)
             self._keep_gui = gui and not gui_quit_on_end
@@ -515,6 +513,14 @@ class SumoAdapter:
         rules (no overtaking on the right) do not slow it.
         """
         self._s.vehicle.setSpeed(veh_id, float(speed))
+
+    def allow_hard_braking(self, veh_id: str) -> None:
+        """Let :meth:`hold_speed` brake the vehicle harder than its type's ``decel``.
+
+        Speed mode 27: SUMO's default 31 without bit 2 (regard the maximum deceleration); the
+        safe speed (bit 0: do not run into the leader SUMO knows) and the acceleration limit stay.
+        """
+        self._s.vehicle.setSpeedMode(veh_id, _DEFAULT_SPEED_MODE & ~4)
 
     def release(self, veh_id: str) -> None:
         """Hand the vehicle back to SUMO's car following, from its current speed."""
