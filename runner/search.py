@@ -394,12 +394,21 @@ def _point(search: SearchFile, params: Mapping[str, Any]) -> dict[str, Any]:
     return point
 
 
-def _runs_of(search: SearchFile, index: int, point: Mapping[str, Any]) -> list[Run]:
+def _runs_of(
+    search: SearchFile, index: int, point: Mapping[str, Any]
+) -> tuple[list[Run], str | None]:
+    """The runs of point ``index`` (one per seed), and why the point is not a valid scenario.
+
+    A point inside every range can still break a rule between keys (``planner.t_min`` above
+    ``planner.t_max``); it is not run but written as error rows (the base scenario stands in as
+    their scenario), and told to the optimiser as failed.
+    """
+    invalid = None
     try:
         scenario = search.base.with_values(point)
-    except ConfigError as e:  # a cross-key rule the ranges alone do not exclude
-        where = ", ".join(f"{k}={_cell(v)}" for k, v in point.items())
-        raise ConfigError(f"at {where}: {e.message}", _source(search), e.key) from None
+    except ConfigError as e:
+        invalid = f"invalid point: {e.message}"
+        scenario = search.base
     values = tuple((k, point[k]) for k in search.keys)
     seeds = search.seeds if search.seeds is not None else (scenario.scenario.seed,)
     runs = []
@@ -410,7 +419,7 @@ def _runs_of(search: SearchFile, index: int, point: Mapping[str, Any]) -> list[R
                 index * len(seeds) + i, seed, values, dataclasses.replace(scenario, scenario=seeded)
             )
         )
-    return runs
+    return runs, invalid
 
 
 def _source(search: SearchFile) -> str | None:
@@ -680,13 +689,19 @@ def run_search(
     try:
         for start in range(0, budget, batch):
             trials = [study.ask(distributions) for _ in range(min(batch, budget - start))]
-            batch_runs = []
+            batch_runs, invalid = [], {}
             for i, trial in enumerate(trials):
-                batch_runs += _runs_of(search, start + i, _point(search, trial.params))
+                point_runs, why = _runs_of(search, start + i, _point(search, trial.params))
+                batch_runs += point_runs
+                if why is not None:
+                    invalid.update((run.run_id, why) for run in point_runs)
             for run in batch_runs:
                 results.check(run)
-                runs[run.run_id] = run
-            todo = [run for run in batch_runs if run.run_id not in results.rows]
+                if run.run_id not in invalid:
+                    runs[run.run_id] = run
+            todo = [
+                r for r in batch_runs if r.run_id not in results.rows and r.run_id not in invalid
+            ]
             if resume:
                 for run in batch_runs:
                     if run.run_id in results.rows:
@@ -701,6 +716,9 @@ def run_search(
                 bar.update(run, dict(zip(SUMMARY_COLUMNS, cells[at["status"] :], strict=False)),
                            detail)  # fmt: skip
 
+            for run in batch_runs:
+                if run.run_id in invalid and run.run_id not in results.rows:
+                    on_result(run, {"status": "error", "message": invalid[run.run_id]})
             if todo:
                 _execute(todo, run_fn, workers, scheduler, on_result, stream)
                 ran += len(todo)

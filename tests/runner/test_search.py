@@ -339,3 +339,13 @@ def test_the_example_search_file_is_valid():
     search = load_search(example)
     assert len(search.keys) >= 6 and search.settings.budget == 100
     assert search.base.traffic.flow == 0.0 and search.base.scenario.duration == 20.0
+
+
+def test_a_dask_local_cluster_gives_the_same_csv(search, tmp_path):
+    import distributed  # noqa: F401  (dask[distributed] is in the test extra)
+
+    quiet(search, tmp_path / "pool.csv", budget=16)
+    quiet(search, tmp_path / "dask.csv", budget=16, scheduler="local")
+    assert without_wall(read_rows(tmp_path / "dask.csv")) == without_wall(
+        read_rows(tmp_path / "pool.csv")
+    )
