@@ -28,6 +28,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -83,9 +84,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget", type=int, default=150, help="points of each search (default 150)")
     p.add_argument("--random-runs", type=int, default=400, help="uniform runs per seed")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", type=Path, default=Path("bench/out/search"), help="CSVs go here")
+    p.add_argument("--out", type=Path, help="keep the CSVs here (default: a temporary folder)")
     p.add_argument("--json", type=Path, help="also write the figures as JSON")
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix="lcsim-bench-search-"))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -93,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     quiet = io.StringIO()
     commit = _commit()
     print(f"lcsim {commit}; {len(args.seeds)} seeds; critical = collision or TTC < 2 s; "
-          f"first {FIRST} critical runs", flush=True)  # fmt: skip
+          f"first {FIRST} critical runs; CSVs in {args.out}", flush=True)  # fmt: skip
     results = []
     for seed in args.seeds:
         search_file = args.out / f"search-{seed}.toml"
