@@ -587,6 +587,12 @@ def _write_critical(
         if load_scenario(path) != run.scenario:  # a bug of the writer, never of the input
             raise RuntimeError(f"{path} does not read back as the scenario of run {run_id}")
         written.append((path, run, cells))
+    # Files of an earlier search into the same CSV with a larger [search] top would be taken for
+    # this one's.
+    for stale in out.parent.glob(f"{out.stem}_critical_*.toml"):
+        rank = stale.stem.removeprefix(f"{out.stem}_critical_")
+        if rank.isdigit() and int(rank) > len(written):
+            stale.unlink()
     return written
 
 

@@ -252,6 +252,15 @@ def test_the_most_critical_runs_are_written_as_scenario_files(search, tmp_path):
             assert str(again[column]) == r[column]
 
 
+def test_scenario_files_of_an_earlier_search_with_a_larger_top_are_removed(search, tmp_path):
+    out = tmp_path / "s.csv"
+    quiet(search, out, budget=8)
+    assert all(p.is_file() for p in critical_paths(out, 3))
+    fewer = load_search(write(tmp_path / "f.toml", SEARCH.replace("top = 3", "top = 1")))
+    quiet(fewer, out, budget=8, overwrite=True)
+    assert sorted(tmp_path.glob("s_critical_*.toml")) == critical_paths(out, 1)
+
+
 def test_scenario_files_read_back_exactly(tmp_path):
     base = load_scenario(None).with_values(
         {
