@@ -695,7 +695,8 @@ def run_search(
     try:
         for start in range(0, budget, batch):
             trials = [study.ask(distributions) for _ in range(min(batch, budget - start))]
-            batch_runs, invalid = [], {}
+            batch_runs: list[Run] = []
+            invalid: dict[int, str] = {}
             for i, trial in enumerate(trials):
                 point_runs, why = _runs_of(search, start + i, _point(search, trial.params))
                 batch_runs += point_runs
