@@ -19,9 +19,10 @@ the next decision. The desired x'' is a **jerk-limited Intelligent Driver Model*
    2013), which does not brake hard for a small excess.
 2. **A braking leader, predicted at constant acceleration until it stops**: the kinematic
    deceleration b_kin = v^2 / (2 (s + v_l^2 / (2 |a_l|) - s_0)) to stop behind the point where it
-   stops, applied as IDM applies its own, -b_kin^2 / b (gentle while b_kin < b, harder beyond:
-   Treiber and Kesting 2013, the IDM's "intelligent braking strategy"). A leader dawdling at
-   -1 m/s^2 costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
+   stops, in IDM's law in place of its interaction term: a (1 - (v / v_0)^4) - b_kin^2 / b
+   (gentle while b_kin < b, harder beyond: Treiber and Kesting 2013, the IDM's "intelligent
+   braking strategy"); the smaller of the two laws is taken. A leader dawdling at -1 m/s^2
+   costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
 3. The result is clipped to [a_min, a_max].
 4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step;
    braking is released at j from the instant when v = x''^2 / (2 j), so that the ego stands
@@ -41,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import Any
 
 import numpy as np
 
@@ -156,18 +158,20 @@ def idm_acceleration(
     ``gap = inf`` gives the free-road term alone.
     """
     a, b = params.a_max, params.follow_decel
-    acc = _free(v, v_des, a, b)
+    free = _free(v, v_des, a, b)
     if not math.isfinite(gap):
-        return acc
+        return free
     s = max(gap, 1e-3)
     s_star = params.safety_distance + max(
         0.0, v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
     )
-    acc -= a * (s_star / s) ** 2
+    acc = free - a * (s_star / s) ** 2
     if a_lead < 0.0:
+        # the same law with the leader's predicted stop in place of its present speed: the free
+        # term less the intelligent braking of the kinematic deceleration
         room = s + v_lead * v_lead / (-2.0 * a_lead) - params.safety_distance
         b_kin = v * v / (2.0 * room) if room > 0.0 else math.inf
-        acc = min(acc, -(b_kin * b_kin) / b)
+        acc = min(acc, free - (b_kin * b_kin) / b)
     return acc
 
 
@@ -264,7 +268,9 @@ def _touches(
     t_sl = v_l / -a_l if a_l < 0.0 else math.inf
     t_r = abs(a_min - a0) / j
     sgn = math.copysign(1.0, a_min - a0) if a_min != a0 else 0.0
-    v_r = v0 + a0 * t_r + 0.5 * sgn * j * t_r * t_r
+    sj = sgn * j
+    v_r = v0 + a0 * t_r + 0.5 * sj * t_r * t_r
+    s_r = v0 * t_r + 0.5 * a0 * t_r * t_r + sj * t_r**3 / 6.0
     cuts = sorted({0.0, t_se, *(t for t in (t_r, t_sl) if 0.0 < t < t_se)})
     times = list(cuts)
     for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
@@ -274,19 +280,26 @@ def _touches(
         if mid < t_sl:
             c1, c0 = a_l, v_l
         if mid < t_r:
-            c2, c1, c0 = -0.5 * sgn * j, c1 - a0, c0 - v0
+            c2, c1, c0 = -0.5 * sj, c1 - a0, c0 - v0
         else:
             c1, c0 = c1 - a_min, c0 - (v_r - a_min * t_r)
         times.extend(t for t in _quadratic_roots(c2, c1, c0) if lo < t < hi)
-    for t in times:
+    for t in times:  # all within [0, t_se]: the ego's profile before its stop
         te = min(t, t_sl)
         s_lead = v_l * te + 0.5 * a_l * te * te
-        if gap + s_lead - _profile(v0, a0, a_min, j, t)[0] < 0.0:
+        if t <= t_r:
+            s_ego = v0 * t + 0.5 * a0 * t * t + sj * t**3 / 6.0
+        else:
+            th = t - t_r
+            s_ego = s_r + v_r * th + 0.5 * a_min * th * th
+        if gap + s_lead - s_ego < 0.0:
             return True
     return False
 
 
-def _profile(v0: float, a0: float, a_target: float, jerk: float, t: float):
+def _profile(
+    v0: float, a0: float, a_target: float, jerk: float, t: float
+) -> tuple[float, float, float]:
     """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
     t_stop = _stop_time(v0, a0, a_target, jerk)
     stopped = t >= t_stop
@@ -312,11 +325,14 @@ def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
     if v0 <= 0.0 and (a0 < 0.0 or (a0 == 0.0 and sgn <= 0.0)):
         return 0.0  # standing, and not pulling away
     # during the ramp: v0 + a0 t + sgn jerk t^2 / 2 = 0 (the first root after 0 is a stop)
-    roots = [t for t in _quadratic_roots(0.5 * sgn * jerk, a0, v0) if 0.0 < t <= t_r]
+    all_roots = _quadratic_roots(0.5 * sgn * jerk, a0, v0)
+    roots = [t for t in all_roots if 0.0 < t <= t_r]
     if roots:
         return min(roots)
     v_r = v0 + a0 * t_r + 0.5 * sgn * jerk * t_r * t_r
-    if v_r <= 0.0:  # v touches 0 within the ramp (a double root lost to rounding): at the vertex
+    if v_r <= 0.0:  # v reaches 0 within the ramp, at a root lost to rounding: one rounded to 0
+        if any(t == 0.0 for t in all_roots):  # (v0 tiny), or a double root (at the vertex)
+            return 0.0
         return min(max(-a0 / (sgn * jerk), 0.0), t_r) if sgn else 0.0
     if a_target < 0.0:
         return t_r + v_r / -a_target
@@ -336,7 +352,9 @@ def _quadratic_roots(a: float, b: float, c: float) -> list[float]:
     return [q / a, c / q]
 
 
-def _ramp_hold(v0: float, a0: float, a_target: float, jerk: float, tau):
+def _ramp_hold(
+    v0: float, a0: float, a_target: float, jerk: float, tau: Any
+) -> tuple[Any, Any, Any]:  # floats for a float tau, arrays for an array
     """Distance, speed and x'' at ``tau`` (float or array) of the ramp-and-hold profile, with a
     stop at v = 0 (then it stands: distance held, speed and x'' 0)."""
     t = np.asarray(tau, dtype=float)

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .params import COMFORT_LIMITS
+from .params import COMFORT_LIMITS, Limits
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
 
 if TYPE_CHECKING:  # clearance and longitudinal import this module
@@ -115,6 +115,8 @@ class DecisionKind(enum.Enum):
     OPTIMAL = "optimal"  # T x a6 minimising the cost J (mode = "optimal")
     ABORT = "abort"  # a replan from the current state back to the lane being left
     REPLAN = "replan"  # the rest of a change replanned to end at a new lead's speed
+    SLOW_DOWN = "slow_down"  # the re-check's slow-down: lateral profile kept, x'' >= a_min
+    EMERGENCY = "emergency"  # emergency braking: x'' down to a_emergency (lcplanner.braking)
 
 
 class Eq9Failure(enum.Enum):
@@ -142,6 +144,9 @@ class Decision:
     end_speed_lowered: bool = False  # the preferred end speed had no safe candidate
     detail: str = ""  # words for people completing the kind's sentence (never parsed)
     notes: tuple[str, ...] = ()  # further words for people: what else was tried
+    # the limits it was planned to meet where they are not params.limits less ``relaxed`` (a
+    # slow-down or emergency braking, lcplanner.braking); None: those
+    limits: Limits | None = None
 
     @property
     def label(self) -> str:
