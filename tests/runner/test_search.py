@@ -252,6 +252,15 @@ def test_the_most_critical_runs_are_written_as_scenario_files(search, tmp_path):
             assert str(again[column]) == r[column]
 
 
+def test_scenario_files_of_an_earlier_search_with_a_larger_top_are_removed(search, tmp_path):
+    out = tmp_path / "s.csv"
+    quiet(search, out, budget=8)
+    assert all(p.is_file() for p in critical_paths(out, 3))
+    fewer = load_search(write(tmp_path / "f.toml", SEARCH.replace("top = 3", "top = 1")))
+    quiet(fewer, out, budget=8, overwrite=True)
+    assert sorted(tmp_path.glob("s_critical_*.toml")) == critical_paths(out, 1)
+
+
 def test_scenario_files_read_back_exactly(tmp_path):
     base = load_scenario(None).with_values(
         {
@@ -339,3 +348,13 @@ def test_the_example_search_file_is_valid():
     search = load_search(example)
     assert len(search.keys) >= 6 and search.settings.budget == 100
     assert search.base.traffic.flow == 0.0 and search.base.scenario.duration == 20.0
+
+
+def test_a_dask_local_cluster_gives_the_same_csv(search, tmp_path):
+    import distributed  # noqa: F401  (dask[distributed] is in the test extra)
+
+    quiet(search, tmp_path / "pool.csv", budget=16)
+    quiet(search, tmp_path / "dask.csv", budget=16, scheduler="local")
+    assert without_wall(read_rows(tmp_path / "dask.csv")) == without_wall(
+        read_rows(tmp_path / "pool.csv")
+    )
