@@ -90,7 +90,11 @@ class PlannerParams:
         choices=("overtake", "change"),
     )
     mode: str = param(
-        "paper", "'paper': a6 as given; 'optimal': search T and a6", choices=("paper", "optimal")
+        "paper",
+        "'paper': eq. 9's T, a6 as given (the feasible a6 nearest it); 'optimal': min J over T and "
+        "the free parameter; 'min_time': the shortest feasible T, the free parameter (a6, d) "
+        "chosen for it",
+        choices=("paper", "optimal", "min_time"),
     )
     a6: float = param(0.01, "[m/s^6] the sextic's free coefficient (paper: 0.01)", lo=-0.1, hi=0.1)
     safety_distance: float = param(

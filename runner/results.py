@@ -24,6 +24,8 @@ SUMMARY_COLUMNS = (
     "lc_distance_m",
     "lon_order",
     "lat_order",
+    "a6",
+    "lc_end_speed",
     "max_lon_acc",
     "min_lon_acc",
     "max_lat_acc",

@@ -432,12 +432,17 @@ class _Loop:
         m = self.first_change
         status, message = self._status()
         p = self.params
+        a6 = end_speed = None
         if m is not None:
             lc = (
                 round(m.t0 - self.t_start, 6),
                 m.trajectory.duration,
                 float(m.trajectory.lon(m.trajectory.duration)),
             )
+            end_speed = float(m.trajectory.lon(m.trajectory.duration, deriv=1))
+            if p.lon_order == 6:  # the coefficient of t^6 itself (0.0 when a6 = 0 was used)
+                c = m.trajectory.lon.coeffs
+                a6 = float(c[6]) if c.size > 6 else 0.0
         else:
             lc = _first_change_in_trace(tr, self.home)
         row = {
@@ -450,6 +455,8 @@ class _Loop:
             "lc_distance_m": lc[2],
             "lon_order": p.lon_order,
             "lat_order": p.lat_order,
+            "a6": a6,
+            "lc_end_speed": end_speed,
             "max_lon_acc": float(lon_acc.max(initial=0.0)),
             "min_lon_acc": float(lon_acc.min(initial=0.0)),
             "max_lat_acc": float(np.abs(lat_acc).max(initial=0.0)),
