@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from . import freedom
 from .clearance import EPS, EgoPath, Traffic, clear_text, min_clearance, reach_text
 from .closed_forms import lat_terms, lon_terms
 from .errors import InfeasibleManeuver
@@ -158,8 +159,9 @@ def choose_change(
                 f"eq9_out_of_range: T = {t9:.2f} s {op} {bound} = {lim:g} s; shortest feasible T"
             )
         elif t9 is not None:
+            a6_9, a6_note = _paper_a6(params, vi, speeds[0], t9, w, limits)
             lon, lat = _closed_form_batch(
-                params, vi, np.array([speeds[0]]), np.array([t9]), np.array([params.a6]), w
+                params, vi, np.array([speeds[0]]), np.array([t9]), np.array([a6_9]), w
             )
             traj = LaneChangeTrajectory(Polynomial(lon[0]), Polynomial(lat[0]), t9)
             report = traj.check(limits, dt=params.check_dt)
@@ -178,15 +180,18 @@ def choose_change(
                 if sep[0] > params.clearance_buffer:
                     d = traj.lon(t9)
                     return Choice(
-                        anchor(traj, ""),
-                        f"T = {t9:.2f} s from eq. 9, d = {d:.1f} m from eq. 10, all limits met, "
+                        anchor(traj, a6_note),
+                        f"T = {t9:.2f} s from eq. 9, d = {d:.1f} m from eq. 10"
+                        f"{'; ' + a6_note if a6_note else ''}, all limits met, "
                         f"{clear_text(float(sep[0]))}",
                         clearance=float(sep[0]),
                     )
                 reached = reach_text(traffic, int(who[0]), float(path.tau[when[0]]))
                 fallback = f"eq9_collides: T = {t9:.2f} s, {reached}; shortest feasible T"
+    elif params.mode == "min_time":
+        fallback = "min_time: shortest feasible T" + _FREEDOM_NAME[params.lon_order]
     else:
-        fallback = "optimal: min J over T x a6"
+        fallback = "optimal: min J over T" + _FREEDOM_NAME[params.lon_order].replace("for it", "")
     return _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limits, anchor)
 
 
@@ -212,14 +217,8 @@ def _search(
     grid = np.arange(params.t_min, params.t_max + 0.5 * params.t_step, params.t_step)
     grid = grid[grid <= params.t_max + EPS]
     optimal = params.mode == "optimal"
-    if params.lon_order != 6:
-        a6_groups = [[0.0]]
-    elif optimal:
-        a6_groups = [list(np.linspace(-params.a6_span, params.a6_span, 9))]
-    elif params.a6 != 0.0:
-        a6_groups = [[params.a6], [0.0]]
-    else:
-        a6_groups = [[0.0]]
+    # the free parameter (a6, d) is chosen per candidate from its feasible interval (freedom.py)
+    a6_groups = [[0.0]]
     T = np.concatenate([np.repeat(grid, len(a6s)) for a6s in a6_groups])
     a6 = np.concatenate([np.tile(np.asarray(a6s, float), grid.size) for a6s in a6_groups])
     gid = np.concatenate([np.full(grid.size * len(a6s), g) for g, a6s in enumerate(a6_groups)])
@@ -243,6 +242,10 @@ def _search(
             lat_all[s_i * n : (s_i + 1) * n],
             d_all[s_i * n : (s_i + 1) * n],
         )
+        free = None
+        if params.lon_order != 4 or params.mode == "min_time":
+            free = _free_choice(params, ego, vt, T, w, lead, lag, limits)
+            lon, d = free.lon, free.d
         end_ok, end_note = end_gaps(ego, lead, lag, vt, T, d, params)
         if not end_ok.any():
             notes.append(f"at end speed {vt:.1f} m/s every T {end_note}")
@@ -272,16 +275,29 @@ def _search(
                 ok = ok[np.argsort(_cost(lon[ok], lat[ok], T[ok], params), kind="stable")]
             # otherwise ok is in grid order: the shortest T first
             i, sep, blocker = first_clear(ok, lon, lat, T, traffic, ego, to_lane, params)
+            why = free.why(i) if free is not None and i is not None else ""
+            if i is None and free is not None and params.lon_order != 4:
+                i, sep, lon, d, u = _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params)
+                why = free.why(i, u) if i is not None else ""
+            elif i is not None and free is not None and params.mode == "min_time":
+                k, f, lon, lat, T, d = _shorter(free, i, vt, lon, lat, T, d, traffic, ego,
+                                                to_lane, params, w, lead, lag, limits)  # fmt: skip
+                if k != i:
+                    i, why = k, f.why(0)
             if i is None:
                 if g == len(a6_groups) - 1:
                     notes.append(f"at end speed {vt:.1f} m/s every feasible T collides ({blocker})")
                 continue
             traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat[i]), float(T[i]))
             speed_note = "" if vt == speeds[0] else f"; end speed {vt:.1f} m/s"
-            a6_note = f", a6 = {a6[i]:.4g}" if params.lon_order == 6 else ""
+            a6_note = f", a6 = {lon[i, 6]:.4g}" if params.lon_order == 6 else ""
+            if why:
+                notes.append(why)
             if optimal:
                 cost = _cost(lon[i : i + 1], lat[i : i + 1], T[i : i + 1], params)[0]
-                how = f"optimal: min J = {cost:.3g} over T x a6"
+                how = f"optimal: min J = {cost:.3g} over T" + _FREEDOM_NAME[
+                    params.lon_order
+                ].replace("for it", "")
             else:
                 how = fallback
             name = "; ".join([how, *notes]) + speed_note
@@ -299,6 +315,233 @@ def _search(
             infeasible=True,
         )
     return Choice(None, "no safe trajectory: " + "; ".join(dict.fromkeys(notes)))
+
+
+_FREEDOM_NAME = {
+    4: "",
+    5: ", the quintic's end position d chosen for it",
+    6: ", the sextic's a6 chosen for it",
+}
+_REFINE = 5  # bisections of T between two grid points in min_time mode (t_step / 32)
+_CLEAR_SAMPLES = 5  # values of the free parameter tried across its interval for clearance
+_CLEAR_T = 6  # feasible durations (shortest first) tried for clearance
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _FreeChoice:
+    """The free parameter of each candidate of one end speed (lcplanner.freedom's family):
+    x = x4 + u b; u is a6 (sextic) or d - d10 (quintic), in [lo, hi] (every limit and, for the
+    quintic, the end gaps), ``pref`` the value the mode prefers, ``how`` the rule in words."""
+
+    x4: FloatArray
+    b: FloatArray
+    u: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    pref: FloatArray
+    how: str
+    lon: FloatArray  # (k, W) x4 + u b
+    d: FloatArray  # [m] x(T)
+    d10: FloatArray  # [m] eq. 10's distance
+
+    def why(self, i: int, u: float | None = None) -> str:
+        """How candidate ``i``'s free parameter was chosen, in words (empty for the quartic);
+        ``u`` given: it was moved there for clearance (:func:`_clearest`)."""
+        if not self.b[i].any():
+            return ""
+        sextic = bool(self.b[i, 6])
+        if sextic:
+            shown = f"[{self.lo[i]:.4g}, {self.hi[i]:.4g}]"
+        else:
+            shown = f"[{self.d10[i] + self.lo[i]:.1f}, {self.d10[i] + self.hi[i]:.1f}] m"
+        val = self.u[i] if u is None else u
+        name = f"a6 = {val:.4g}" if sextic else f"d = {self.d10[i] + val:.1f} m"
+        if u is not None:
+            return f"{name}: the largest clearance within the feasible {shown}"
+        if abs(self.u[i] - self.pref[i]) > 1e-12 * max(abs(self.pref[i]), 1e-9):
+            return f"{name}: {self.how} breaks a limit, the feasible value nearest it in {shown}"
+        return f"{name} ({self.how}; feasible {shown})"
+
+
+def _free_choice(
+    params: PlannerParams,
+    ego: EgoState,
+    vt: float,
+    T: FloatArray,
+    w: float,
+    lead: VehicleState | None,
+    lag: VehicleState | None,
+    limits: Limits,
+) -> _FreeChoice:
+    """The free parameter of each candidate at end speed ``vt`` chosen as ``params.mode`` says,
+    within the interval meeting every limit (and, for the quintic's d, the end gaps).
+
+    'paper': the sextic's a6 nearest ``params.a6``, the quintic's d nearest eq. 10's;
+    'optimal': the minimiser of J (a quadratic in the parameter, exact), clipped to the
+    interval (and, for a6, to ``a6_span``); 'min_time': the f_a minimax at the shortest T with a
+    non-empty interval (the mid-interval value at the others, which serve only if it collides).
+    The quartic (only in min_time mode) has b = 0: its "interval" is everything or nothing.
+    """
+    order = params.lon_order
+    vi = ego.speed
+    x4, b, y = freedom.family(6 if order == 4 else order, vi, vt, T, w, params.lat_order)
+    if order == 4:
+        b = np.zeros_like(b)
+    lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, T, limits, params.check_dt)
+    d10 = T * (vi + vt) / 2
+    if order == 5:  # the end gaps bound d: lead.rear + v T - (x + d) >= need, and the lag's
+        g_lo, g_hi = _end_gap_bounds(ego, lead, lag, vt, T, params)
+        lo, hi = np.maximum(lo, g_lo - d10), np.minimum(hi, g_hi - d10)
+        lo0, hi0 = np.maximum(lo0, g_lo - d10), np.minimum(hi0, g_hi - d10)
+    has = lo <= hi
+    if params.mode == "optimal":
+        pref = _cost_argmin(x4, b, y, T, params)
+        if order == 6:
+            lo, hi = np.maximum(lo, -params.a6_span), np.minimum(hi, params.a6_span)
+            lo0, hi0 = np.maximum(lo0, -params.a6_span), np.minimum(hi0, params.a6_span)
+            has = lo <= hi
+        how = "min J"
+    elif params.mode == "min_time":
+        pref = np.where(has, 0.5 * (lo + hi), 0.0)
+        first = np.flatnonzero(has)[:1]
+        how = "f_a minimax"
+        if first.size and order != 4:
+            i = first
+            lo_o, hi_o = freedom.feasible_interval(x4[i], b[i], y[i], T[i], limits,
+                                                   params.check_dt, fa=False,
+                                                   between=True)  # fmt: skip
+            u_mm, _ = freedom.minimax_fa(x4[i], b[i], y[i], T[i], np.maximum(lo_o, lo[i]),
+                                         np.minimum(hi_o, hi[i]), params.check_dt)  # fmt: skip
+            pref = pref.copy()
+            pref[i] = u_mm
+    else:
+        pref = np.full(T.shape, params.a6 if order == 6 else 0.0)
+        how = f"the given a6 = {params.a6:g}" if order == 6 else "eq. 10's d"
+    # the preferred value where the check accepts it, else the nearest value that keeps every
+    # limit between the samples too (at the interval's end)
+    inside = (lo0 <= pref) & (pref <= hi0) & (lo <= hi)
+    u = np.where(inside, pref, np.where(has, np.clip(pref, lo, np.maximum(lo, hi)), pref))
+    lon = x4 + u[:, None] * b
+    d = d10 + (u if order == 5 else 0.0)
+    return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10)
+
+
+def _end_gap_bounds(ego, lead, lag, v_end, T, params) -> tuple[FloatArray, FloatArray]:
+    """[m] the distances d (k,) at which :func:`end_gaps` holds: lo <= d <= hi."""
+    hi = np.full(T.shape, np.inf)
+    lo = np.full(T.shape, -np.inf)
+    if lead is not None:
+        need, _ = end_lead_gap(v_end, lead.speed, params)
+        hi = lead.rear + lead.speed * T - ego.x - need
+    if lag is not None:
+        need, _ = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
+        lo = lag.x + lag.speed * T - ego.rear + need
+    return lo, hi
+
+
+def _cost_argmin(x4, b, y, T, params) -> FloatArray:
+    """The u minimising J(x4 + u b) of each candidate: J is quadratic in u, so exactly
+    -<b, x4> / <b, b> in J's bilinear form (0 where b = 0)."""
+    j = np.arange(WIDTH)
+    e = j[:, None] + j[None, :] + 1
+    h = np.power(T[:, None, None], e) / e
+    m = np.einsum("ia,kab,jb->kij", _D3, h, _D3) + params.cost_w_acc * np.einsum(
+        "ia,kab,jb->kij", _D2, h, _D2
+    )
+    bb = np.einsum("ki,kij,kj->k", b, m, b)
+    bx = np.einsum("ki,kij,kj->k", b, m, x4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(bb > 0, -bx / bb, 0.0)
+
+
+def _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params):
+    """Obstacle avoidance with the free parameter: when every feasible candidate at its chosen
+    value collides, the value of largest clearance within each candidate's interval (the
+    interval sampled at _CLEAR_SAMPLES points, the best refined once between its neighbours)
+    for the shortest _CLEAR_T feasible durations; the shortest T that is then clear wins.
+    Returns ``(index or None, clearance, lon, d, u)``, ``lon`` and ``d`` with the new row."""
+    ids = ok[np.isfinite(free.lo[ok]) & np.isfinite(free.hi[ok])][:_CLEAR_T]
+    if ids.size == 0:
+        return None, -math.inf, lon, free.d, math.nan
+    s = np.linspace(0.0, 1.0, _CLEAR_SAMPLES)
+    u = free.lo[ids, None] + s[None, :] * (free.hi[ids] - free.lo[ids])[:, None]  # (n, S)
+    best_u, best_sep = _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params)
+    step = (free.hi[ids] - free.lo[ids]) / (_CLEAR_SAMPLES - 1)
+    u2 = best_u[:, None] + np.array([-0.5, 0.5])[None, :] * step[:, None]
+    u2 = np.clip(u2, free.lo[ids, None], free.hi[ids, None])
+    u3, sep3 = _best_clearance(free, ids, u2, lat, T, traffic, ego, to_lane, params)
+    better = sep3 > best_sep
+    best_u, best_sep = np.where(better, u3, best_u), np.where(better, sep3, best_sep)
+    good = np.flatnonzero(best_sep > params.clearance_buffer)
+    if good.size == 0:
+        return None, -math.inf, lon, free.d, math.nan
+    i = int(ids[good[0]])
+    lon = lon.copy()
+    lon[i] = free.x4[i] + best_u[good[0]] * free.b[i]
+    d = free.d.copy()
+    if not free.b[i, 6]:
+        d[i] = free.d10[i] + best_u[good[0]]
+    return i, float(best_sep[good[0]]), lon, d, float(best_u[good[0]])
+
+
+def _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params):
+    n, k = u.shape
+    rows = np.repeat(ids, k)
+    lon = free.x4[rows] + u.reshape(-1)[:, None] * free.b[rows]
+    path = ego_paths(lon, lat[rows], T[rows], ego.x, ego.y, params.check_dt)
+    sep = min_clearance(path, traffic, ego, to_lane, params)[0].reshape(n, k)
+    j = sep.argmax(axis=1)
+    return u[np.arange(n), j], sep[np.arange(n), j]
+
+
+def _shorter(free, i, vt, lon, lat, T, d, traffic, ego, to_lane, params, w, lead, lag, limits):
+    """min_time: T between the grid point before candidate ``i`` and ``i`` itself, by bisection
+    on feasibility (every limit with the free parameter re-chosen at each T, the end gaps, the
+    clearance). Returns ``(i, free, lon, lat, T, d)``: unchanged, or the shorter candidate as a
+    new last row and its own :class:`_FreeChoice` (index 0)."""
+    t_hi = float(T[i])
+    t_lo = t_hi - params.t_step
+    if t_lo < params.t_min - EPS:
+        return i, free, lon, lat, T, d
+    best = None
+    for _ in range(_REFINE):
+        t = np.array([0.5 * (t_lo + t_hi)])
+        f = _free_choice(params, ego, vt, t, w, lead, lag, limits)
+        ok = bool(f.lo[0] <= f.hi[0]) and bool(end_gaps(ego, lead, lag, vt, t, f.d, params)[0][0])
+        if ok:
+            row_lat = _closed_form_batch(params, ego.speed, np.array([vt]), t, t * 0.0, w)[1]
+            path = ego_paths(f.lon, row_lat, t, ego.x, ego.y, params.check_dt)
+            ok = min_clearance(path, traffic, ego, to_lane, params)[0][0] > params.clearance_buffer
+            if ok:
+                best = (f, row_lat)
+        if ok:
+            t_hi = float(t[0])
+        else:
+            t_lo = float(t[0])
+    if best is None:
+        return i, free, lon, lat, T, d
+    f, row_lat = best
+    k = T.size
+    return (k, f, np.vstack((lon, f.lon)), np.vstack((lat, row_lat)), np.append(T, t_hi),
+            np.append(d, f.d))  # fmt: skip
+
+
+def _paper_a6(
+    params: PlannerParams, vi: float, vt: float, T: float, w: float, limits: Limits
+) -> tuple[float, str]:
+    """The a6 of eq. 9's trajectory: the given one if it meets every limit, else the feasible a6
+    nearest it (the given one where none is: the check then names the breach)."""
+    if params.lon_order != 6:
+        return params.a6, ""
+    x4, b, y = freedom.family(6, vi, vt, np.array([T]), w, params.lat_order)
+    lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, np.array([T]), limits, params.check_dt)
+    if not lo[0] <= hi[0] or lo0[0] <= params.a6 <= hi0[0]:
+        return params.a6, ""
+    a6 = float(np.clip(params.a6, lo[0], hi[0]))
+    return a6, (
+        f"a6 = {params.a6:g} breaks the limits at T = {T:.2f} s; a6 = {a6:.4g}, the feasible a6 "
+        f"nearest it (feasible: [{lo[0]:.4g}, {hi[0]:.4g}])"
+    )
 
 
 def end_gaps(

@@ -44,7 +44,7 @@ _TOL = 1e-9  # the constraint check's slack (lcplanner.trajectory._TOL)
 _FORWARD_EPS = 1e-6  # [m/s] x' must exceed min_speed strictly: the bound is kept this far inside
 _BISECT = 20  # rounds of pruning and three halvings of the minimax bracket, at most
 
-_D = tuple(derivative_matrix(WIDTH, k) for k in range(4))
+_D = tuple(derivative_matrix(WIDTH, k) for k in range(6))
 
 
 # --- the family -------------------------------------------------------------------------------
@@ -145,6 +145,7 @@ def feasible_interval(
     limits: Limits,
     dt: float = 0.05,
     fa: bool = True,
+    between: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """The interval [lo, hi] of the free parameter u meeting every limit, per candidate.
 
@@ -166,28 +167,79 @@ def feasible_interval(
     -------
     (lo, hi)
         Arrays (k,); ``lo > hi`` (inf, -inf) where no u meets every limit. Exact for the samples:
-        every u inside passes the check (within its slack of 1e-9), every u outside fails it.
+        every u inside passes the check (within its slack of 1e-9), every u outside fails it
+        (``between`` False). With ``between``, each bound on x', x'', x''' and f_a^2 is first
+        tightened by dt^2 / 8 times a bound on the quantity's second derivative over the
+        sample-exact interval (a function sampled every dt exceeds its largest sample by at most
+        that): a value at an end then meets the limits at any finer step too. The planner uses
+        this, since its choices sit at an end of the interval (the a6 nearest the given one).
     """
     T_ = np.atleast_1d(np.asarray(T, float))
     smp = _Samples(T_, dt)
+    lo, hi = _interval(smp, x4, b, y, T_, limits, fa, None)
+    if not between:
+        return lo, hi
+    return _between(smp, x4, b, y, T_, limits, fa, dt, lo, hi)
+
+
+def feasible_intervals(
+    x4: FloatArray,
+    b: FloatArray,
+    y: FloatArray,
+    T: ArrayLike,
+    limits: Limits,
+    dt: float = 0.05,
+    fa: bool = True,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Both intervals of :func:`feasible_interval`: ``(lo, hi)`` exact for the samples and
+    ``(lo_b, hi_b)`` kept between the samples too (inside the first)."""
+    T_ = np.atleast_1d(np.asarray(T, float))
+    smp = _Samples(T_, dt)
+    lo, hi = _interval(smp, x4, b, y, T_, limits, fa, None)
+    return (lo, hi, *_between(smp, x4, b, y, T_, limits, fa, dt, lo, hi))
+
+
+def _between(smp, x4, b, y, T_, limits, fa, dt, lo, hi):
+    U = np.where(lo <= hi, np.maximum(np.abs(lo), np.abs(hi)), 0.0)
+    v = smp.valid
+
+    def peak(c, k):
+        return np.where(v, np.abs(smp.rows(c, k)), 0.0).max(axis=1)
+
+    def bound(k):  # max |x^(k)| over the interval, from the samples, with a quarter to spare
+        return 1.25 * (peak(x4, k) + U * peak(b, k))
+
+    x2, x3, x4_, x5 = bound(2), bound(3), bound(4), bound(5)
+    y2, y3, y4 = (1.25 * peak(y, k) for k in (2, 3, 4))
+    c = dt * dt / 8
+    margins = (c * x3, c * x4_, c * x5, c * 2 * (x3 * x3 + x2 * x4_ + y3 * y3 + y2 * y4))
+    return _interval(smp, x4, b, y, T_, limits, fa, margins)
+
+
+def _interval(smp, x4, b, y, T_, limits, fa, margins):
+    """The sample-exact interval, each bound tightened by ``margins`` (per candidate: on x',
+    x'', x''' and f_a^2) where given."""
+    k = T_.size
+    zero = np.zeros((k, 1))
+    m1, m2, m3, mh = (zero,) * 4 if margins is None else (m[:, None] for m in margins)
     v = smp.valid
     inf = np.inf
     ax0, axb = smp.rows(x4, 2), smp.rows(b, 2)
     ay = smp.rows(y, 2)
-    lo_x2 = np.full_like(ax0, limits.a_min)
+    lo_x2 = limits.a_min + m2 + 0.0 * ax0
     hi_x2 = np.full_like(ax0, inf)
     lat_bad = np.zeros(T_.size, bool)
     if fa:
-        r2 = limits.a_max**2 - ay**2
+        r2 = limits.a_max**2 - mh - ay**2
         lat_bad |= (v & (r2 < -2 * limits.a_max * _TOL)).any(axis=1)
         r = np.sqrt(np.maximum(r2, 0.0))
         lo_x2, hi_x2 = np.maximum(lo_x2, -r), r
     lo, hi = _affine_interval(ax0, axb, lo_x2, hi_x2, v)
     vx0, vxb = smp.rows(x4, 1), smp.rows(b, 1)
-    lo1, hi1 = _affine_interval(vx0, vxb, limits.min_speed + _FORWARD_EPS, inf, v)
+    lo1, hi1 = _affine_interval(vx0, vxb, limits.min_speed + _FORWARD_EPS + m1, inf, v)
     lo, hi = np.maximum(lo, lo1), np.minimum(hi, hi1)
     if limits.lon_jerk_max is not None:
-        j = limits.lon_jerk_max
+        j = limits.lon_jerk_max - m3
         lo3, hi3 = _affine_interval(smp.rows(x4, 3), smp.rows(b, 3), -j, j, v)
         lo, hi = np.maximum(lo, lo3), np.minimum(hi, hi3)
     # the lateral limits do not depend on u: they hold for every u or for none
@@ -380,6 +432,7 @@ __all__ = [
     "best_parameter",
     "family",
     "feasible_interval",
+    "feasible_intervals",
     "minimax_fa",
     "nearest",
     "peak_fa",

@@ -95,7 +95,7 @@ def fig11(s, clearance_panel=None):
     a.annotate(f"paper's scenario\n$v_t - v_i$ = {dv0:.2f} m/s", (dv0, 0.97),
                xycoords=("data", "axes fraction"), xytext=(4, 0), textcoords="offset points",
                va="top", fontsize=7, color="#555555")  # fmt: skip
-    a.set_xlabel("speed gain during the change $v_t - v_i$ [m/s]  ($v_i$ = %.2f m/s)" % s.vi)
+    a.set_xlabel(f"speed gain during the change $v_t - v_i$ [m/s]  ($v_i$ = {s.vi:.2f} m/s)")
     a.set_ylabel("shortest feasible T [s]")
     a.legend(fontsize=6.8, loc="upper left", ncols=1, framealpha=0.9)
     a.set_title("(a) shortest T meeting every limit; below about 4 m/s the lateral limits "

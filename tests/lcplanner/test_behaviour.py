@@ -370,9 +370,12 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
             for c in cars
         ]
 
+    # the case was measured with the quartic's T = 6.25 s change; the sextic's a6 now shortens it
+    # to 5.5 s, which moves the abort later and farther across (issue 10): the quartic keeps it
+    params = dataclasses.replace(P, lon_order=4)
     b = car("B", 45.0, 0, 30.558)
     lag = car("G", -5.0 - lag_gap, 1, 28.0)
-    plans, track = drive(P, [b, lag], 10.0, hook=accelerate)
+    plans, track = drive(params, [b, lag], 10.0, hook=accelerate)
     i = next(k for k, p in enumerate(plans) if p.state.phase is Phase.ABORT)
     t, e = track[i][0], track[i][1]
     ab = plans[i].state.manoeuvre
@@ -598,10 +601,13 @@ def test_a_slower_car_cutting_in_ahead_mid_change_lowers_the_end_speed():
     end = new.at(new.t_end)
     assert end.y[0] == pytest.approx(ROAD.center(1), abs=1e-9)
     assert end.vx[0] == pytest.approx(26.4)
-    # it ends farther behind the new lead than the old plan did, and closing no more
-    old_gap, _ = _end_gap_to(man, cut_in_at(cut_in, t, man))
+    # it ends nearer to (or beyond) the end-gap requirement behind the new lead than the old plan
+    # did, and closing no more (the old plan ends faster than the lead; the new one at its speed)
+    old_gap, old_v = _end_gap_to(man, cut_in_at(cut_in, t, man))
     new_gap = cut_in.rear + cut_in.speed * (new.t_end - t) - float(end.x[0])
-    assert new_gap > old_gap
+    old_margin = old_gap - end_lead_gap(old_v, cut_in.speed, P)[0]
+    new_margin = new_gap - end_lead_gap(float(end.vx[0]), cut_in.speed, P)[0]
+    assert new_margin > old_margin and old_v > cut_in.speed
     # the next step keeps the new plan
     e2 = manoeuvre_ego(new, t + DT)
     c2 = dataclasses.replace(cut_in, x=cut_in.x + cut_in.speed * DT)
