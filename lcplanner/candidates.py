@@ -138,7 +138,9 @@ def choose_change(
         return Manoeuvre(traj, obs.time, ego.x, ego.y, from_lane, to_lane, fallback)
 
     fallback = ""
-    if back:
+    if params.mode == "min_time":
+        fallback = "min_time: shortest feasible T" + _FREEDOM_NAME[params.lon_order]
+    elif back:
         fallback = "change back: eq. 9 does not apply (no lead to close on); shortest feasible T"
     elif lead is None:
         fallback = "eq9_undefined: no vehicle B ahead; shortest feasible T"
@@ -188,8 +190,6 @@ def choose_change(
                     )
                 reached = reach_text(traffic, int(who[0]), float(path.tau[when[0]]))
                 fallback = f"eq9_collides: T = {t9:.2f} s, {reached}; shortest feasible T"
-    elif params.mode == "min_time":
-        fallback = "min_time: shortest feasible T" + _FREEDOM_NAME[params.lon_order]
     else:
         fallback = "optimal: min J over T" + _FREEDOM_NAME[params.lon_order].replace("for it", "")
     return _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limits, anchor)
@@ -358,6 +358,8 @@ class _FreeChoice:
         name = f"a6 = {val:.4g}" if sextic else f"d = {self.d10[i] + val:.1f} m"
         if u is not None:
             return f"{name}: the largest clearance within the feasible {shown}"
+        if not self.lo[i] <= self.hi[i]:  # met at the check's samples, not with margin between
+            return f"{name} ({self.how})"
         if abs(self.u[i] - self.pref[i]) > 1e-12 * max(abs(self.pref[i]), 1e-9):
             return f"{name}: {self.how} breaks a limit, the feasible value nearest it in {shown}"
         return f"{name} ({self.how}; feasible {shown})"
@@ -402,7 +404,9 @@ def _free_choice(
             has = lo <= hi
         how = "min J"
     elif params.mode == "min_time":
-        pref = np.where(has, 0.5 * (lo + hi), 0.0)
+        with np.errstate(invalid="ignore"):  # inf + -inf where the interval is empty
+            mid = 0.5 * (lo + hi)
+        pref = np.where(has & np.isfinite(mid), mid, 0.0)
         first = np.flatnonzero(has)[:1]
         how = "f_a minimax"
         if first.size and order != 4:

@@ -201,6 +201,7 @@ def feasible_intervals(
 
 def _between(smp, x4, b, y, T_, limits, fa, dt, lo, hi):
     U = np.where(lo <= hi, np.maximum(np.abs(lo), np.abs(hi)), 0.0)
+    U = np.where(np.isfinite(U), U, 0.0)  # an unbounded interval: b = 0 (the quartic)
     v = smp.valid
 
     def peak(c, k):

@@ -163,3 +163,108 @@ def test_interval_ends_pass_the_check_and_beyond_fails(vi, dv, T, lat_order, ord
         assert _ok(order, u, T, lat_order, vi=vi, vt=vt)
     for u in (lo - 1e-5 * scale, hi + 1e-5 * scale):
         assert not _ok(order, u, T, lat_order, vi=vi, vt=vt) or math.isinf(u)
+
+
+# --- in the change search ---------------------------------------------------------------------
+
+
+def _plan_from_rest(params, cars, vt=VT):
+    from lcplanner.behaviour import plan
+    from lcplanner.observation import EgoState, Observation, PlannerState, Road, VehicleState
+
+    road = Road()
+    ego = EgoState(0.0, road.center(0), VI, 0.0, 0.0, 0.0, 0.0, 5.0, 1.8, 0)
+    vs = tuple(VehicleState(i, x, road.center(lane), v, 0.0, 5.0, 1.8, lane)
+               for i, x, lane, v in cars)  # fmt: skip
+    return plan(Observation(0.0, ego, vs, road, vt, 0), PlannerState(), params)
+
+
+def test_paper_mode_sextic_uses_the_feasible_a6_nearest_the_given_one():
+    # B 40 m ahead at 25 m/s, the passing lane empty; eq. 9 has no answer in [3, 10] s: the
+    # shortest T at which some a6 meets every limit, with the a6 nearest the paper's 0.01
+    params = PlannerParams(behaviour="change")
+    p = _plan_from_rest(params, [("B", 45.0, 0, 25.0)])
+    man = p.state.manoeuvre
+    T, a6 = man.trajectory.duration, float(man.trajectory.lon.coeffs[6])
+    grid = np.linspace(-0.006, 0.01, 2001)
+    # the brute force with the trajectory's own check every 5 ms (nearly continuous)
+    ok = np.array([plan_lane_change(VI, VT, T, W, 6, 5, a6=float(a)).check(params.limits, 0.005).ok
+                   for a in grid])  # fmt: skip
+    assert ok.any() and not ok[-1]  # the given 0.01 breaks a limit at this T
+    nearest_bf, width = grid[ok].max(), grid[ok].max() - grid[ok].min()
+    # the chosen a6 is the brute force's nearest, kept a little inside (the margin that keeps
+    # every limit between the planner's samples 0.1 s apart): within 15 % of the width
+    assert nearest_bf - 0.15 * width <= a6 <= nearest_bf + (grid[1] - grid[0])
+    assert man.trajectory.check(params.limits, dt=0.001).ok
+    assert "the given a6 = 0.01 breaks a limit, the feasible value nearest it" in man.fallback
+    # and no shorter T on the grid has any feasible a6 (the shortest feasible T)
+    assert not any(_ok(6, a, T - params.t_step) for a in grid)
+    assert T < 6.25  # shorter than the quartic can (1.5 dv / a_max)
+
+
+def test_quintic_end_position_keeps_the_target_speed_behind_a_lead_brute_force():
+    # a target-lane lead 95 m ahead at 33 m/s: ending at v_t = 36.1 m/s behind it needs the
+    # headway at the end. The quartic (d from eq. 10) gets there only at T = 8 s; the quintic
+    # ends shorter of eq. 10's d and does it sooner, still at v_t
+    from lcplanner.candidates import end_gaps
+    from lcplanner.observation import EgoState, VehicleState
+
+    lead = ("L", 5.0 + 95.0 + 5.0, 1, 33.0)
+    p4 = _plan_from_rest(PlannerParams(lon_order=4, behaviour="change"), [lead])
+    params = PlannerParams(lon_order=5, behaviour="change")
+    p5 = _plan_from_rest(params, [lead])
+    m4, m5 = p4.state.manoeuvre, p5.state.manoeuvre
+    T4, T5 = m4.trajectory.duration, m5.trajectory.duration
+    assert m5.trajectory.lon(T5, deriv=1) == pytest.approx(VT)
+    assert m4.trajectory.lon(T4, deriv=1) == pytest.approx(VT)
+    assert T5 < T4
+    d5 = float(m5.trajectory.lon(T5))
+    d10 = lane_change_distance(T5, VI, VT)
+    # brute force at T5: the d meeting every limit and both end gaps nearest eq. 10's
+    ego = EgoState(0.0, -1.8, VI, 0.0, 0.0, 0.0, 0.0, 5.0, 1.8, 0)
+    lv = VehicleState("L", lead[1], 1.8, 33.0, 0.0, 5.0, 1.8, 1)
+    grid = d10 + np.linspace(-20.0, 5.0, 2501)
+    gaps_ok = end_gaps(ego, lv, None, VT, np.full(grid.size, T5), grid, params)[0]
+    ok = gaps_ok & np.array([_ok(5, d - d10, T5) for d in grid])
+    assert not (gaps_ok[grid == d10].any() if (grid == d10).any() else False)
+    best = grid[ok][np.argmin(np.abs(grid[ok] - d10))]
+    assert d5 == pytest.approx(best, abs=0.05)
+    assert best < d10
+    assert m5.trajectory.check(params.limits, dt=0.001).ok
+    assert "d = " in m5.fallback and "eq. 10's d breaks a limit" in m5.fallback
+
+
+def test_min_time_sextic_is_shorter_than_the_quartic_on_a_free_road():
+    # change mode, nobody near: the shortest feasible T of each order, both ending at v_t
+    out = {}
+    for order in (4, 5, 6):
+        params = PlannerParams(lon_order=order, behaviour="change", mode="min_time")
+        man = _plan_from_rest(params, []).state.manoeuvre
+        T = man.trajectory.duration
+        assert man.trajectory.lon(T, deriv=1) == pytest.approx(VT)
+        assert man.trajectory.check(params.limits, dt=0.001).ok
+        out[order] = (T, man)
+    T4, T5, T6 = out[4][0], out[5][0], out[6][0]
+    assert T4 == pytest.approx(6.25, abs=0.01)  # 1.5 dv / a_max
+    assert T5 == pytest.approx(T4, abs=0.01)  # d buys nothing on a free road
+    assert T6 < T4 - 0.5
+    # the sextic's a6 is the f_a minimax there: no a6 of a fine grid has a lower peak f_a
+    a6 = float(out[6][1].trajectory.lon.coeffs[6])
+    peak = out[6][1].trajectory.sample(DT).fa.max()
+    grid = np.linspace(-0.004, 0.002, 1201)
+    peaks = [plan_lane_change(VI, VT, T6, W, 6, 5, a6=float(a)).sample(DT).fa.max() for a in grid]
+    assert peak <= min(peaks) + 1e-3
+    assert -0.003 < a6 < -0.001
+    assert "f_a minimax" in out[6][1].fallback and "min_time" in out[6][1].fallback
+
+
+def test_sextic_changes_out_ahead_of_a_close_slow_b_where_the_quartic_cannot():
+    # the paper's purpose of a6: B 26 m ahead at 22 m/s. Every quartic reaches B's safety area;
+    # a6 > 0 holds the sextic back early in the change (x lower by up to a6 T^6 / 64)
+    b = [("B", 5.0 + 26.0, 0, 22.0)]
+    p4 = _plan_from_rest(PlannerParams(lon_order=4), b)
+    p6 = _plan_from_rest(PlannerParams(lon_order=6), b)
+    assert p4.state.manoeuvre is None and "collides" in p4.reason
+    man = p6.state.manoeuvre
+    assert man is not None and man.trajectory.lon.coeffs[6] > 0
+    assert man.trajectory.check(PlannerParams().limits, dt=0.001).ok
