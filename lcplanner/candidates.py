@@ -20,7 +20,16 @@ from .clearance import EPS, EgoPath, Traffic, clear_text, min_clearance, reach_t
 from .closed_forms import lat_terms, lon_terms
 from .errors import InfeasibleManeuver
 from .neighbours import follower, leader
-from .observation import EgoState, Manoeuvre, Observation, VehicleState
+from .observation import (
+    Decision,
+    DecisionKind,
+    EgoState,
+    Eq9Failure,
+    Freedom,
+    Manoeuvre,
+    Observation,
+    VehicleState,
+)
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix
 from .safety import end_lead_gap, required_gap
@@ -134,16 +143,19 @@ def choose_change(
     if all(abs(vi - s) > 0.5 for s in speeds):
         speeds.append(min(vi, 100.0))
 
-    def anchor(traj: LaneChangeTrajectory, fallback: str) -> Manoeuvre:
-        return Manoeuvre(traj, obs.time, ego.x, ego.y, from_lane, to_lane, fallback)
+    def anchor(traj: LaneChangeTrajectory, decision: Decision) -> Manoeuvre:
+        return Manoeuvre(traj, obs.time, ego.x, ego.y, from_lane, to_lane, decision)
 
-    fallback = ""
+    def fallback(why: Eq9Failure, detail: str) -> Decision:
+        return Decision(DecisionKind.FALLBACK, eq9=why, detail=detail)
+
+    basis = Decision(DecisionKind.OPTIMAL, detail="min J over T" + _FREEDOM_NAME[params.lon_order])
     if params.mode == "min_time":
-        fallback = "min_time: shortest feasible T" + _FREEDOM_NAME[params.lon_order]
+        basis = Decision(DecisionKind.MIN_TIME, detail="change back" if back else "")
     elif back:
-        fallback = "change back: eq. 9 does not apply (no lead to close on); shortest feasible T"
+        basis = fallback(Eq9Failure.NOT_APPLICABLE, "eq. 9 does not apply (no lead to close on)")
     elif lead is None:
-        fallback = "eq9_undefined: no vehicle B ahead; shortest feasible T"
+        basis = fallback(Eq9Failure.UNDEFINED, "no vehicle B ahead")
     elif params.mode == "paper":
         dr = lead.rear - ego.x
         try:
@@ -152,16 +164,14 @@ def choose_change(
             t9 = None
             closing = speeds[0] + vi - 2 * lead.speed
             cond = "vt + vi <= 2 vB" if closing <= 0 else "Dr <= Ds"
-            fallback = f"eq9_infeasible: {cond} ({exc}); shortest feasible T"
+            basis = fallback(Eq9Failure.INFEASIBLE, f"{cond} ({exc})")
         if t9 is not None and not params.t_min <= t9 <= params.t_max:
             bound = "t_min" if t9 < params.t_min else "t_max"
             op = "<" if t9 < params.t_min else ">"
             lim = params.t_min if t9 < params.t_min else params.t_max
-            fallback = (
-                f"eq9_out_of_range: T = {t9:.2f} s {op} {bound} = {lim:g} s; shortest feasible T"
-            )
+            basis = fallback(Eq9Failure.OUT_OF_RANGE, f"T = {t9:.2f} s {op} {bound} = {lim:g} s")
         elif t9 is not None:
-            a6_9, a6_note = _paper_a6(params, vi, speeds[0], t9, w, limits)
+            a6_9, a6_how, a6_feasible = _paper_a6(params, vi, speeds[0], t9, w, limits)
             lon, lat = _closed_form_batch(
                 params, vi, np.array([speeds[0]]), np.array([t9]), np.array([a6_9]), w
             )
@@ -173,26 +183,33 @@ def choose_change(
                 ego, target_lead, lag, speeds[0], np.array([t9]), d9, params
             )
             if not report.ok:
-                fallback = f"eq9_violates: T = {t9:.2f} s breaks {report}; shortest feasible T"
+                basis = fallback(Eq9Failure.VIOLATES, f"T = {t9:.2f} s breaks {report}")
             elif not end_ok[0]:
-                fallback = f"eq9_end_gap: T = {t9:.2f} s {end_note}; shortest feasible T"
+                basis = fallback(Eq9Failure.END_GAP, f"T = {t9:.2f} s {end_note}")
             else:
                 path = ego_paths(lon, lat, np.array([t9]), ego.x, ego.y, params.check_dt)
                 sep, who, when = min_clearance(path, traffic, ego, to_lane, params)
                 if sep[0] > params.clearance_buffer:
                     d = traj.lon(t9)
+                    sextic = params.lon_order == 6
+                    used = Decision(
+                        DecisionKind.EQ9,
+                        a6=a6_9 if sextic else None,
+                        d=float(d),
+                        end_speed=speeds[0],
+                        freedom=a6_how if sextic else None,
+                        given=params.a6 if sextic else None,
+                        feasible=a6_feasible,
+                    )
                     return Choice(
-                        anchor(traj, a6_note),
-                        f"T = {t9:.2f} s from eq. 9, d = {d:.1f} m from eq. 10"
-                        f"{'; ' + a6_note if a6_note else ''}, all limits met, "
+                        anchor(traj, used),
+                        f"T = {t9:.2f} s from eq. 9, d = {d:.1f} m from eq. 10, all limits met, "
                         f"{clear_text(float(sep[0]))}",
                         clearance=float(sep[0]),
                     )
                 reached = reach_text(traffic, int(who[0]), float(path.tau[when[0]]))
-                fallback = f"eq9_collides: T = {t9:.2f} s, {reached}; shortest feasible T"
-    else:
-        fallback = "optimal: min J over T" + _FREEDOM_NAME[params.lon_order].replace("for it", "")
-    return _search(obs, params, traffic, speeds, w, from_lane, to_lane, fallback, limits, anchor)
+                basis = fallback(Eq9Failure.COLLIDES, f"T = {t9:.2f} s, {reached}")
+    return _search(obs, params, traffic, speeds, w, from_lane, to_lane, basis, limits, anchor)
 
 
 def _search(
@@ -203,25 +220,23 @@ def _search(
     w: float,
     from_lane: int,
     to_lane: int,
-    fallback: str,
+    basis: Decision,
     limits: Limits,
-    anchor: Callable[[LaneChangeTrajectory, str], Manoeuvre],
+    anchor: Callable[[LaneChangeTrajectory, Decision], Manoeuvre],
 ) -> Choice:
-    """The search over the T grid (x a6) for each end speed in turn, one batch per speed.
+    """The search over the T grid for each end speed in turn, one batch per speed.
 
-    Inside a speed's batch the fixed a6 is tried before a6 = 0 (paper mode); the shortest T
-    (paper mode) or the lowest cost J (optimal mode) that is collision-free wins. Later speeds are
-    evaluated only when the earlier ones have no safe candidate.
+    The free parameter of the quintic (d) and the sextic (a6) is chosen for each candidate within
+    the interval of values meeting every limit (:func:`_free_choice`). The shortest T (paper and
+    min_time modes) or the lowest cost J (optimal mode) that is collision-free wins; where every
+    feasible one collides, the free parameter is moved to its largest clearance
+    (:func:`_clearest`). Later speeds are evaluated only when the earlier ones have no safe
+    candidate.
     """
     ego = obs.ego
     grid = np.arange(params.t_min, params.t_max + 0.5 * params.t_step, params.t_step)
-    grid = grid[grid <= params.t_max + EPS]
+    T = grid[grid <= params.t_max + EPS]
     optimal = params.mode == "optimal"
-    # the free parameter (a6, d) is chosen per candidate from its feasible interval (freedom.py)
-    a6_groups = [[0.0]]
-    T = np.concatenate([np.repeat(grid, len(a6s)) for a6s in a6_groups])
-    a6 = np.concatenate([np.tile(np.asarray(a6s, float), grid.size) for a6s in a6_groups])
-    gid = np.concatenate([np.full(grid.size * len(a6s), g) for g, a6s in enumerate(a6_groups)])
     notes: list[str] = []
     any_feasible = False
     gap_blocked = False  # some end speed was refused on its end gaps alone
@@ -233,7 +248,7 @@ def _search(
     # spent only on candidates that can be accepted, and speeds are evaluated one at a time
     lon_all, lat_all = _closed_form_batch(
         params, ego.speed, np.repeat(np.asarray(speeds, float), n), np.tile(T, len(speeds)),
-        np.tile(a6, len(speeds)), w,
+        np.zeros(n * len(speeds)), w,
     )  # fmt: skip
     d_all = (lon_all * np.power.outer(np.tile(T, len(speeds)), np.arange(WIDTH))).sum(axis=1)
     for s_i, vt in enumerate(speeds):
@@ -244,6 +259,7 @@ def _search(
         )
         free = None
         if params.lon_order != 4 or params.mode == "min_time":
+            # the free parameter chosen per candidate from its feasible interval (freedom.py)
             free = _free_choice(params, ego, vt, T, w, lead, lag, limits)
             lon, d = free.lon, free.d
         end_ok, end_note = end_gaps(ego, lead, lag, vt, T, d, params)
@@ -260,58 +276,56 @@ def _search(
         any_feasible = any_feasible or bool(feasible.any())
         if not feasible.any():
             binding = binding_text(excess, T, idx)
-        for g in range(len(a6_groups)):
-            members = np.flatnonzero(gid == g)
-            ok = members[feasible[members]]
-            if ok.size == 0:
-                if g == 0 and len(a6_groups) > 1 and feasible.any():
-                    tried = members[end_ok[members]]
-                    notes.append(
-                        f"a6 = {params.a6:g} breaks {binding_text(excess, T, tried)} for every T: "
-                        "a6 = 0"
-                    )
-                continue
-            if optimal:
-                ok = ok[np.argsort(_cost(lon[ok], lat[ok], T[ok], params), kind="stable")]
-            # otherwise ok is in grid order: the shortest T first
-            i, sep, blocker = first_clear(ok, lon, lat, T, traffic, ego, to_lane, params)
-            why = free.why(i) if free is not None and i is not None else ""
-            if i is None and free is not None and params.lon_order != 4:
-                i, sep, lon, d, u = _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params)
-                why = free.why(i, u) if i is not None else ""
-            elif i is not None and free is not None and params.mode == "min_time":
-                k, f, lon, lat, T, d = _shorter(free, i, vt, lon, lat, T, d, traffic, ego,
-                                                to_lane, params, w, lead, lag, limits)  # fmt: skip
-                if k != i:
-                    i, why = k, f.why(0)
-            if i is None:
-                if g == len(a6_groups) - 1:
-                    notes.append(f"at end speed {vt:.1f} m/s every feasible T collides ({blocker})")
-                continue
-            traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat[i]), float(T[i]))
-            speed_note = "" if vt == speeds[0] else f"; end speed {vt:.1f} m/s"
-            a6_note = f", a6 = {lon[i, 6]:.4g}" if params.lon_order == 6 else ""
-            if why:
-                notes.append(why)
-            if optimal:
-                cost = _cost(lon[i : i + 1], lat[i : i + 1], T[i : i + 1], params)[0]
-                how = f"optimal: min J = {cost:.3g} over T" + _FREEDOM_NAME[
-                    params.lon_order
-                ].replace("for it", "")
-            else:
-                how = fallback
-            name = "; ".join([how, *notes]) + speed_note
-            return Choice(
-                anchor(traj, name),
-                f"T = {T[i]:.2f} s{a6_note}, d = {d[i]:.1f} m ({name}), "
-                f"all limits met, {clear_text(sep)}",
-                clearance=sep,
+            continue
+        ok = np.flatnonzero(feasible)
+        if optimal:
+            ok = ok[np.argsort(_cost(lon[ok], lat[ok], T[ok], params), kind="stable")]
+        # otherwise ok is in grid order: the shortest T first
+        i, sep, blocker = first_clear(ok, lon, lat, T, traffic, ego, to_lane, params)
+        chosen = free.fields(i) if free is not None and i is not None else {}
+        if i is None and free is not None and params.lon_order != 4:
+            i, sep, lon, d, u = _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params)
+            chosen = free.fields(i, u) if i is not None else {}
+        elif i is not None and free is not None and params.mode == "min_time":
+            k, f, lon, lat, T, d = _shorter(free, i, vt, lon, lat, T, d, traffic, ego,
+                                            to_lane, params, w, lead, lag, limits)  # fmt: skip
+            if k != i:
+                i, chosen = k, f.fields(0)
+        if i is None:
+            notes.append(f"at end speed {vt:.1f} m/s every feasible T collides ({blocker})")
+            continue
+        traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat[i]), float(T[i]))
+        sextic = params.lon_order == 6
+        a6_note = f", a6 = {lon[i, 6]:.4g}" if sextic else ""
+        decision = dataclasses.replace(
+            basis,
+            a6=float(lon[i, 6]) if sextic else None,
+            d=float(d[i]),
+            end_speed=vt,
+            end_speed_lowered=vt != speeds[0],
+            notes=tuple(notes),
+            **chosen,
+        )
+        if optimal:
+            cost = _cost(lon[i : i + 1], lat[i : i + 1], T[i : i + 1], params)[0]
+            decision = dataclasses.replace(
+                decision,
+                kind=DecisionKind.OPTIMAL,
+                eq9=None,
+                detail=f"min J = {cost:.3g} over T" + _FREEDOM_NAME[params.lon_order],
             )
+        name = decision.text()
+        return Choice(
+            anchor(traj, decision),
+            f"T = {T[i]:.2f} s{a6_note}, d = {d[i]:.1f} m ({name}), "
+            f"all limits met, {clear_text(sep)}",
+            clearance=sep,
+        )
     if not any_feasible and not gap_blocked:
         return Choice(
             None,
             f"no trajectory in T = [{params.t_min:g}, {params.t_max:g}] s meets the limits "
-            f"(binding: {binding}); {fallback}",
+            f"(binding: {binding}); {basis.text()}",
             infeasible=True,
         )
     return Choice(None, "no safe trajectory: " + "; ".join(dict.fromkeys(notes)))
@@ -331,7 +345,7 @@ _CLEAR_T = 6  # feasible durations (shortest first) tried for clearance
 class _FreeChoice:
     """The free parameter of each candidate of one end speed (lcplanner.freedom's family):
     x = x4 + u b; u is a6 (sextic) or d - d10 (quintic), in [lo, hi] (every limit and, for the
-    quintic, the end gaps), ``pref`` the value the mode prefers, ``how`` the rule in words."""
+    quintic, the end gaps), ``pref`` the value the mode prefers, ``how`` the mode's rule."""
 
     x4: FloatArray
     b: FloatArray
@@ -339,30 +353,29 @@ class _FreeChoice:
     lo: FloatArray
     hi: FloatArray
     pref: FloatArray
-    how: str
+    how: Freedom
     lon: FloatArray  # (k, W) x4 + u b
     d: FloatArray  # [m] x(T)
     d10: FloatArray  # [m] eq. 10's distance
 
-    def why(self, i: int, u: float | None = None) -> str:
-        """How candidate ``i``'s free parameter was chosen, in words (empty for the quartic);
-        ``u`` given: it was moved there for clearance (:func:`_clearest`)."""
+    def fields(self, i: int, u: float | None = None) -> dict:
+        """The :class:`Decision` fields saying how candidate ``i``'s free parameter was chosen
+        (none for the quartic); ``u`` given: it was moved there for clearance."""
         if not self.b[i].any():
-            return ""
+            return {}
         sextic = bool(self.b[i, 6])
-        if sextic:
-            shown = f"[{self.lo[i]:.4g}, {self.hi[i]:.4g}]"
-        else:
-            shown = f"[{self.d10[i] + self.lo[i]:.1f}, {self.d10[i] + self.hi[i]:.1f}] m"
-        val = self.u[i] if u is None else u
-        name = f"a6 = {val:.4g}" if sextic else f"d = {self.d10[i] + val:.1f} m"
+        off = 0.0 if sextic else float(self.d10[i])
+        feasible = None
+        if self.lo[i] <= self.hi[i]:
+            feasible = (float(self.lo[i]) + off, float(self.hi[i]) + off)
+        how = self.how
         if u is not None:
-            return f"{name}: the largest clearance within the feasible {shown}"
-        if not self.lo[i] <= self.hi[i]:  # met at the check's samples, not with margin between
-            return f"{name} ({self.how})"
-        if abs(self.u[i] - self.pref[i]) > 1e-12 * max(abs(self.pref[i]), 1e-9):
-            return f"{name}: {self.how} breaks a limit, the feasible value nearest it in {shown}"
-        return f"{name} ({self.how}; feasible {shown})"
+            how = Freedom.MAX_CLEARANCE
+        elif how is Freedom.AS_GIVEN and abs(self.u[i] - self.pref[i]) > 1e-12 * max(
+            abs(self.pref[i]), 1e-9
+        ):
+            how = Freedom.NEAREST_GIVEN
+        return {"freedom": how, "given": float(self.pref[i]) + off, "feasible": feasible}
 
 
 def _free_choice(
@@ -402,13 +415,13 @@ def _free_choice(
             lo, hi = np.maximum(lo, -params.a6_span), np.minimum(hi, params.a6_span)
             lo0, hi0 = np.maximum(lo0, -params.a6_span), np.minimum(hi0, params.a6_span)
             has = lo <= hi
-        how = "min J"
+        how = Freedom.MIN_COST
     elif params.mode == "min_time":
         with np.errstate(invalid="ignore"):  # inf + -inf where the interval is empty
             mid = 0.5 * (lo + hi)
         pref = np.where(has & np.isfinite(mid), mid, 0.0)
         first = np.flatnonzero(has)[:1]
-        how = "f_a minimax"
+        how = Freedom.MINIMAX_FA
         if first.size and order != 4:
             i = first
             lo_o, hi_o = freedom.feasible_interval(x4[i], b[i], y[i], T[i], limits,
@@ -420,7 +433,7 @@ def _free_choice(
             pref[i] = u_mm
     else:
         pref = np.full(T.shape, params.a6 if order == 6 else 0.0)
-        how = f"the given a6 = {params.a6:g}" if order == 6 else "eq. 10's d"
+        how = Freedom.AS_GIVEN
     # the preferred value where the check accepts it, else the nearest value that keeps every
     # limit between the samples too (at the interval's end)
     inside = (lo0 <= pref) & (pref <= hi0) & (lo <= hi)
@@ -532,20 +545,20 @@ def _shorter(free, i, vt, lon, lat, T, d, traffic, ego, to_lane, params, w, lead
 
 def _paper_a6(
     params: PlannerParams, vi: float, vt: float, T: float, w: float, limits: Limits
-) -> tuple[float, str]:
-    """The a6 of eq. 9's trajectory: the given one if it meets every limit, else the feasible a6
-    nearest it (the given one where none is: the check then names the breach)."""
+) -> tuple[float, Freedom | None, tuple[float, float] | None]:
+    """The a6 of eq. 9's trajectory, how it was chosen and the feasible interval: the given one
+    if it meets every limit, else the feasible a6 nearest it (the given one where none is: the
+    check then names the breach)."""
     if params.lon_order != 6:
-        return params.a6, ""
+        return params.a6, None, None
     x4, b, y = freedom.family(6, vi, vt, np.array([T]), w, params.lat_order)
     lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, np.array([T]), limits, params.check_dt)
-    if not lo[0] <= hi[0] or lo0[0] <= params.a6 <= hi0[0]:
-        return params.a6, ""
-    a6 = float(np.clip(params.a6, lo[0], hi[0]))
-    return a6, (
-        f"a6 = {params.a6:g} breaks the limits at T = {T:.2f} s; a6 = {a6:.4g}, the feasible a6 "
-        f"nearest it (feasible: [{lo[0]:.4g}, {hi[0]:.4g}])"
-    )
+    if not lo[0] <= hi[0]:
+        return params.a6, Freedom.AS_GIVEN, None
+    feasible = (float(lo[0]), float(hi[0]))
+    if lo0[0] <= params.a6 <= hi0[0]:
+        return params.a6, Freedom.AS_GIVEN, feasible
+    return float(np.clip(params.a6, lo[0], hi[0])), Freedom.NEAREST_GIVEN, feasible
 
 
 def end_gaps(

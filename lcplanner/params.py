@@ -10,6 +10,10 @@ import dataclasses
 
 from .fields import param, validate
 
+#: the comfort limits of :class:`Limits` (checked only if ``PlannerParams.comfort``; an abort
+#: may relax them: ``Decision.relaxed``)
+COMFORT_LIMITS = frozenset({"lat_acc_max", "lat_jerk_max", "lon_jerk_max"})
+
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class Limits:
@@ -71,10 +75,19 @@ class PlannerParams:
       Scalable Self-driving Cars", arXiv:1708.06374 (2017), Definition 1. The paper fixes the form,
       not the values; the defaults (0.5 s, 2 m/s^2 = the paper's a_max, 4 and 8 m/s^2) are of the
       order used in RSS evaluations, an assumption of this project, not a regulation.
+    - ``a_emergency``: -8 m/s^2, about the full braking of a passenger car on dry asphalt
+      (0.8 g; SUMO's own emergency deceleration of a passenger car is 9 m/s^2); used only where
+      no trajectory within ``a_min`` avoids contact, and named and counted when it is.
     - ``desire_headway``: a vehicle within a 3 s time headway counts as following (the Highway
       Capacity Manual's definition of a follower on two-lane highways); a slower B that close makes
       the ego want to overtake. ``speed_gain_min`` (1 m/s) keeps it from overtaking a B that is
       barely slower than v_t: an engineering choice, like MOBIL's switching threshold.
+    - ``follow_time_gap``, ``follow_decel`` (the longitudinal controller outside a lane change,
+      :mod:`lcplanner.longitudinal`): the time gap T and the comfortable deceleration b of the
+      Intelligent Driver Model (Treiber, Hennecke and Helbing 2000). 1.5 s lies in the range that
+      ISO 15622 asks adaptive cruise control to offer (one setting within 1.5 to 2.2 s) and is
+      the IDM's usual highway value (Treiber and Kesting 2013: 1.0 to 1.5 s); b = 2 m/s^2 is of
+      the order of the IDM's 1.5 to 2 m/s^2 and two thirds of the paper's a_min.
     - ``t_step``, ``check_dt``, ``lateral_margin``, ``prediction``, ``retry_interval``,
       ``clearance_buffer``, ``abort_t_min``: engineering choices of this project, each explained
       in its field; none comes from the paper, which checks one trajectory of a fixed scenario.
@@ -102,6 +115,14 @@ class PlannerParams:
     )
     a_max: float = param(2.0, "[m/s^2] bound of f_a (paper)", lo=0.0, hi=10.0, lo_open=True)
     a_min: float = param(-3.0, "[m/s^2] bound of x'' (paper)", lo=-10.0, hi=0.0, hi_open=True)
+    a_emergency: float = param(
+        -8.0,
+        "[m/s^2] hardest braking the planner may command (< a_min), only when no trajectory "
+        "within a_min avoids contact",
+        lo=-20.0,
+        hi=0.0,
+        hi_open=True,
+    )
     comfort: bool = param(True, "check the comfort limits below", choices=(True, False))
     lat_acc_max: float = param(1.0, "[m/s^2] |y''| bound (UN R79)", lo=0.0, hi=10.0, lo_open=True)
     lat_jerk_max: float = param(5.0, "[m/s^3] |y'''| bound (UN R79)", lo=0.0, hi=50.0, lo_open=True)
@@ -130,6 +151,15 @@ class PlannerParams:
     rss_b_max: float = param(8.0, "[m/s^2] RSS: front car's hardest braking", lo=0.5, hi=15.0)
     desire_headway: float = param(
         3.0, "[s] a slower B within this time headway is worth overtaking (HCM)", lo=0.0, hi=20.0
+    )
+    follow_time_gap: float = param(
+        1.5, "[s] time gap kept behind a leader outside a lane change (IDM's T)", lo=0.1, hi=5.0
+    )
+    follow_decel: float = param(
+        2.0,
+        "[m/s^2] comfortable deceleration of the following controller (IDM's b)",
+        lo=0.1,
+        hi=10.0,
     )
     speed_gain_min: float = param(
         1.0, "[m/s] B must be slower than v_t by at least this", lo=0.0, hi=20.0
@@ -182,6 +212,11 @@ class PlannerParams:
         if self.t_min > self.t_max:
             raise ValueError(
                 f"planner.t_min = {self.t_min!r}: must be <= planner.t_max = {self.t_max!r}"
+            )
+        if not self.a_emergency < self.a_min:
+            raise ValueError(
+                f"planner.a_emergency = {self.a_emergency!r}: must be < planner.a_min = "
+                f"{self.a_min!r}"
             )
 
     @property

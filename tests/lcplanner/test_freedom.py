@@ -19,6 +19,7 @@ from lcplanner.freedom import (
     peak_fa,
     shortest_duration,
 )
+from lcplanner.observation import DecisionKind, Freedom
 
 VI, VT, W = 27.778, 36.111, 3.6  # the paper's scenario (v_t: the project's default)
 DT = 0.1
@@ -196,7 +197,9 @@ def test_paper_mode_sextic_uses_the_feasible_a6_nearest_the_given_one():
     # every limit between the planner's samples 0.1 s apart): within 15 % of the width
     assert nearest_bf - 0.15 * width <= a6 <= nearest_bf + (grid[1] - grid[0])
     assert man.trajectory.check(params.limits, dt=0.001).ok
-    assert "the given a6 = 0.01 breaks a limit, the feasible value nearest it" in man.fallback
+    dec = man.decision
+    assert dec.freedom is Freedom.NEAREST_GIVEN and dec.given == 0.01 and dec.a6 == a6
+    assert dec.feasible[0] <= a6 == pytest.approx(dec.feasible[1])
     # and no shorter T on the grid has any feasible a6 (the shortest feasible T)
     assert not any(_ok(6, a, T - params.t_step) for a in grid)
     assert T < 6.25  # shorter than the quartic can (1.5 dv / a_max)
@@ -231,7 +234,9 @@ def test_quintic_end_position_keeps_the_target_speed_behind_a_lead_brute_force()
     assert d5 == pytest.approx(best, abs=0.05)
     assert best < d10
     assert m5.trajectory.check(params.limits, dt=0.001).ok
-    assert "d = " in m5.fallback and "eq. 10's d breaks a limit" in m5.fallback
+    dec = m5.decision
+    assert dec.freedom is Freedom.NEAREST_GIVEN and dec.given == pytest.approx(d10)
+    assert dec.d == pytest.approx(d5) and dec.feasible[0] <= d5 <= dec.feasible[1] + 1e-9
 
 
 def test_min_time_sextic_is_shorter_than_the_quartic_on_a_free_road():
@@ -255,7 +260,9 @@ def test_min_time_sextic_is_shorter_than_the_quartic_on_a_free_road():
     peaks = [plan_lane_change(VI, VT, T6, W, 6, 5, a6=float(a)).sample(DT).fa.max() for a in grid]
     assert peak <= min(peaks) + 1e-3
     assert -0.003 < a6 < -0.001
-    assert "f_a minimax" in out[6][1].fallback and "min_time" in out[6][1].fallback
+    dec = out[6][1].decision
+    assert dec.kind is DecisionKind.MIN_TIME and dec.freedom is Freedom.MINIMAX_FA
+    assert dec.a6 == a6 and out[4][1].decision.freedom is None
 
 
 def test_sextic_changes_out_ahead_of_a_close_slow_b_where_the_quartic_cannot():
