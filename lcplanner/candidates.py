@@ -357,6 +357,8 @@ class _FreeChoice:
     lon: FloatArray  # (k, W) x4 + u b
     d: FloatArray  # [m] x(T)
     d10: FloatArray  # [m] eq. 10's distance
+    lo0: FloatArray  # the interval exact for the samples ([lo, hi] keeps the limits between too)
+    hi0: FloatArray
 
     def fields(self, i: int, u: float | None = None) -> dict:
         """The :class:`Decision` fields saying how candidate ``i``'s free parameter was chosen
@@ -365,9 +367,9 @@ class _FreeChoice:
             return {}
         sextic = bool(self.b[i, 6])
         off = 0.0 if sextic else float(self.d10[i])
-        feasible = None
-        if self.lo[i] <= self.hi[i]:
-            feasible = (float(self.lo[i]) + off, float(self.hi[i]) + off)
+        feasible = None  # reported: the interval meeting every limit at the check's samples
+        if self.lo0[i] <= self.hi0[i]:
+            feasible = (float(self.lo0[i]) + off, float(self.hi0[i]) + off)
         how = self.how
         if u is not None:
             how = Freedom.MAX_CLEARANCE
@@ -391,7 +393,9 @@ def _free_choice(
     """The free parameter of each candidate at end speed ``vt`` chosen as ``params.mode`` says,
     within the interval meeting every limit (and, for the quintic's d, the end gaps).
 
-    'paper': the sextic's a6 nearest ``params.a6``, the quintic's d nearest eq. 10's;
+    'paper': the sextic's a6 nearest ``params.a6`` at the durations where the given a6 or
+    a6 = 0 meets the limits (the paper's method finds T; a6 does not shorten it), the quintic's
+    d nearest eq. 10's within the limits and the end gaps;
     'optimal': the minimiser of J (a quadratic in the parameter, exact), clipped to the
     interval (and, for a6, to ``a6_span``); 'min_time': the f_a minimax at the shortest T with a
     non-empty interval (the mid-interval value at the others, which serve only if it collides).
@@ -436,11 +440,20 @@ def _free_choice(
         how = Freedom.AS_GIVEN
     # the preferred value where the check accepts it, else the nearest value that keeps every
     # limit between the samples too (at the interval's end)
-    inside = (lo0 <= pref) & (pref <= hi0) & (lo <= hi)
-    u = np.where(inside, pref, np.where(has, np.clip(pref, lo, np.maximum(lo, hi)), pref))
+    inside = (lo0 <= pref) & (pref <= hi0)
+    near = np.clip(pref, lo, np.maximum(lo, hi))
+    u = np.where(inside, pref, np.where(has, near, pref))
+    if params.mode == "paper" and order == 6:
+        # T as the paper's method finds it: a duration counts where the given a6 or a6 = 0 (the
+        # quartic) meets the limits, as before; a6 then shapes the path at that T, nearest the
+        # given one (shortening T is min_time's). a6 = 0 stays where it is nearer than the
+        # interval kept between the samples
+        zero_ok = (lo0 <= 0.0) & (0.0 <= hi0)
+        nearer = has & (np.abs(near - pref) < np.abs(pref))
+        u = np.where(inside, pref, np.where(zero_ok, np.where(nearer, near, 0.0), pref))
     lon = x4 + u[:, None] * b
     d = d10 + (u if order == 5 else 0.0)
-    return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10)
+    return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10, lo0, hi0)
 
 
 def _end_gap_bounds(ego, lead, lag, v_end, T, params) -> tuple[FloatArray, FloatArray]:

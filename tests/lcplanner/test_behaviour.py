@@ -199,17 +199,20 @@ def test_eq9_out_of_range_fallback_is_named():
 
 def test_paper_a6_breaking_every_limit_is_replaced_by_the_nearest_feasible_and_says_so():
     # a6 t^3 (t - T)^3 adds about 0.375 a6 T^4 to x'': with a6 = 0.01 that is > 2 m/s^2 for every
-    # T >= 4.8 s, and the 8.3 m/s speed gain needs T >= 5.4 s even with the best a6: a6 = 0.01 is
-    # infeasible, and the feasible a6 nearest it is used (issue 10), as data in the decision
+    # T >= 4.8 s, and the 8.3 m/s speed gain needs T >= 6.25 s with a6 = 0: a6 = 0.01 is
+    # infeasible, and the feasible a6 nearest it is used (issue 10), as data in the decision.
+    # At 6.25 s the quartic's f_a just reaches a_max, so the feasible a6 are all <= about 0
     from lcplanner.observation import Freedom
 
     b = car("B", 45.0, 0, 25.0)
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
-    dec = p.state.manoeuvre.decision
+    man = p.state.manoeuvre
+    dec = man.decision
+    assert man.trajectory.duration == pytest.approx(6.25)
     assert P.a6 == 0.01 and dec.given == 0.01 and dec.freedom is Freedom.NEAREST_GIVEN
     lo, hi = dec.feasible
-    assert lo <= dec.a6 <= hi < 0.01 and dec.a6 == pytest.approx(hi)
-    assert p.state.manoeuvre.trajectory.lon.coeffs[6] == pytest.approx(dec.a6, abs=1e-15)
+    assert lo < 0.0 and abs(hi) < 1e-5 and dec.a6 == pytest.approx(hi, abs=1e-5)
+    assert man.trajectory.lon.coeffs[6] == pytest.approx(dec.a6, abs=1e-15)
 
 
 def test_paper_a6_is_kept_where_it_is_feasible():

@@ -181,28 +181,27 @@ def _plan_from_rest(params, cars, vt=VT):
 
 
 def test_paper_mode_sextic_uses_the_feasible_a6_nearest_the_given_one():
-    # B 40 m ahead at 25 m/s, the passing lane empty; eq. 9 has no answer in [3, 10] s: the
-    # shortest T at which some a6 meets every limit, with the a6 nearest the paper's 0.01
-    params = PlannerParams(behaviour="change")
-    p = _plan_from_rest(params, [("B", 45.0, 0, 25.0)])
+    # B 26 m ahead at 22 m/s, the passing lane empty: the change keeps the current speed (v_t
+    # and B's speed collide) in the shortest T, 4.75 s; there a6 = 0.01 breaks the longitudinal
+    # jerk bound and the feasible a6 nearest it is used
+    params = PlannerParams()
+    p = _plan_from_rest(params, [("B", 5.0 + 26.0, 0, 22.0)])
     man = p.state.manoeuvre
     T, a6 = man.trajectory.duration, float(man.trajectory.lon.coeffs[6])
-    grid = np.linspace(-0.006, 0.01, 2001)
+    vt = float(man.trajectory.lon(T, deriv=1))
+    grid = np.linspace(-0.01, 0.01, 2001)
     # the brute force with the trajectory's own check every 5 ms (nearly continuous)
-    ok = np.array([plan_lane_change(VI, VT, T, W, 6, 5, a6=float(a)).check(params.limits, 0.005).ok
+    ok = np.array([plan_lane_change(VI, vt, T, W, 6, 5, a6=float(a)).check(params.limits, 0.005).ok
                    for a in grid])  # fmt: skip
     assert ok.any() and not ok[-1]  # the given 0.01 breaks a limit at this T
     nearest_bf, width = grid[ok].max(), grid[ok].max() - grid[ok].min()
     # the chosen a6 is the brute force's nearest, kept a little inside (the margin that keeps
-    # every limit between the planner's samples 0.1 s apart): within 15 % of the width
-    assert nearest_bf - 0.15 * width <= a6 <= nearest_bf + (grid[1] - grid[0])
+    # every limit between the planner's samples 0.1 s apart): within 5 % of the width
+    assert nearest_bf - 0.05 * width <= a6 <= nearest_bf + (grid[1] - grid[0])
     assert man.trajectory.check(params.limits, dt=0.001).ok
     dec = man.decision
     assert dec.freedom is Freedom.NEAREST_GIVEN and dec.given == 0.01 and dec.a6 == a6
-    assert dec.feasible[0] <= a6 == pytest.approx(dec.feasible[1])
-    # and no shorter T on the grid has any feasible a6 (the shortest feasible T)
-    assert not any(_ok(6, a, T - params.t_step) for a in grid)
-    assert T < 6.25  # shorter than the quartic can (1.5 dv / a_max)
+    assert dec.feasible[0] <= a6 <= dec.feasible[1] < 0.01
 
 
 def test_quintic_end_position_keeps_the_target_speed_behind_a_lead_brute_force():

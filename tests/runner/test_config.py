@@ -189,7 +189,10 @@ def test_out_of_range_message_names_file_key_value_and_range(tmp_path):
         ("[traffic]\nflow = -100", "traffic.flow = -100: must be a number in [0, 3000]"),
         ("[planner]\nlon_order = 3", "planner.lon_order = 3: must be one of 4, 5, 6"),
         ("[planner]\nlat_order = 6", "planner.lat_order = 6: must be 5 or 7"),
-        ('[planner]\nmode = "fast"', 'planner.mode = "fast": must be "paper" or "optimal"'),
+        (
+            '[planner]\nmode = "fast"',
+            'planner.mode = "fast": must be one of "paper", "optimal", "min_time"',
+        ),
         ("[planner]\ncomfort = 1", "planner.comfort = 1: must be true or false"),
     ],
 )
