@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -84,6 +85,12 @@ class RunResult:
     decision_times: np.ndarray
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
+    # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and per trace row the
+    # run time, the ego's state and every vehicle within sensing range
+    manoeuvre_times: tuple[float, ...] = ()
+    t_start: float = 0.0
+    seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
 
     def trace_frame(self):
         """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
@@ -135,6 +142,7 @@ def run_scenario(
     planner: Planner | None = None,
     driver: str = "planner",
     measure: bool = True,
+    view: Any = None,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -158,6 +166,9 @@ def run_scenario(
         False (with a SUMO driver only): just step SUMO after placing the actors, with no
         observation or recording at all; the summary is then mostly empty. The benchmark's
         baseline of SUMO's own cost.
+    view
+        With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
+        one with its default options).
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -165,6 +176,10 @@ def run_scenario(
         raise ValueError(f"driver = {driver!r}: must be one of {', '.join(DRIVERS)}")
     wall0 = wallclock.perf_counter()
     plan_fn = (planner or _default_planner()) if driver == "planner" else None
+    if gui and view is None:
+        from .gui import GuiView
+
+        view = GuiView()
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
         warm = warmup_time(sc)
         routes = write_routes(
@@ -180,20 +195,24 @@ def run_scenario(
         sim.start(
             NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
             backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
+            gui_quit_on_end=view.quit_on_end if gui else True,
         )  # fmt: skip
         try:
-            loop = _Loop(sim, sc, plan_fn, driver)
+            loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
             loop.warm_up(warm)
             loop.place_actors()
             loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
-        finally:
-            sim.close()
+        except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+            sim.abort()
+            raise
+        sim.close()
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
-        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres)
-    )
+        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen),
+    )  # fmt: skip
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -213,8 +232,11 @@ def _ego_type_args(sc: Scenario, driver: str) -> dict[str, Any]:
 class _Loop:
     """State of one run; each tick: observe, plan, apply, record."""
 
-    def __init__(self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str):
+    def __init__(
+        self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str, view=None
+    ):
         self.sim = sim
+        self.view = view  # runner.gui.GuiView, or None without sumo-gui
         self.sc = sc
         self.params = sc.planner
         self.planner = planner
@@ -229,6 +251,8 @@ class _Loop:
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
+        self.manoeuvre_times: list[float] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -299,12 +323,16 @@ class _Loop:
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
         end = self.t_start + self.sc.scenario.duration - 1e-9
+        if self.view is not None:
+            self.view.start(self)
         while self.now < end:
             obs = self.observe()
             self.decide(obs)
             self.apply(obs.time)
             self.sim.step()
             self.record()
+            if self.view is not None:
+                self.view.update(self)
             if self.monitor.collided:
                 break
 
@@ -346,6 +374,7 @@ class _Loop:
         new = plan.state
         if new.manoeuvre is not None and new.manoeuvre is not self.state.manoeuvre:
             self.manoeuvres.append((new.phase.value, new.manoeuvre))
+            self.manoeuvre_times.append(round(obs.time - self.t_start, 6))
             if self.first_change is None and new.phase is Phase.CHANGE:
                 self.first_change = new.manoeuvre
             if new.manoeuvre.decision.kind is not DecisionKind.EQ9:
@@ -399,6 +428,7 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
@@ -411,7 +441,7 @@ class _Loop:
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
-        gaps = _gaps(st, neighbours, lane)
+        gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
             t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
@@ -579,23 +609,18 @@ def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
     return "changed", "SUMO's model changed lane and did not return"
 
 
-def _gaps(ego: VehicleState, neighbours, lane: int) -> tuple[float, float, float]:
-    """Bumper-to-bumper gaps to the leader in the ego's lane and to the nearest leader and
-    follower in the other lane; NaN where there is none within range."""
+def _gaps(
+    ego: VehicleState, neighbours: tuple[VehicleState, ...], lane: int, sensing_range: float
+) -> tuple[float, float, float]:
+    """Bumper-to-bumper gaps to the lead in the ego's lane and to the lead and lag of the other
+    lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
+    there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    lead = t_lead = t_lag = math.nan
-    for v in neighbours:
-        if v.lane == lane and v.x > ego.x:
-            g = v.x - v.length - ego.x
-            if not g >= lead:
-                lead = g
-        elif v.lane == other:
-            if v.x > ego.x:
-                g = v.x - v.length - ego.x
-                if not g >= t_lead:
-                    t_lead = g
-            else:
-                g = ego.x - ego.length - v.x
-                if not g >= t_lag:
-                    t_lag = g
-    return lead, t_lead, t_lag
+    own = lane_neighbours(ego, neighbours, lane, sensing_range)
+    near = lane_neighbours(ego, neighbours, other, sensing_range)
+    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
+    return (
+        lead if math.isfinite(lead) else math.nan,
+        t_lead if math.isfinite(t_lead) else math.nan,
+        t_lag if math.isfinite(t_lag) else math.nan,
+    )
