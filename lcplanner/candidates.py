@@ -362,6 +362,8 @@ class _FreeChoice:
         how = self.how
         if u is not None:
             how = Freedom.MAX_CLEARANCE
+        elif how is not Freedom.AS_GIVEN and not self.lo[i] <= self.hi[i]:
+            how = Freedom.AS_GIVEN  # met only at the samples: the mode's rule had nothing to pick
         elif how is Freedom.AS_GIVEN and abs(self.u[i] - self.pref[i]) > 1e-12 * max(
             abs(self.pref[i]), 1e-9
         ):

@@ -40,7 +40,10 @@ DRIVERS = tuple((f"planner x{lon} y{lat}", "planner", lon, lat) for lon, lat in 
     ("SUMO LC2013", "lc2013", None, None),
     ("SUMO SL2015", "sl2015", None, None),
 )
-COLUMNS = ("driver", "kind", "scenario", "seed", *SUMMARY_COLUMNS)
+#: ``freedom``: the free parameter of the first change and how it was chosen (issue 10), e.g.
+#: ``a6: nearest_given`` (the sextic's a6, the feasible value nearest planner.a6), ``d: as_given``
+#: (the quintic's d from eq. 10); empty for the quartic and SUMO's models
+COLUMNS = ("driver", "kind", "scenario", "seed", *SUMMARY_COLUMNS, "freedom")
 #: (column, title, unit) of the chart's panels
 METRICS = (
     ("min_ttc_s", "minimum TTC", "s"),
@@ -53,6 +56,8 @@ METRICS = (
     ("lc_duration_s", "lane-change duration", "s"),
     ("time_to_pass_s", "time to pass B", "s"),
     ("mean_speed", "mean speed", "m/s"),
+    ("lc_end_speed", "planned end speed, first change", "m/s"),
+    ("a6", "a6 of the first change", "m/s⁶"),
 )
 
 
@@ -75,7 +80,18 @@ def run_one(job: tuple[str, str, str, Scenario]) -> dict[str, Any]:
     if kind != "planner":  # SUMO's models use no polynomial
         s["lon_order"] = s["lat_order"] = None
     row.update({k: v for k, v in s.items() if k != "seed"})
+    row["freedom"] = freedom_used(summary.manoeuvres)
     return row
+
+
+def freedom_used(manoeuvres) -> str:
+    """The free parameter of the first change and the rule that chose it, from its decision
+    (``"a6: nearest_given"``, ``"d: as_given"``, ...); empty for the quartic or no change."""
+    first = next((m for phase, m in manoeuvres if phase == "change"), None)
+    if first is None or first.decision.freedom is None:
+        return ""
+    name = "a6" if first.decision.a6 is not None else "d"
+    return f"{name}: {first.decision.freedom.name.lower()}"
 
 
 def jobs(scenarios: list[tuple[str, Scenario]], seeds: list[int]) -> list[tuple]:
@@ -124,8 +140,8 @@ def chart(rows: list[dict[str, Any]], title: str):
     labels = [d[0] for d in DRIVERS if d[0] in set(df["driver"])]
     ypos = {lab: i for i, lab in enumerate(labels)}
     colour = {"planner": charts.EGO, "lc2013": "#d62728", "sl2015": "#9467bd"}
-    fig = new_figure(12.0, 7.6)
-    axes = fig.subplots(3, 4, sharey=True).ravel()
+    fig = new_figure(14.5, 7.6)
+    axes = fig.subplots(3, 5, sharey=True).ravel()
     rng = np.random.default_rng(0)  # jitter only, fixed: the chart is reproducible
     for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
         for lab in labels:
@@ -143,6 +159,8 @@ def chart(rows: list[dict[str, Any]], title: str):
                             xytext=(-2, 0), textcoords="offset points", ha="right", va="center",
                             fontsize=6.5, color="#777777")  # fmt: skip
         ax.set_title(f"{name} [{unit}]", fontsize=8.5)
+        if col == "a6":
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
         ax.grid(True, axis="x")
     # status and collisions: stacked bars of the runs
     ax = axes[len(METRICS)]
@@ -167,8 +185,17 @@ def chart(rows: list[dict[str, Any]], title: str):
                     va="center", fontsize=7)  # fmt: skip
     ax.set_xlim(0, max(1.0, 1.2 * max(coll, default=0)))
     ax.set_title("collisions (sum over seeds)", fontsize=8.5)
+    for ax in axes[len(METRICS) + 2 :]:
+        ax.set_axis_off()
+    # each planner driver with the free parameter's rule it used most (issue 10)
+    rule = {}
+    if "freedom" in df:
+        for lab in labels:
+            f = df[df["driver"] == lab]["freedom"].fillna("")
+            rule[lab] = f.mode().iloc[0] if (f != "").any() else ""
+    ticks = [f"{lab}\n{rule[lab]}" if rule.get(lab) else lab for lab in labels]
     for ax in axes:
-        ax.set_yticks(range(len(labels)), labels)
+        ax.set_yticks(range(len(labels)), ticks, fontsize=7)
         ax.set_ylim(len(labels) - 0.5, -0.5)
     n_seeds = df["seed"].nunique()
     fig.suptitle(
@@ -187,7 +214,8 @@ def medians_table(rows: list[dict[str, Any]]) -> str:
 
     df = pd.DataFrame(rows)
     cols = ["min_ttc_s", "min_gap_m", "max_lon_acc", "min_lon_acc", "max_lat_acc",
-            "max_lat_jerk", "lc_duration_s", "time_to_pass_s", "mean_speed"]  # fmt: skip
+            "max_lat_jerk", "lc_duration_s", "lc_end_speed", "a6", "time_to_pass_s",
+            "mean_speed"]  # fmt: skip
     for c in cols + ["collisions"]:
         df[c] = pd.to_numeric(df.get(c), errors="coerce")
     g = df.groupby("driver", sort=False)
@@ -196,6 +224,10 @@ def medians_table(rows: list[dict[str, Any]]) -> str:
         0, "completed", g["status"].apply(lambda s: f"{(s == 'completed').sum()}/{len(s)}")
     )
     table.insert(1, "collisions", g["collisions"].sum().astype(int))
+    if "freedom" in df:  # the rule that chose the free parameter, most often (issue 10)
+        table["freedom"] = g["freedom"].agg(
+            lambda f: f.fillna("").mode().iloc[0] if len(f.dropna()) else ""
+        )
     return "medians over seeds\n" + table.to_string()
 
 
@@ -251,7 +283,8 @@ def main(args: argparse.Namespace) -> int:
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     rows = run_compare(scenarios, list(args.seeds), workers, say)
     csv = write_rows(out / "compare.csv", COLUMNS, rows)
-    title = ", ".join(name for name, _ in scenarios) + " scenario"
+    modes = ", ".join(dict.fromkeys(sc.planner.mode for _, sc in scenarios))
+    title = ", ".join(name for name, _ in scenarios) + f" scenario, planner.mode = {modes}"
     with style():
         png = save(chart(rows, title), out / "compare.png")
     if not args.quiet:

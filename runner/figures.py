@@ -1,5 +1,6 @@
-"""``lcsim figures``: the paper's figures 3 to 9 regenerated from :mod:`lcplanner`, and one figure
-of a real SUMO run of the same scenario (the executed trajectory over the planned one).
+"""``lcsim figures``: the paper's figures 3 to 9 regenerated from :mod:`lcplanner`, one figure
+of a real SUMO run of the same scenario (the executed trajectory over the planned one), and the
+order study (fig. 11, :mod:`runner.order_study`: what the quintic's d and the sextic's a6 buy).
 
 The paper's figures survive only as captions; what each shows is read from the text around them
 (section III-D and IV). The scenario is the project's default (the paper's concrete scenario):
@@ -40,7 +41,7 @@ from lcplanner import (
 )
 from lcplanner.observation import Decision, DecisionKind
 
-from . import charts
+from . import charts, order_study
 from .charts import EGO, LIMIT, NEIGHBOUR, PLAN, limit_line, new_figure, save, style
 from .config import ConfigError, Scenario, load_scenario
 from .results import out_path
@@ -58,6 +59,7 @@ FILES = {
     7: "fig7_lateral_vs_time_lon6_lat5.png",
     8: "fig8_longitudinal_vs_time_lon6_lat5_a6.png",
     9: "fig9_path_lat7.png",
+    11: order_study.FILE,
 }
 SUMO_FILE = "fig10_sumo_run_executed_vs_planned.png"
 
@@ -468,7 +470,9 @@ def fig9(s: Setup):
     return fig
 
 
-PLANNER_FIGURES = {3: fig3, 4: fig4, 5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9}
+PLANNER_FIGURES = {
+    3: fig3, 4: fig4, 5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9, 11: order_study.fig11,
+}  # fmt: skip
 
 
 # --- the SUMO run -----------------------------------------------------------------------------
@@ -615,7 +619,8 @@ def fig_sumo_run(result: Any, sc: Scenario):
 def write_figures(
     out: Path | None, overrides: list[str] | tuple[str, ...] = (), sumo: bool = True
 ) -> list[Path]:
-    """Write figures 3 to 9 (and the SUMO run's figure) of the default scenario to ``out``.
+    """Write figures 3 to 9 and 11 (and the SUMO run's figure 10) of the default scenario to
+    ``out``.
 
     The scenario is validated, and its figures' set-up computed, before the output folder is
     made: bad input leaves no folder behind (``out=None``: the ``--out`` default of the command).
@@ -642,12 +647,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim figures``."""
     p = subparsers.add_parser(
         "figures",
-        help="the paper's figures 3 to 9 from the planner, and a SUMO run against its plan (PNG)",
+        help="the paper's figures 3 to 9 from the planner, a SUMO run against its plan, and the "
+        "order study (PNG)",
         description=(
             "Regenerate the paper's figures 3 to 9 (accelerations, paths and displacements of "
             "the 5th-, 6th- and 7th-order trajectories) from lcplanner for the default scenario, "
             "and one figure of a real SUMO run of it: the executed trajectory over the planned "
-            "one, with the neighbours' paths and the acceleration limits."
+            "one, with the neighbours' paths and the acceleration limits; fig. 11, the order "
+            "study: the shortest feasible T per order, the peak f_a against T, and the "
+            "clearance to an obstacle against a6."
         ),
         epilog="Example: lcsim figures --out results/figures",
     )

@@ -45,7 +45,7 @@ def test_sumo_run_figure(tmp_path):
     rc = main(["figures", "--out", str(tmp_path), "--set", "scenario.duration=12"])
     assert rc == 0
     assert_png(tmp_path / figures.SUMO_FILE)
-    assert len(list(tmp_path.glob("*.png"))) == 8
+    assert len(list(tmp_path.glob("*.png"))) == 9
 
 
 @pytest.mark.sumo
@@ -65,3 +65,22 @@ def test_run_records_the_neighbours_paths():
     assert np.isfinite(r.actor_paths["target_lead"]).all()
     assert np.isnan(r.actor_paths["target_lag"]).all()  # no such vehicle in this scenario
     assert not math.isnan(float(lead[0, 0]))
+
+
+def test_order_study_numbers_are_the_planners_limits():
+    """Fig. 11's data: the shortest T per order for the paper's scenario (v_t - v_i = 8.33 m/s):
+    the quartic's 1.5 dv / a_max, the quintic no shorter, the sextic shorter by more than half a
+    second; and in (c) a6 > 0 clears the slow B ahead where a6 = 0 does not."""
+    from lcplanner import PlannerParams
+    from runner import order_study
+
+    s = figures.setup_from(load_scenario(None))
+    dv = s.vt - s.vi
+    res = order_study.shortest_per_order(s.vi, [dv], s.w, 5, s.limits)
+    t4, t5, t6 = (float(res[o][0][0]) for o in (4, 5, 6))
+    assert t4 == pytest.approx(1.5 * dv / s.limits.a_max, abs=0.01)
+    assert t5 == pytest.approx(t4, abs=0.01) and t6 < t4 - 0.5
+    assert -0.003 < float(res[6][1][0]) < 0
+    sep, lo, hi = order_study.clearance_against_a6(s, 4.75, np.array([0.0, 0.0077]))
+    buffer = PlannerParams().clearance_buffer
+    assert lo < 0.0 < 0.0077 <= hi and sep[0] < buffer < sep[1]
