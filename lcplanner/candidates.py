@@ -479,9 +479,10 @@ def _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params):
     """Obstacle avoidance with the free parameter: when every feasible candidate at its chosen
     value collides, the value of largest clearance within each candidate's interval (the
     interval sampled at _CLEAR_SAMPLES points, the best refined once between its neighbours)
-    for the shortest _CLEAR_T feasible durations; the shortest T that is then clear wins.
+    for the shortest _CLEAR_T feasible durations (the widest intervals); the shortest T that is
+    then clear wins (optimal mode: the one of lowest cost J).
     Returns ``(index or None, clearance, lon, d, u)``, ``lon`` and ``d`` with the new row."""
-    ids = ok[np.isfinite(free.lo[ok]) & np.isfinite(free.hi[ok])][:_CLEAR_T]
+    ids = np.sort(ok[np.isfinite(free.lo[ok]) & np.isfinite(free.hi[ok])])[:_CLEAR_T]
     if ids.size == 0:
         return None, -math.inf, lon, free.d, math.nan
     s = np.linspace(0.0, 1.0, _CLEAR_SAMPLES)
@@ -496,6 +497,9 @@ def _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params):
     good = np.flatnonzero(best_sep > params.clearance_buffer)
     if good.size == 0:
         return None, -math.inf, lon, free.d, math.nan
+    if params.mode == "optimal":
+        rows = free.x4[ids[good]] + best_u[good, None] * free.b[ids[good]]
+        good = good[np.argsort(_cost(rows, lat[ids[good]], T[ids[good]], params), kind="stable")]
     i = int(ids[good[0]])
     lon = lon.copy()
     lon[i] = free.x4[i] + best_u[good[0]] * free.b[i]
