@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
+from .braking import respond
 from .candidates import MIN_SPEED, choose_change
 from .clearance import (
     EPS,
@@ -21,13 +23,24 @@ from .clearance import (
     profile,
     remaining_clearance,
 )
+from .longitudinal import LonCommand, LonMode, longitudinal_command
 from .neighbours import leader
-from .observation import Manoeuvre, Observation, Phase, Plan, PlannerState, Road, VehicleState
+from .observation import (
+    DecisionKind,
+    Manoeuvre,
+    Observation,
+    Phase,
+    Plan,
+    PlannerState,
+    Road,
+    VehicleState,
+)
 from .params import Limits, PlannerParams
 from .replans import abort_candidate, slow_end
 from .safety import check_lane, required_gap
 
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
+_ACC_ZERO = 1e-6  # [m/s^2] x'' this close to 0 lets a change (x''(0) = 0) start without a jump
 
 
 def plan(observation: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -45,17 +58,55 @@ def plan(observation: Observation, state: PlannerState, params: PlannerParams) -
     Returns
     -------
     Plan
-        ``plan.state.manoeuvre`` is the trajectory to follow now (``None``: car-following in the
-        current lane); ``plan.reason`` says why, in one line.
+        ``plan.state.manoeuvre`` is the trajectory to follow now; where there is none,
+        ``plan.longitudinal`` is the ego's longitudinal command in its lane; ``plan.reason`` says
+        why, in one line.
     """
     phase = state.phase
     if phase in _ACTING:
-        return _acting(observation, state, params)
-    if phase is Phase.KEEP_LANE:
-        return _keep_lane(observation, state, params)
-    if phase is Phase.PASS:
-        return _passing(observation, state, params)
-    return Plan(state, "done: no further manoeuvre")
+        out = _acting(observation, state, params)
+        m = out.state.manoeuvre
+        emergency = m is not None and m.decision.kind is DecisionKind.EMERGENCY
+        if emergency and not out.emergency and out.state.phase in _ACTING:
+            out = dataclasses.replace(out, emergency=True)  # still driving an emergency braking
+    elif phase is Phase.KEEP_LANE:
+        out = _keep_lane(observation, state, params)
+    elif phase is Phase.PASS:
+        out = _passing(observation, state, params)
+    else:
+        out = Plan(state, "done: no further manoeuvre")
+    return _with_longitudinal(observation, out, params)
+
+
+def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Plan:
+    """The plan with the ego's longitudinal command where no manoeuvre drives it (rule 8)."""
+    if out.longitudinal is not None or (
+        out.state.phase in _ACTING and out.state.manoeuvre is not None
+    ):
+        return out
+    cmd = longitudinal_command(obs, params, obs.target_speed, a_emergency=params.a_emergency)
+    return _lon_plan(out, cmd)
+
+
+def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
+    if cmd.emergency:  # named in the reason (the trace) and flagged as data
+        reason = f"{out.reason}; emergency brake: {cmd.text()}"
+        return dataclasses.replace(out, reason=reason, emergency=True, longitudinal=cmd)
+    return dataclasses.replace(out, longitudinal=cmd)
+
+
+def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan | None:
+    """Rule 8: a change starts at x'' = 0; before it, x'' is brought there at the jerk limit.
+
+    ``None`` when x'' is 0 already (the change may start); otherwise the plan of this step.
+    """
+    if abs(obs.ego.acc) <= _ACC_ZERO:
+        return None
+    cmd = longitudinal_command(
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, ease=True
+    )
+    what = "easing x'' to 0 before the change" if cmd.mode is LonMode.EASE else "braking first"
+    return _lon_plan(Plan(state, f"{why}; {what} ({cmd.text()})"), cmd)
 
 
 def run_status(state: PlannerState, behaviour: str = "overtake") -> str:
@@ -94,10 +145,13 @@ def manoeuvre_limits(manoeuvre: Manoeuvre, params: PlannerParams) -> Limits:
     an abort may relax the comfort limits, rule 6: it meets only the dynamic limits a_min,
     f_a <= a_max and forward motion).
     """
+    if manoeuvre.decision.limits is not None:  # a slow-down or emergency braking
+        return manoeuvre.decision.limits
     relaxed = manoeuvre.decision.relaxed
     if not relaxed:
         return params.limits
-    return dataclasses.replace(params.limits, **dict.fromkeys(relaxed))
+    off: dict[str, Any] = dict.fromkeys(relaxed)
+    return dataclasses.replace(params.limits, **off)
 
 
 def passing_lane(road: Road, home: int) -> int | None:
@@ -109,7 +163,7 @@ def passing_lane(road: Road, home: int) -> int | None:
     return None
 
 
-def _refuse(state: PlannerState, reason: str, **changes: object) -> Plan:
+def _refuse(state: PlannerState, reason: str, **changes: Any) -> Plan:
     return Plan(dataclasses.replace(state, last_refusal=reason, **changes), reason)
 
 
@@ -134,6 +188,9 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
         return _refuse(state, f"keep lane: {why}; {gaps.describe()}")
     if ego.speed < MIN_SPEED:
         return _refuse(state, f"keep lane: ego speed {ego.speed:.2f} m/s too low to plan")
+    easing = _ease(obs, state, params, f"keep lane: {why}; {gaps.describe()}")
+    if easing is not None:
+        return easing
     choice = choose_change(obs, params, home, target, obs.target_speed, lead, back=False)
     if choice.manoeuvre is None:
         return _refuse(
@@ -173,6 +230,9 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
     gaps = check_lane(obs, home, params)
     if not gaps.ok:
         return _refuse(state, f"pass: ahead of B; {gaps.describe()}")
+    easing = _ease(obs, state, params, f"pass: ahead of B; {gaps.describe()}")
+    if easing is not None:
+        return easing
     lead_home = leader(obs, home, params)
     vt = ego.speed
     choice = choose_change(obs, params, ego.lane, home, vt, lead_home, back=True)
@@ -223,34 +283,40 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
     if clear > 0.0:
         return Plan(state, f"{label}: remaining plan clear ({clear_text(clear)})")
-    # the plan has become unsafe: build the alternative and keep the better of the two, ranked
-    # by the first predicted body contact (later is better), then by the clearance to the areas
+    # the plan has become unsafe: continue or abort, each at the planned speed or slowed down,
+    # and emergency braking only where none of those avoids contact (lcplanner.braking)
     contact = float(first_contact(path, traffic, obs.ego, man.to_lane, params)[0])
     cur = f"{who} (clearance {clear:.1f} m{_contact_text(contact)})"
     back_to = man.from_lane
     alt = abort_candidate(obs, man, back_to, traffic, params)
-    if alt.manoeuvre is None or (alt.contact, alt.clearance) <= (contact, clear):
-        why = (
-            alt.reason
-            if alt.manoeuvre is None
-            else f"an abort (clearance {alt.clearance:.1f} m{_contact_text(alt.contact)})"
+    pick, kinds = respond(obs, man, alt.manoeuvre, traffic, params)
+    others = "; ".join(o.describe() for o in kinds if o is not pick)
+    if pick.manoeuvre is None:
+        why = alt.reason if alt.manoeuvre is None else others or "no alternative"
+        return Plan(state, f"{label}: continuing although {cur}: not better: {why}")
+    if not pick.abort:
+        what = "emergency braking" if pick.emergency else "slowing down"
+        reason = f"{label}: {what}: {cur}; {pick.describe()} instead of: {others}"
+        new = dataclasses.replace(
+            state, manoeuvre=pick.manoeuvre, profile=profile(pick.manoeuvre, params.check_dt)
         )
-        return Plan(state, f"{label}: continuing although {cur}: {why} is not better")
+        return Plan(new, reason, emergency=pick.emergency)
     # an abort of an abort heads back to the lane the abort left, and counts once
     n_aborts = state.aborts + (state.phase is not Phase.ABORT)
+    what = "; emergency braking" if pick.emergency else ""
     reason = (
-        f"abort {label} to lane {back_to}: {cur}; back to the lane centre instead "
-        f"(clearance {clear_text(alt.clearance)}{_contact_text(alt.contact)}); {alt.reason}"
+        f"abort {label} to lane {back_to}{what}: {cur}; back to the lane centre instead: "
+        f"{pick.describe()}; {alt.reason}; instead of: {others}"
     )
     new = dataclasses.replace(
         state,
         phase=Phase.ABORT,
-        manoeuvre=alt.manoeuvre,
-        profile=profile(alt.manoeuvre, params.check_dt),
+        manoeuvre=pick.manoeuvre,
+        profile=profile(pick.manoeuvre, params.check_dt),
         aborts=n_aborts,
         last_abort=reason,
     )
-    return Plan(new, reason)
+    return Plan(new, reason, emergency=pick.emergency)
 
 
 def _contact_text(t: float) -> str:

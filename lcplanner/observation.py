@@ -13,11 +13,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .params import COMFORT_LIMITS
+from .params import COMFORT_LIMITS, Limits
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
 
-if TYPE_CHECKING:  # clearance imports this module
+if TYPE_CHECKING:  # clearance and longitudinal import this module
     from .clearance import Profile
+    from .longitudinal import LonCommand
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -114,6 +115,8 @@ class DecisionKind(enum.Enum):
     OPTIMAL = "optimal"  # T x a6 minimising the cost J (mode = "optimal")
     ABORT = "abort"  # a replan from the current state back to the lane being left
     REPLAN = "replan"  # the rest of a change replanned to end at a new lead's speed
+    SLOW_DOWN = "slow_down"  # the re-check's slow-down: lateral profile kept, x'' >= a_min
+    EMERGENCY = "emergency"  # emergency braking: x'' down to a_emergency (lcplanner.braking)
     MIN_TIME = "min_time"  # the shortest feasible T, the free parameter chosen for it
 
 
@@ -156,6 +159,9 @@ class Decision:
     feasible: tuple[float, float] | None = None  # the parameter's interval meeting every limit
     detail: str = ""  # words for people completing the kind's sentence (never parsed)
     notes: tuple[str, ...] = ()  # further words for people: what else was tried
+    # the limits it was planned to meet where they are not params.limits less ``relaxed`` (a
+    # slow-down or emergency braking, lcplanner.braking); None: those
+    limits: Limits | None = None
 
     @property
     def label(self) -> str:
@@ -281,8 +287,12 @@ class Plan:
     braking: harder than ``a_min`` allows (down to ``a_emergency``), decided because nothing
     within ``a_min`` avoids contact. Consecutive emergency steps are one episode (the summary's
     ``emergency_brakes`` counts episodes from this flag, never from the text).
+    ``longitudinal`` is the ego's longitudinal command where no manoeuvre drives it (phases
+    KEEP_LANE, PASS, DONE: :mod:`lcplanner.longitudinal`); ``None`` while a manoeuvre does (or
+    from a planner that leaves it to the simulator's car following).
     """
 
     state: PlannerState
     reason: str = ""
     emergency: bool = False
+    longitudinal: LonCommand | None = None

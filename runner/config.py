@@ -22,7 +22,7 @@ import types
 import typing
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import lcplanner.params
 from lcplanner.fields import Bounds, param
@@ -106,6 +106,19 @@ class LeadSection:
 
     speed: float = param(30.558, "[m/s] v_B", **_HELD_SPEED)
     gap: float = param(40.0, "[m] D_r, bumper to bumper at the start", **_GAP)
+    accel: float = param(
+        0.0,
+        "[m/s^2] B's acceleration from lead.accel_start on (< 0: brakes, at most to a stop)",
+        lo=-10.0,
+        hi=5.0,
+    )
+    accel_start: float | None = param(
+        None,
+        "[s] run time at which B's acceleration begins; none: at the ego's first lane change, "
+        "like the target-lane pair's",
+        lo=0.0,
+        hi=3600.0,
+    )
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -244,7 +257,7 @@ class KeySpec:
 
 def _root_tables() -> dict[str, type]:
     return {
-        f.name: (_planner_class() if f.name == "planner" else f.default_factory)
+        f.name: (_planner_class() if f.name == "planner" else cast(type, f.default_factory))
         for f in dataclasses.fields(Scenario)
     }
 
@@ -467,11 +480,11 @@ def _build_table(
         raise
     except (ValueError, TypeError) as e:
         # A cross-field rule of the class itself (e.g. t_min <= t_max).
-        message, table = " ".join(str(e).split()), ".".join(prefix)
+        message, where = " ".join(str(e).split()), ".".join(prefix)
         first = message.split(" ", 1)[0]
-        if first.startswith(table + "."):
+        if first.startswith(where + "."):
             raise fail(message, first) from None
-        raise fail(f"[{table}]: {message}", table) from None
+        raise fail(f"[{where}]: {message}", where) from None
 
 
 def _as_dict(obj: Any) -> Any:

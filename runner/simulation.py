@@ -1,8 +1,10 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, SUMO's
-car following otherwise), record (one trace row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
+the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
+SUMO's car following only for a planner that gives no longitudinal command), record (one trace
+row). Only :mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.longitudinal import LonCommand
 from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
@@ -86,8 +89,9 @@ class RunResult:
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
     # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
-    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and per trace row the
-    # run time, the ego's state and every vehicle within sensing range
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and (only with
+    # ``run_scenario(..., keep_seen=True)``) per trace row the run time, the ego's state and
+    # every vehicle within sensing range
     manoeuvre_times: tuple[float, ...] = ()
     t_start: float = 0.0
     seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
@@ -143,6 +147,7 @@ def run_scenario(
     driver: str = "planner",
     measure: bool = True,
     view: Any = None,
+    keep_seen: bool = False,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -169,6 +174,10 @@ def run_scenario(
     view
         With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
         one with its default options).
+    keep_seen
+        Keep the ego's and the neighbours' states of every step in ``RunResult.seen`` (what
+        ``lcsim run`` writes to neighbours.csv). Off by default: a sweep does not need them, and
+        an hour-long run would hold some hundred MB of them.
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -199,6 +208,8 @@ def run_scenario(
         )  # fmt: skip
         try:
             loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
+            if not keep_seen:
+                loop.seen = None
             loop.warm_up(warm)
             loop.place_actors()
             loop.run() if measure else loop.step_only()
@@ -211,7 +222,7 @@ def run_scenario(
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
-        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
     )  # fmt: skip
 
 
@@ -247,12 +258,15 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
+        # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon: LonCommand | None = None
+        self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
         self.manoeuvre_times: list[float] = []
-        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] | None = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -268,6 +282,7 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
 
     # -- set-up -----------------------------------------------------------------------------
     def warm_up(self, warm: float) -> None:
@@ -282,9 +297,9 @@ class _Loop:
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]
         t = sc.target
-        if t.has_lead:
+        if t.lead_gap is not None:  # has_lead, spelled so that the type checker narrows it
             ahead.append(x0 + t.lead_gap + length)
-        lag_front = x0 - length - t.lag_gap if t.has_lag else None
+        lag_front = x0 - length - t.lag_gap if t.lag_gap is not None else None
         # the ego's lane, from behind the ego to beyond B, holds no one else: B is its leader
         sim.remove_vehicles_between(x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, lanes=[own])
         if t.has_lead or t.has_lag:
@@ -297,9 +312,9 @@ class _Loop:
         # scenario gaps forever, so every actor is forced in at its exact place
         actors = [(EGO_ID, EGO_TYPE, own, x0, sc.ego.speed, False)]
         actors.append((LEAD_ID, LEAD_TYPE, own, b_front, sc.lead.speed, True))
-        if t.has_lead:
+        if t.lead_speed is not None:  # (gap, speed) come in pairs: has_lead
             actors.append((TARGET_LEAD_ID, ACTOR_TYPE, other, ahead[1], t.lead_speed, True))
-        if t.has_lag:
+        if lag_front is not None and t.lag_speed is not None:  # has_lag
             actors.append((TARGET_LAG_ID, ACTOR_TYPE, other, lag_front, t.lag_speed, True))
         for vid, vtype, lane, pos, speed, _held in actors:
             ego_by_sumo = vid == EGO_ID and self.driver != "planner"
@@ -345,7 +360,14 @@ class _Loop:
         st = self.ego_now
         m = self.state.manoeuvre
         now = self.now
-        if self.controlled and m is not None:
+        lon = self.lon_commanded
+        if self.controlled and lon is not None:
+            # driven by the planner's longitudinal command: the state it gave for now
+            ego = EgoState(
+                x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
+                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        elif self.controlled and m is not None:
             # the state the last move was planned for is the state now (moves land exactly)
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
@@ -381,11 +403,16 @@ class _Loop:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason
+        was_emergency = self.emergency_now
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
-        # the trace shows the reason where the decision changes the phase
-        self.row_reason = plan.reason if new.phase is not self.state.phase else ""
+        self.lon = plan.longitudinal
+        # the trace shows the reason where the decision changes the phase or the manoeuvre
+        # (a slow-down, an emergency braking) or starts emergency braking
+        changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
+        started = plan.emergency and not was_emergency
+        self.row_reason = plan.reason if changed or started else ""
         self.state = new
 
     def apply(self, now: float) -> None:
@@ -393,19 +420,45 @@ class _Loop:
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
         self._script_target_actors(now + self.dt)
+        self._script_lead(now + self.dt)
         m = self.state.manoeuvre
+        t_next = now + self.dt
         if m is not None and now < m.t_end - 1e-9:
-            t_next = now + self.dt
             k = m.state_at(t_next)
-            sim.move_to_xy(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]))
+            sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
             self.planned = (k[0], k[1])
             self.commanded, self.commanded_by = (t_next, k), m
+            self.lon_commanded = None
+            self.controlled = True
+        elif self.lon is not None:
+            # the planner's longitudinal command, along the centre of the ego's lane
+            x, v, a = self.lon.state_at(t_next)
+            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            self.planned = None
+            self.lon_commanded = (t_next, v, a)
             self.controlled = True
         else:
             self.planned = None
+            self.lon_commanded = None
             if self.controlled:
                 sim.release(EGO_ID)
                 self.controlled = False
+
+    def _script_lead(self, t_next: float) -> None:
+        """B's scripted acceleration (``lead.accel``) from ``lead.accel_start``, or from the
+        ego's first lane change when that is not given."""
+        lead = self.sc.lead
+        if lead.accel == 0.0:
+            return
+        start = self.lag_start if lead.accel_start is None else self.t_start + lead.accel_start
+        if start is None or t_next <= start:
+            return
+        v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
+        self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        if lead.accel < 0.0 and LEAD_ID not in self.hard_braking:
+            self.sim.allow_hard_braking(LEAD_ID)  # beyond the type's decel, as scripted
+            self.hard_braking.add(LEAD_ID)
+        self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
         """Scripted accelerations of the target-lane pair from the ego's first change on."""
@@ -420,6 +473,10 @@ class _Loop:
                 continue
             v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
             self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
+            if acc < 0.0 and vid not in self.hard_braking:
+                # scripted braking beyond the type's decel (4.5 m/s^2) is applied as asked
+                self.sim.allow_hard_braking(vid)
+                self.hard_braking.add(vid)
             self.sim.hold_speed(vid, v)
 
     def record(self) -> None:
@@ -428,7 +485,8 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
-        self.seen.append((t_run, st, neighbours))
+        if self.seen is not None:
+            self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
@@ -481,6 +539,7 @@ class _Loop:
         status, message = self._status()
         p = self.params
         a6 = end_speed = None
+        lc: tuple[float, ...]
         if m is not None:
             lc = (
                 round(m.t0 - self.t_start, 6),
