@@ -117,6 +117,18 @@ class DecisionKind(enum.Enum):
     REPLAN = "replan"  # the rest of a change replanned to end at a new lead's speed
     SLOW_DOWN = "slow_down"  # the re-check's slow-down: lateral profile kept, x'' >= a_min
     EMERGENCY = "emergency"  # emergency braking: x'' down to a_emergency (lcplanner.braking)
+    MIN_TIME = "min_time"  # the shortest feasible T, the free parameter chosen for it
+
+
+class Freedom(enum.Enum):
+    """How the order's free parameter (the sextic's a6, the quintic's d) was chosen within the
+    interval of values meeting every limit (:attr:`Decision.freedom`; lcplanner.freedom)."""
+
+    AS_GIVEN = "as given"  # planner.a6 itself, or eq. 10's d: it meets every limit
+    NEAREST_GIVEN = "the given value breaks a limit: the feasible value nearest it"
+    MIN_COST = "the minimiser of J"  # optimal mode (J is quadratic in the parameter)
+    MINIMAX_FA = "the f_a minimax"  # min_time mode: the smallest peak f_a
+    MAX_CLEARANCE = "the largest clearance to the safety areas"  # the preferred value collided
 
 
 class Eq9Failure(enum.Enum):
@@ -142,6 +154,9 @@ class Decision:
     d: float | None = None  # [m] the distance x(T) of the manoeuvre
     end_speed: float | None = None  # [m/s] the planned speed at the end
     end_speed_lowered: bool = False  # the preferred end speed had no safe candidate
+    freedom: Freedom | None = None  # how a6 (sextic) or d (quintic) was chosen; None: order 4
+    given: float | None = None  # the value preferred before the limits: planner.a6, eq. 10's d
+    feasible: tuple[float, float] | None = None  # the parameter's interval meeting every limit
     detail: str = ""  # words for people completing the kind's sentence (never parsed)
     notes: tuple[str, ...] = ()  # further words for people: what else was tried
     # the limits it was planned to meet where they are not params.limits less ``relaxed`` (a
@@ -168,9 +183,13 @@ class Decision:
                 f"replan from the current state to end at the new lead's speed "
                 f"{self.end_speed:.1f} m/s ({self.detail})"
             )
+        elif kind is DecisionKind.MIN_TIME:
+            head = f"min_time: shortest feasible T{'; ' + self.detail if self.detail else ''}"
         else:
             head = f"{kind.value}: {self.detail}" if self.detail else kind.value
         parts = [head, *self.notes]
+        if self.freedom is not None:
+            parts.append(self.freedom_text())
         if self.end_speed_lowered and self.end_speed is not None:
             parts.append(f"end speed {self.end_speed:.1f} m/s")
         if self.relaxed:
@@ -182,6 +201,21 @@ class Decision:
             why = " (to get back sooner)" if kind is DecisionKind.ABORT else ""
             parts.append(f"{what} relaxed{why}")
         return "; ".join(parts)
+
+    def freedom_text(self) -> str:
+        """The free parameter, its value, how it was chosen and its feasible interval."""
+        sextic = self.a6 is not None
+        name = f"a6 = {self.a6:.4g}" if sextic else f"d = {self.d:.1f} m"
+        what = self.freedom.value if self.freedom is not None else ""
+        if self.freedom is Freedom.NEAREST_GIVEN and self.given is not None:
+            given = f"a6 = {self.given:g}" if sextic else f"eq. 10's d = {self.given:.1f} m"
+            what = f"the given {given} breaks a limit: the feasible value nearest it"
+        if self.feasible is not None:
+            lo, hi = self.feasible
+            what += (
+                f", within [{lo:.4g}, {hi:.4g}]" if sextic else f", within [{lo:.1f}, {hi:.1f}] m"
+            )
+        return f"{name} ({what})"
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
