@@ -413,9 +413,21 @@ def _feasible_at(order, vi, vt, w, lat_order, limits, T, dt) -> NDArray[np.bool_
     return lo <= hi
 
 
-def best_parameter(order, vi, vt, w, lat_order, limits, T, dt=0.05) -> float:
+def best_parameter(
+    order: int,
+    vi: float,
+    vt: float,
+    w: float,
+    lat_order: int,
+    limits: Limits,
+    T: float,
+    dt: float = 0.05,
+) -> float:
     """The f_a minimax value of the free parameter within the feasible interval at T (NaN for
-    order 4 or where the interval is empty): a6 for the sextic, d [m] for the quintic."""
+    order 4 or where the interval is empty): a6 for the sextic, d [m] for the quintic.
+
+    ``vi``, ``vt`` [m/s], ``w`` [m], ``T`` and ``dt`` [s] as for the closed forms; ``limits``
+    the limits the interval keeps."""
     if order == 4:
         return math.nan
     x4, b, y = family(order, vi, vt, np.array([T]), w, lat_order)
