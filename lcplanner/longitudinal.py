@@ -139,14 +139,12 @@ def in_path_leaders(obs: Observation, params: PlannerParams) -> list[VehicleStat
     ``lateral_margin``; ahead: the rear beyond the ego's front bumper.
     """
     ego = obs.ego
-    out = []
-    for v in obs.neighbours:
-        gap = v.rear - ego.x
-        if gap < 0.0 or gap > params.sensing_range:
-            continue
-        if abs(v.y - ego.y) < 0.5 * (v.width + ego.width) + params.lateral_margin:
-            out.append(v)
-    return out
+    x, y, half, rng = ego.x, ego.y, 0.5 * ego.width + params.lateral_margin, params.sensing_range
+    return [
+        v
+        for v in obs.neighbours
+        if 0.0 <= v.x - v.length - x <= rng and abs(v.y - y) < 0.5 * v.width + half
+    ]
 
 
 def idm_acceleration(
