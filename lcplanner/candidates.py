@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from . import freedom
 from .clearance import EPS, EgoPath, Traffic, clear_text, min_clearance, reach_text
 from .closed_forms import lat_terms, lon_terms
 from .errors import InfeasibleManeuver
@@ -24,6 +25,7 @@ from .observation import (
     DecisionKind,
     EgoState,
     Eq9Failure,
+    Freedom,
     Manoeuvre,
     Observation,
     VehicleState,
@@ -137,8 +139,10 @@ def choose_change(
     def fallback(why: Eq9Failure, detail: str) -> Decision:
         return Decision(DecisionKind.FALLBACK, eq9=why, detail=detail)
 
-    basis = Decision(DecisionKind.OPTIMAL, detail="min J over T x a6")
-    if back:
+    basis = Decision(DecisionKind.OPTIMAL, detail="min J over T" + _FREEDOM_NAME[params.lon_order])
+    if params.mode == "min_time":
+        basis = Decision(DecisionKind.MIN_TIME, detail="change back" if back else "")
+    elif back:
         basis = fallback(Eq9Failure.NOT_APPLICABLE, "eq. 9 does not apply (no lead to close on)")
     elif lead is None:
         basis = fallback(Eq9Failure.UNDEFINED, "no vehicle B ahead")
@@ -157,8 +161,9 @@ def choose_change(
             lim = params.t_min if t9 < params.t_min else params.t_max
             basis = fallback(Eq9Failure.OUT_OF_RANGE, f"T = {t9:.2f} s {op} {bound} = {lim:g} s")
         elif t9 is not None:
+            a6_9, a6_how, a6_feasible = _paper_a6(params, vi, speeds[0], t9, w, limits)
             lon, lat = _closed_form_batch(
-                params, vi, np.array([speeds[0]]), np.array([t9]), np.array([params.a6]), w
+                params, vi, np.array([speeds[0]]), np.array([t9]), np.array([a6_9]), w
             )
             traj = LaneChangeTrajectory(Polynomial(lon[0]), Polynomial(lat[0]), t9)
             report = traj.check(limits, dt=params.check_dt)
@@ -176,8 +181,16 @@ def choose_change(
                 sep, who, when = min_clearance(path, traffic, ego, to_lane, params)
                 if sep[0] > params.clearance_buffer:
                     d = traj.lon(t9)
-                    a6_used = params.a6 if params.lon_order == 6 else None
-                    used = Decision(DecisionKind.EQ9, a6=a6_used, d=float(d), end_speed=speeds[0])
+                    sextic = params.lon_order == 6
+                    used = Decision(
+                        DecisionKind.EQ9,
+                        a6=a6_9 if sextic else None,
+                        d=float(d),
+                        end_speed=speeds[0],
+                        freedom=a6_how if sextic else None,
+                        given=params.a6 if sextic else None,
+                        feasible=a6_feasible,
+                    )
                     return Choice(
                         anchor(traj, used),
                         f"T = {t9:.2f} s from eq. 9, d = {d:.1f} m from eq. 10, all limits met, "
@@ -201,26 +214,18 @@ def _search(
     limits: Limits,
     anchor: Callable[[LaneChangeTrajectory, Decision], Manoeuvre],
 ) -> Choice:
-    """The search over the T grid (x a6) for each end speed in turn, one batch per speed.
+    """The search over the T grid for each end speed in turn, one batch per speed.
 
-    Inside a speed's batch the fixed a6 is tried before a6 = 0 (paper mode); the shortest T
-    (paper mode) or the lowest cost J (optimal mode) that is collision-free wins. Later speeds are
-    evaluated only when the earlier ones have no safe candidate.
+    The free parameter of the quintic (d) and the sextic (a6) is chosen for each candidate within
+    the interval of values meeting every limit (:func:`_free_choice`). The shortest T (paper and
+    min_time modes) or the lowest cost J (optimal mode) that is collision-free wins; where every
+    feasible one collides, the free parameter is moved to its largest clearance
+    (:func:`_clearest`). Later speeds are evaluated only when the earlier ones have no safe
+    candidate.
     """
     ego = obs.ego
-    grid = params.t_grid(params.t_min)
+    T = params.t_grid(params.t_min)
     optimal = params.mode == "optimal"
-    if params.lon_order != 6:
-        a6_groups = [[0.0]]
-    elif optimal:
-        a6_groups = [list(np.linspace(-params.a6_span, params.a6_span, 9))]
-    elif params.a6 != 0.0:
-        a6_groups = [[params.a6], [0.0]]
-    else:
-        a6_groups = [[0.0]]
-    T = np.concatenate([np.repeat(grid, len(a6s)) for a6s in a6_groups])
-    a6 = np.concatenate([np.tile(np.asarray(a6s, float), grid.size) for a6s in a6_groups])
-    gid = np.concatenate([np.full(grid.size * len(a6s), g) for g, a6s in enumerate(a6_groups)])
     notes: list[str] = []
     any_feasible = False
     gap_blocked = False  # some end speed was refused on its end gaps alone
@@ -232,7 +237,7 @@ def _search(
     # spent only on candidates that can be accepted, and speeds are evaluated one at a time
     lon_all, lat_all = _closed_form_batch(
         params, ego.speed, np.repeat(np.asarray(speeds, float), n), np.tile(T, len(speeds)),
-        np.tile(a6, len(speeds)), w,
+        np.zeros(n * len(speeds)), w,
     )  # fmt: skip
     d_all = values_at(lon_all, np.tile(T, len(speeds)))
     for s_i, vt in enumerate(speeds):
@@ -241,6 +246,11 @@ def _search(
             lat_all[s_i * n : (s_i + 1) * n],
             d_all[s_i * n : (s_i + 1) * n],
         )
+        free = None
+        if params.lon_order != 4 or params.mode == "min_time":
+            # the free parameter chosen per candidate from its feasible interval (freedom.py)
+            free = _free_choice(params, ego, vt, T, w, lead, lag, limits)
+            lon, d = free.lon, free.d
         end_ok, end_note = end_gaps(ego, lead, lag, vt, T, d, params)
         if not end_ok.any():
             notes.append(f"at end speed {vt:.1f} m/s every T {end_note}")
@@ -255,50 +265,51 @@ def _search(
         any_feasible = any_feasible or bool(feasible.any())
         if not feasible.any():
             binding = binding_text(excess, T, idx)
-        for g in range(len(a6_groups)):
-            members = np.flatnonzero(gid == g)
-            ok = members[feasible[members]]
-            if ok.size == 0:
-                if g == 0 and len(a6_groups) > 1 and feasible.any():
-                    tried = members[end_ok[members]]
-                    notes.append(
-                        f"a6 = {params.a6:g} breaks {binding_text(excess, T, tried)} for every T: "
-                        "a6 = 0"
-                    )
-                continue
-            if optimal:
-                ok = ok[np.argsort(_cost(lon[ok], lat[ok], T[ok], params), kind="stable")]
-            # otherwise ok is in grid order: the shortest T first
-            i, sep, blocker = first_clear(ok, lon, lat, T, traffic, ego, to_lane, params)
-            if i is None:
-                if g == len(a6_groups) - 1:
-                    notes.append(f"at end speed {vt:.1f} m/s every feasible T collides ({blocker})")
-                continue
-            traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat[i]), float(T[i]))
-            a6_note = f", a6 = {a6[i]:.4g}" if params.lon_order == 6 else ""
+            continue
+        ok = np.flatnonzero(feasible)
+        if optimal:
+            ok = ok[np.argsort(_cost(lon[ok], lat[ok], T[ok], params), kind="stable")]
+        # otherwise ok is in grid order: the shortest T first
+        i, sep, blocker = first_clear(ok, lon, lat, T, traffic, ego, to_lane, params)
+        chosen = free.fields(i) if free is not None and i is not None else {}
+        if i is None and free is not None and params.lon_order != 4:
+            i, sep, lon, d, u = _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params)
+            chosen = free.fields(i, u) if i is not None else {}
+        elif i is not None and free is not None and params.mode == "min_time":
+            k, f, lon, lat, T, d = _shorter(free, i, vt, lon, lat, T, d, traffic, ego,
+                                            to_lane, params, w, lead, lag, limits)  # fmt: skip
+            if k != i:
+                i, chosen = k, f.fields(0)
+        if i is None:
+            notes.append(f"at end speed {vt:.1f} m/s every feasible T collides ({blocker})")
+            continue
+        traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(lat[i]), float(T[i]))
+        sextic = params.lon_order == 6
+        a6_note = f", a6 = {lon[i, 6]:.4g}" if sextic else ""
+        decision = dataclasses.replace(
+            basis,
+            a6=float(lon[i, 6]) if sextic else None,
+            d=float(d[i]),
+            end_speed=vt,
+            end_speed_lowered=vt != speeds[0],
+            notes=tuple(notes),
+            **chosen,
+        )
+        if optimal:
+            cost = _cost(lon[i : i + 1], lat[i : i + 1], T[i : i + 1], params)[0]
             decision = dataclasses.replace(
-                basis,
-                a6=float(a6[i]) if params.lon_order == 6 else None,
-                d=float(d[i]),
-                end_speed=vt,
-                end_speed_lowered=vt != speeds[0],
-                notes=tuple(notes),
+                decision,
+                kind=DecisionKind.OPTIMAL,
+                eq9=None,
+                detail=f"min J = {cost:.3g} over T" + _FREEDOM_NAME[params.lon_order],
             )
-            if optimal:
-                cost = _cost(lon[i : i + 1], lat[i : i + 1], T[i : i + 1], params)[0]
-                decision = dataclasses.replace(
-                    decision,
-                    kind=DecisionKind.OPTIMAL,
-                    eq9=None,
-                    detail=f"min J = {cost:.3g} over T x a6",
-                )
-            name = decision.text()
-            return Choice(
-                anchor(traj, decision),
-                f"T = {T[i]:.2f} s{a6_note}, d = {d[i]:.1f} m ({name}), "
-                f"all limits met, {clear_text(sep)}",
-                clearance=sep,
-            )
+        name = decision.text()
+        return Choice(
+            anchor(traj, decision),
+            f"T = {T[i]:.2f} s{a6_note}, d = {d[i]:.1f} m ({name}), "
+            f"all limits met, {clear_text(sep)}",
+            clearance=sep,
+        )
     if not any_feasible and not gap_blocked:
         return Choice(
             None,
@@ -307,6 +318,255 @@ def _search(
             infeasible=True,
         )
     return Choice(None, "no safe trajectory: " + "; ".join(dict.fromkeys(notes)))
+
+
+_FREEDOM_NAME = {
+    4: "",
+    5: ", the quintic's end position d chosen for it",
+    6: ", the sextic's a6 chosen for it",
+}
+_REFINE = 5  # bisections of T between two grid points in min_time mode (t_step / 32)
+_CLEAR_SAMPLES = 5  # values of the free parameter tried across its interval for clearance
+_CLEAR_T = 6  # feasible durations (shortest first) tried for clearance
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _FreeChoice:
+    """The free parameter of each candidate of one end speed (lcplanner.freedom's family):
+    x = x4 + u b; u is a6 (sextic) or d - d10 (quintic), in [lo, hi] (every limit and, for the
+    quintic, the end gaps), ``pref`` the value the mode prefers, ``how`` the mode's rule."""
+
+    x4: FloatArray
+    b: FloatArray
+    u: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    pref: FloatArray
+    how: Freedom
+    lon: FloatArray  # (k, W) x4 + u b
+    d: FloatArray  # [m] x(T)
+    d10: FloatArray  # [m] eq. 10's distance
+    lo0: FloatArray  # the interval exact for the samples ([lo, hi] keeps the limits between too)
+    hi0: FloatArray
+
+    def fields(self, i: int, u: float | None = None) -> dict:
+        """The :class:`Decision` fields saying how candidate ``i``'s free parameter was chosen
+        (none for the quartic); ``u`` given: it was moved there for clearance."""
+        if not self.b[i].any():
+            return {}
+        sextic = bool(self.b[i, 6])
+        off = 0.0 if sextic else float(self.d10[i])
+        feasible = None  # reported: the interval meeting every limit at the check's samples
+        if self.lo0[i] <= self.hi0[i]:
+            feasible = (float(self.lo0[i]) + off, float(self.hi0[i]) + off)
+        how = self.how
+        if u is not None:
+            how = Freedom.MAX_CLEARANCE
+        elif how is not Freedom.AS_GIVEN and not self.lo[i] <= self.hi[i]:
+            how = Freedom.AS_GIVEN  # met only at the samples: the mode's rule had nothing to pick
+        elif how is Freedom.AS_GIVEN and abs(self.u[i] - self.pref[i]) > 1e-12 * max(
+            abs(self.pref[i]), 1e-9
+        ):
+            how = Freedom.NEAREST_GIVEN
+        return {"freedom": how, "given": float(self.pref[i]) + off, "feasible": feasible}
+
+
+def _free_choice(
+    params: PlannerParams,
+    ego: EgoState,
+    vt: float,
+    T: FloatArray,
+    w: float,
+    lead: VehicleState | None,
+    lag: VehicleState | None,
+    limits: Limits,
+) -> _FreeChoice:
+    """The free parameter of each candidate at end speed ``vt`` chosen as ``params.mode`` says,
+    within the interval meeting every limit (and, for the quintic's d, the end gaps).
+
+    'paper': the sextic's a6 nearest ``params.a6`` at the durations where the given a6 or
+    a6 = 0 meets the limits (the paper's method finds T; a6 does not shorten it), the quintic's
+    d nearest eq. 10's within the limits and the end gaps;
+    'optimal': the minimiser of J (a quadratic in the parameter, exact), clipped to the
+    interval (and, for a6, to ``a6_span``); 'min_time': the f_a minimax at the shortest T with a
+    non-empty interval (the mid-interval value at the others, which serve only if it collides).
+    The quartic (only in min_time mode) has b = 0: its "interval" is everything or nothing.
+    """
+    order = params.lon_order
+    vi = ego.speed
+    x4, b, y = freedom.family(6 if order == 4 else order, vi, vt, T, w, params.lat_order)
+    if order == 4:
+        b = np.zeros_like(b)
+    lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, T, limits, params.check_dt)
+    d10 = T * (vi + vt) / 2
+    if order == 5:  # the end gaps bound d: lead.rear + v T - (x + d) >= need, and the lag's
+        g_lo, g_hi = _end_gap_bounds(ego, lead, lag, vt, T, params)
+        lo, hi = np.maximum(lo, g_lo - d10), np.minimum(hi, g_hi - d10)
+        lo0, hi0 = np.maximum(lo0, g_lo - d10), np.minimum(hi0, g_hi - d10)
+    has = lo <= hi
+    if params.mode == "optimal":
+        pref = _cost_argmin(x4, b, y, T, params)
+        if order == 6:
+            lo, hi = np.maximum(lo, -params.a6_span), np.minimum(hi, params.a6_span)
+            lo0, hi0 = np.maximum(lo0, -params.a6_span), np.minimum(hi0, params.a6_span)
+            has = lo <= hi
+        how = Freedom.MIN_COST
+    elif params.mode == "min_time":
+        with np.errstate(invalid="ignore"):  # inf + -inf where the interval is empty
+            mid = 0.5 * (lo + hi)
+        pref = np.where(has & np.isfinite(mid), mid, 0.0)
+        first = np.flatnonzero(has)[:1]
+        how = Freedom.MINIMAX_FA
+        if first.size and order != 4:
+            i = first
+            lo_o, hi_o = freedom.feasible_interval(x4[i], b[i], y[i], T[i], limits,
+                                                   params.check_dt, fa=False,
+                                                   between=True)  # fmt: skip
+            u_mm, _ = freedom.minimax_fa(x4[i], b[i], y[i], T[i], np.maximum(lo_o, lo[i]),
+                                         np.minimum(hi_o, hi[i]), params.check_dt)  # fmt: skip
+            pref = pref.copy()
+            pref[i] = u_mm
+    else:
+        pref = np.full(T.shape, params.a6 if order == 6 else 0.0)
+        how = Freedom.AS_GIVEN
+    # the preferred value where the check accepts it, else the nearest value that keeps every
+    # limit between the samples too (at the interval's end)
+    inside = (lo0 <= pref) & (pref <= hi0)
+    near = np.clip(pref, lo, np.maximum(lo, hi))
+    u = np.where(inside, pref, np.where(has, near, pref))
+    if params.mode == "paper" and order == 6:
+        # T as the paper's method finds it: a duration counts where the given a6 or a6 = 0 (the
+        # quartic) meets the limits, as before; a6 then shapes the path at that T, nearest the
+        # given one (shortening T is min_time's). a6 = 0 stays where it is nearer than the
+        # interval kept between the samples
+        zero_ok = (lo0 <= 0.0) & (0.0 <= hi0)
+        nearer = has & (np.abs(near - pref) < np.abs(pref))
+        u = np.where(inside, pref, np.where(zero_ok, np.where(nearer, near, 0.0), pref))
+    lon = x4 + u[:, None] * b
+    d = d10 + (u if order == 5 else 0.0)
+    return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10, lo0, hi0)
+
+
+def _end_gap_bounds(ego, lead, lag, v_end, T, params) -> tuple[FloatArray, FloatArray]:
+    """[m] the distances d (k,) at which :func:`end_gaps` holds: lo <= d <= hi."""
+    hi = np.full(T.shape, np.inf)
+    lo = np.full(T.shape, -np.inf)
+    if lead is not None:
+        need, _ = end_lead_gap(v_end, lead.speed, params)
+        hi = lead.rear + lead.speed * T - ego.x - need
+    if lag is not None:
+        need, _ = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
+        lo = lag.x + lag.speed * T - ego.rear + need
+    return lo, hi
+
+
+def _cost_argmin(x4, b, y, T, params) -> FloatArray:
+    """The u minimising J(x4 + u b) of each candidate: J is quadratic in u, so exactly
+    -<b, x4> / <b, b> in J's bilinear form (0 where b = 0)."""
+    j = np.arange(WIDTH)
+    e = j[:, None] + j[None, :] + 1
+    h = np.power(T[:, None, None], e) / e
+    m = np.einsum("ia,kab,jb->kij", _D3, h, _D3) + params.cost_w_acc * np.einsum(
+        "ia,kab,jb->kij", _D2, h, _D2
+    )
+    bb = np.einsum("ki,kij,kj->k", b, m, b)
+    bx = np.einsum("ki,kij,kj->k", b, m, x4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(bb > 0, -bx / bb, 0.0)
+
+
+def _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params):
+    """Obstacle avoidance with the free parameter: when every feasible candidate at its chosen
+    value collides, the value of largest clearance within each candidate's interval (the
+    interval sampled at _CLEAR_SAMPLES points, the best refined once between its neighbours)
+    for the shortest _CLEAR_T feasible durations (the widest intervals); the shortest T that is
+    then clear wins (optimal mode: the one of lowest cost J).
+    Returns ``(index or None, clearance, lon, d, u)``, ``lon`` and ``d`` with the new row."""
+    ids = np.sort(ok[np.isfinite(free.lo[ok]) & np.isfinite(free.hi[ok])])[:_CLEAR_T]
+    if ids.size == 0:
+        return None, -math.inf, lon, free.d, math.nan
+    s = np.linspace(0.0, 1.0, _CLEAR_SAMPLES)
+    u = free.lo[ids, None] + s[None, :] * (free.hi[ids] - free.lo[ids])[:, None]  # (n, S)
+    best_u, best_sep = _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params)
+    step = (free.hi[ids] - free.lo[ids]) / (_CLEAR_SAMPLES - 1)
+    u2 = best_u[:, None] + np.array([-0.5, 0.5])[None, :] * step[:, None]
+    u2 = np.clip(u2, free.lo[ids, None], free.hi[ids, None])
+    u3, sep3 = _best_clearance(free, ids, u2, lat, T, traffic, ego, to_lane, params)
+    better = sep3 > best_sep
+    best_u, best_sep = np.where(better, u3, best_u), np.where(better, sep3, best_sep)
+    good = np.flatnonzero(best_sep > params.clearance_buffer)
+    if good.size == 0:
+        return None, -math.inf, lon, free.d, math.nan
+    if params.mode == "optimal":
+        rows = free.x4[ids[good]] + best_u[good, None] * free.b[ids[good]]
+        good = good[np.argsort(_cost(rows, lat[ids[good]], T[ids[good]], params), kind="stable")]
+    i = int(ids[good[0]])
+    lon = lon.copy()
+    lon[i] = free.x4[i] + best_u[good[0]] * free.b[i]
+    d = free.d.copy()
+    if not free.b[i, 6]:
+        d[i] = free.d10[i] + best_u[good[0]]
+    return i, float(best_sep[good[0]]), lon, d, float(best_u[good[0]])
+
+
+def _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params):
+    n, k = u.shape
+    rows = np.repeat(ids, k)
+    lon = free.x4[rows] + u.reshape(-1)[:, None] * free.b[rows]
+    path = ego_paths(lon, lat[rows], T[rows], ego.x, ego.y, params.check_dt)
+    sep = min_clearance(path, traffic, ego, to_lane, params)[0].reshape(n, k)
+    j = sep.argmax(axis=1)
+    return u[np.arange(n), j], sep[np.arange(n), j]
+
+
+def _shorter(free, i, vt, lon, lat, T, d, traffic, ego, to_lane, params, w, lead, lag, limits):
+    """min_time: T between the grid point before candidate ``i`` and ``i`` itself, by bisection
+    on feasibility (every limit with the free parameter re-chosen at each T, the end gaps, the
+    clearance). Returns ``(i, free, lon, lat, T, d)``: unchanged, or the shorter candidate as a
+    new last row and its own :class:`_FreeChoice` (index 0)."""
+    t_hi = float(T[i])
+    t_lo = t_hi - params.t_step
+    if t_lo < params.t_min - EPS:
+        return i, free, lon, lat, T, d
+    best = None
+    for _ in range(_REFINE):
+        t = np.array([0.5 * (t_lo + t_hi)])
+        f = _free_choice(params, ego, vt, t, w, lead, lag, limits)
+        ok = bool(f.lo[0] <= f.hi[0]) and bool(end_gaps(ego, lead, lag, vt, t, f.d, params)[0][0])
+        if ok:
+            row_lat = _closed_form_batch(params, ego.speed, np.array([vt]), t, t * 0.0, w)[1]
+            path = ego_paths(f.lon, row_lat, t, ego.x, ego.y, params.check_dt)
+            ok = min_clearance(path, traffic, ego, to_lane, params)[0][0] > params.clearance_buffer
+            if ok:
+                best = (f, row_lat)
+        if ok:
+            t_hi = float(t[0])
+        else:
+            t_lo = float(t[0])
+    if best is None:
+        return i, free, lon, lat, T, d
+    f, row_lat = best
+    k = T.size
+    return (k, f, np.vstack((lon, f.lon)), np.vstack((lat, row_lat)), np.append(T, t_hi),
+            np.append(d, f.d))  # fmt: skip
+
+
+def _paper_a6(
+    params: PlannerParams, vi: float, vt: float, T: float, w: float, limits: Limits
+) -> tuple[float, Freedom | None, tuple[float, float] | None]:
+    """The a6 of eq. 9's trajectory, how it was chosen and the feasible interval: the given one
+    if it meets every limit, else the feasible a6 nearest it (the given one where none is: the
+    check then names the breach)."""
+    if params.lon_order != 6:
+        return params.a6, None, None
+    x4, b, y = freedom.family(6, vi, vt, np.array([T]), w, params.lat_order)
+    lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, np.array([T]), limits, params.check_dt)
+    if not lo[0] <= hi[0]:
+        return params.a6, Freedom.AS_GIVEN, None
+    feasible = (float(lo[0]), float(hi[0]))
+    if lo0[0] <= params.a6 <= hi0[0]:
+        return params.a6, Freedom.AS_GIVEN, feasible
+    return float(np.clip(params.a6, lo[0], hi[0])), Freedom.NEAREST_GIVEN, feasible
 
 
 def end_gaps(
