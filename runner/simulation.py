@@ -1,10 +1,11 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
-the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
-SUMO's car following only for a planner that gives no longitudinal command), record (one trace
-row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, with
+its speed given to SUMO too; otherwise the plan's longitudinal command, its speed given to SUMO
+with speed mode 0 so that SUMO moves the ego along its lane at exactly that speed; SUMO's car
+following only for a planner that gives no longitudinal command), record (one trace row). Only
+:mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -282,6 +283,7 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
 
     # -- set-up -----------------------------------------------------------------------------
     def warm_up(self, warm: float) -> None:
@@ -402,12 +404,16 @@ class _Loop:
                 self.fallbacks.append(new.manoeuvre.fallback)
         if plan.reason:
             self.reason = plan.reason
+        was_emergency = self.emergency_now
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
         self.lon = plan.longitudinal
-        # the trace shows the reason where the decision changes the phase
-        self.row_reason = plan.reason if new.phase is not self.state.phase else ""
+        # the trace shows the reason where the decision changes the phase or the manoeuvre
+        # (a slow-down, an emergency braking) or starts emergency braking
+        changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
+        started = plan.emergency and not was_emergency
+        self.row_reason = plan.reason if changed or started else ""
         self.state = new
 
     def apply(self, now: float) -> None:
@@ -426,9 +432,10 @@ class _Loop:
             self.lon_commanded = None
             self.controlled = True
         elif self.lon is not None:
-            # the planner's longitudinal command, along the centre of the ego's lane
-            x, v, a = self.lon.state_at(t_next)
-            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            # the planner's longitudinal command: SUMO drives the ego along its lane (at the
+            # lane centre, where every manoeuvre ends) at exactly the planned speed
+            _, v, a = self.lon.state_at(t_next)
+            sim.drive_at(EGO_ID, v)
             self.planned = None
             self.lon_commanded = (t_next, v, a)
             self.controlled = True
@@ -450,6 +457,9 @@ class _Loop:
             return
         v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
         self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        if lead.accel < 0.0 and LEAD_ID not in self.hard_braking:
+            self.sim.allow_hard_braking(LEAD_ID)  # beyond the type's decel, as scripted
+            self.hard_braking.add(LEAD_ID)
         self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
@@ -465,6 +475,10 @@ class _Loop:
                 continue
             v = min(max(v0 + acc * (t_next - self.lag_start), 0.0), 60.0)
             self.sim.set_max_speed(vid, max(v, 1.0))  # its maximum was its initial speed
+            if acc < 0.0 and vid not in self.hard_braking:
+                # scripted braking beyond the type's decel (4.5 m/s^2) is applied as asked
+                self.sim.allow_hard_braking(vid)
+                self.hard_braking.add(vid)
             self.sim.hold_speed(vid, v)
 
     def record(self) -> None:
@@ -526,6 +540,7 @@ class _Loop:
         first = self.monitor.first
         status, message = self._status()
         p = self.params
+        a6 = end_speed = None
         lc: tuple[float, ...]
         if m is not None:
             lc = (
@@ -533,6 +548,10 @@ class _Loop:
                 m.trajectory.duration,
                 float(m.trajectory.lon(m.trajectory.duration)),
             )
+            end_speed = float(m.trajectory.lon(m.trajectory.duration, deriv=1))
+            if p.lon_order == 6:  # the coefficient of t^6 itself (0.0 when a6 = 0 was used)
+                c = m.trajectory.lon.coeffs
+                a6 = float(c[6]) if c.size > 6 else 0.0
         else:
             lc = _first_change_in_trace(tr, self.home)
         row = {
@@ -545,6 +564,8 @@ class _Loop:
             "lc_distance_m": lc[2],
             "lon_order": p.lon_order,
             "lat_order": p.lat_order,
+            "a6": a6,
+            "lc_end_speed": end_speed,
             "max_lon_acc": float(lon_acc.max(initial=0.0)),
             "min_lon_acc": float(lon_acc.min(initial=0.0)),
             "max_lat_acc": planned_lat[0],
