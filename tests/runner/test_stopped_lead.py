@@ -21,6 +21,11 @@ def test_run_with_a_stopped_lead_is_not_an_error(tmp_path, capsys):
     with open(tmp_path / "summary.csv", newline="") as f:
         (row,) = list(csv.DictReader(f))
     assert row["status"] != "error", row["message"]
+    # B stands 40 m ahead of an ego at 27.8 m/s: even at a_emergency the ego needs about 48 m,
+    # so the collision that follows is the start's, said so, after the named emergency brake
+    assert row["status"] == "collision"
+    assert row["start_unavoidable"] == "True"
+    assert int(row["emergency_brakes"]) >= 1
 
 
 def test_figures_with_a_stopped_lead(tmp_path):
