@@ -358,3 +358,21 @@ def test_a_dask_local_cluster_gives_the_same_csv(search, tmp_path):
     assert without_wall(read_rows(tmp_path / "dask.csv")) == without_wall(
         read_rows(tmp_path / "pool.csv")
     )
+
+
+def test_a_point_that_breaks_a_rule_between_keys_is_an_error_row(tmp_path):
+    text = ('seeds = [1]\n[random]\n"planner.t_min" = [3.0, 9.0]\n"planner.t_max" = [4.0, 10.0]\n'
+            '"target.lead_gap" = [5.0, 120.0]\n"target.lead_speed" = [22.0, 36.0]\n'
+            "[search]\nseed = 2\nbudget = 24\n")  # fmt: skip
+    search = load_search(write(tmp_path / "s.toml", text))
+    report = quiet(search, tmp_path / "s.csv")
+    rows = read_rows(tmp_path / "s.csv")
+    assert len(rows) == 24 and report.ran == len([r for r in rows if r["status"] != "error"])
+    bad = [r for r in rows if float(r["planner.t_min"]) > float(r["planner.t_max"])]
+    assert bad, "no point broke the rule: the test does not test it"
+    for r in rows:
+        if r in bad:
+            assert r["status"] == "error" and r["message"].startswith("invalid point: ")
+            assert "planner.t_min" in r["message"] and r["criticality"] == ""
+        else:
+            assert r["status"] != "error"
