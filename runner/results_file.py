@@ -233,7 +233,12 @@ def _json(value: Any) -> str:
 
 def _describe(key: str) -> str:
     part, _, rest = key.partition(".")
-    names = {"base": "the base scenario's", "grid": "[grid]", "random": "[random]"}
+    names = {
+        "base": "the base scenario's",
+        "grid": "[grid]",
+        "random": "[random]",
+        "search": "[search]",
+    }
     if part in names and rest:
         return f"{names[part]} {rest}"
     return {"base": "the base scenario", "random_n": "[random] n"}.get(part, part)

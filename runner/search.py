@@ -21,11 +21,9 @@ from __future__ import annotations
 
 import argparse
 import collections
-import csv
 import dataclasses
 import difflib
 import hashlib
-import io
 import json
 import math
 import os
@@ -36,9 +34,20 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml
+from .pool import (
+    Progress,
+    RunFunction,
+    check_options,
+    cpu_count,
+    positive_int,
+    run_all,
+    run_function,
+    simulate,
+)
 from .results import STATUSES, SUMMARY_COLUMNS
 from .results import cell as _cell
-from .sweep import Run, RunFunction, parse_sweep, simulate
+from .results_file import ResultsFile
+from .sweep_file import Run, parse_sweep
 
 __all__ = [
     "ALGORITHMS",
@@ -183,6 +192,24 @@ class SearchFile:
     def runs_per_point(self) -> int:
         return len(self.seeds) if self.seeds is not None else 1
 
+    def fingerprint(self, batch: int) -> dict[str, Any]:
+        """What a search's rows are made of (plain JSON data), checked on ``--resume``: the
+        resolved base scenario, the seeds, the ranges and every [search] setting that changes
+        what is proposed (not the budget: a resumed search may go on further)."""
+        settings = self.settings
+        return {
+            "base": self.base.to_dict(),
+            "seeds": None if self.seeds is None else list(self.seeds),
+            "random": {k: list(v) for k, v in self.ranges},
+            "search": {
+                "algorithm": settings.algorithm,
+                "batch": batch,
+                "seed": settings.seed,
+                "startup": settings.startup,
+                "criticality": dataclasses.asdict(settings.criticality),
+            },
+        }
+
 
 def load_search(path: Path) -> SearchFile:
     """Read and validate a search file; ConfigError (one line, naming file and key) if bad."""
@@ -206,11 +233,11 @@ def parse_search(data: Mapping[str, Any], path: Path | None = None) -> SearchFil
     if not isinstance(random, dict):
         raise fail(f"random = {_show(random)}: must be a table [random]", "random")
     settings = _parse_settings(data.get("search", {}), random, fail)
-    # The sweep's own validation of base, seeds and the ranges; [random] n is the default budget
-    # only, so one sample is enough to check the ranges against the base scenario.
+    # The sweep's own validation of base, seeds and the ranges, building no point: [random] n is
+    # only the default budget, and a point is checked when the optimiser proposes it.
     probe = {k: v for k, v in data.items() if k != "search"}
     probe["random"] = {**random, "n": 1, "sample_seed": 0}
-    sweep = parse_sweep(probe, path)
+    sweep = parse_sweep(probe, path, build=False)
     if sweep.seeds is not None and "scenario.seed" in dict(sweep.random):
         raise fail("scenario.seed: set by seeds; search it in one place only", "scenario.seed")
     return SearchFile(path, sweep.base, sweep.seeds, sweep.random, settings)
@@ -431,83 +458,6 @@ def _source(search: SearchFile) -> str | None:
     return None if search.path is None else str(search.path)
 
 
-# --- the results file -----------------------------------------------------------------------------
-
-
-class _SearchResults:
-    """The search CSV: appended and flushed row by row, rewritten in run order at the end."""
-
-    def __init__(self, path: Path, columns: Sequence[str], resume: bool, overwrite: bool) -> None:
-        self.path = path
-        self.columns = tuple(columns)
-        self.rows: dict[int, list[str]] = {}
-        exists = path.exists() and path.stat().st_size > 0
-        if exists and resume:
-            self.rows = self._read_existing()
-        elif exists and not overwrite:
-            raise ConfigError(
-                "exists; --resume to finish it, or --overwrite to start again", str(path)
-            )
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.rewrite()  # also on resume: drops a line cut short by a crash before appending
-        self._file: TextIO | None = path.open("a", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file, lineterminator="\n")
-
-    def _read_existing(self) -> dict[int, list[str]]:
-        text = self.path.read_text(encoding="utf-8")
-        if not text.endswith("\n"):
-            text = text[: text.rfind("\n") + 1]
-        lines = list(csv.reader(io.StringIO(text)))
-        if not lines or tuple(lines[0]) != self.columns:
-            raise ConfigError(
-                "its columns are not this search's; not resuming (use another --out)",
-                str(self.path),
-            )
-        rows: dict[int, list[str]] = {}
-        for cells in lines[1:]:
-            if len(cells) == len(self.columns) and cells[0].isdigit():
-                rows.setdefault(int(cells[0]), cells)
-        return rows
-
-    def check(self, run: Run) -> None:
-        """ConfigError if the file's row of ``run.run_id`` is of another point or seed."""
-        cells = self.rows.get(run.run_id)
-        expected = _identity(run)
-        if cells is not None and cells[: len(expected)] != expected:
-            raise ConfigError(
-                f"run {run.run_id} has {', '.join(cells[: len(expected)])}, this search proposes "
-                f"{', '.join(expected)}: the file is from another search (other ranges, seeds, "
-                "[search] settings or number of workers); not resuming",
-                str(self.path),
-            )
-
-    def add(self, cells: list[str]) -> None:
-        self.rows[int(cells[0])] = cells
-        if self._file is not None:
-            self._writer.writerow(cells)
-            self._file.flush()
-
-    def rewrite(self) -> None:
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        with tmp.open("w", newline="", encoding="utf-8") as f:
-            writer = csv.writer(f, lineterminator="\n")
-            writer.writerow(self.columns)
-            writer.writerows(self.rows[k] for k in sorted(self.rows))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.path)
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-        self.rewrite()
-
-
-def _identity(run: Run) -> list[str]:
-    return [str(run.run_id), str(run.seed), *(_cell(v) for _, v in run.values)]
-
-
 # --- the concrete scenarios -----------------------------------------------------------------------
 
 
@@ -673,10 +623,9 @@ def run_search(
     stream
         Where progress goes; default ``sys.stderr``.
     """
-    from . import sweep as _sweep
-
     stream = sys.stderr if stream is None else stream
-    workers = workers or _sweep._cpu_count()
+    workers = workers or cpu_count()
+    check_options(workers, scheduler, None)
     budget = budget if budget is not None else search.settings.budget
     if budget is None:
         raise ConfigError(
@@ -688,15 +637,31 @@ def run_search(
     optuna = _optuna()
     study = optuna.create_study(direction="maximize", sampler=_sampler(search.settings, batch))
     distributions = _distributions(search)
-    results = _SearchResults(Path(out), search.columns, resume, overwrite)
+    # The rows' identities (run_id, seed, searched values) are checked batch by batch against
+    # what the optimiser proposes again (_check_row), since nothing is known before it asks.
+    results = ResultsFile(
+        Path(out),
+        search.columns,
+        fingerprint=search.fingerprint(batch),
+        resume=resume,
+        overwrite=overwrite,
+    )
     at = {c: i for i, c in enumerate(search.columns)}
     total = budget * search.runs_per_point
     counts0 = collections.Counter(cells[at["status"]] for cells in results.rows.values())
-    bar = _sweep._Progress(total, counts0, stream, progress)
+    bar = Progress(total, counts0, stream, progress)
     score = search.settings.criticality.score
     runs: dict[int, Run] = {}
     ran = 0
     interrupted = False
+
+    def on_result(run: Run, row: Mapping[str, Any]) -> None:
+        cells = run.identity() + [_cell(row.get(c)) for c in SUMMARY_COLUMNS]
+        cells.append(_cell(score(dict(zip(search.columns, cells, strict=False)))))
+        results.add(run.run_id, cells)
+        status_on = dict(zip(SUMMARY_COLUMNS, cells[at["status"] :], strict=False))
+        bar.update(run, status_on, str(row.get("detail") or ""))
+
     try:
         for start in range(0, budget, batch):
             trials = [study.ask(distributions) for _ in range(min(batch, budget - start))]
@@ -708,36 +673,15 @@ def run_search(
                 if why is not None:
                     invalid.update((run.run_id, why) for run in point_runs)
             for run in batch_runs:
-                results.check(run)
+                _check_row(results, run)
                 if run.run_id not in invalid:
                     runs[run.run_id] = run
-            todo = [
-                r for r in batch_runs if r.run_id not in results.rows and r.run_id not in invalid
-            ]
-            if resume:
-                for run in batch_runs:
-                    if run.run_id in results.rows:
-                        _check_criticality(results, run, at, score)
-
-            def on_result(run: Run, row: Mapping[str, Any]) -> None:
-                cells = _identity(run) + [_cell(row.get(c)) for c in SUMMARY_COLUMNS]
-                named = dict(zip(search.columns, cells, strict=False))
-                cells.append(_cell(score(named)))
-                results.add(cells)
-                detail = str(row.get("detail") or "")
-                bar.update(run, dict(zip(SUMMARY_COLUMNS, cells[at["status"] :], strict=False)),
-                           detail)  # fmt: skip
-
-            for run in batch_runs:
-                if run.run_id in invalid and run.run_id not in results.rows:
+                elif run.run_id not in results.rows:
                     on_result(run, {"status": "error", "message": invalid[run.run_id]})
-            if todo:
-                _execute(todo, run_fn, workers, scheduler, on_result, stream)
-                ran += len(todo)
-            missing = [r.run_id for r in batch_runs if r.run_id not in results.rows]
-            if missing:  # the pool stopped early (Ctrl-C reached it as an interruption)
-                interrupted = True
-                break
+            todo = [r for r in batch_runs if r.run_id not in results.rows]
+            run_all(todo, run_fn, workers=workers, on_result=on_result, scheduler=scheduler,
+                    stream=stream)  # fmt: skip
+            ran += len(todo)
             n = search.runs_per_point
             for i, trial in enumerate(trials):
                 values = [
@@ -748,7 +692,7 @@ def run_search(
                 if finite:
                     # The worst seed: a point is as critical as its most critical run.
                     study.tell(trial, max(finite))
-                else:
+                else:  # every run of the point failed: nothing to learn from it
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
     except KeyboardInterrupt:
         interrupted = True
@@ -759,36 +703,22 @@ def run_search(
     return _report(search, results, total, top, ran, interrupted)
 
 
-def _check_criticality(results: _SearchResults, run: Run, at: Mapping[str, int], score) -> None:
-    cells = results.rows[run.run_id]
-    named = dict(zip(results.columns, cells, strict=True))
-    if cells[at["criticality"]] != _cell(score(named)):
+def _check_row(results: ResultsFile, run: Run) -> None:
+    """ConfigError if the file's row of ``run.run_id`` is of another point or seed."""
+    cells = results.rows.get(run.run_id)
+    expected = run.identity()
+    if cells is not None and cells[: len(expected)] != expected:
         raise ConfigError(
-            f"run {run.run_id}: its criticality {cells[at['criticality']] or '(empty)'} is not "
-            "what [search.criticality] gives now; the file is from another search; not resuming",
+            f"run {run.run_id} has {', '.join(cells[: len(expected)])}, this search proposes "
+            f"{', '.join(expected)}: the file is from another search; not resuming (use another "
+            "--out, or --overwrite)",
             str(results.path),
         )
 
 
-def _execute(
-    runs: Sequence[Run],
-    run_fn: RunFunction,
-    workers: int,
-    scheduler: str | None,
-    on_result: Callable[[Run, Mapping[str, Any]], None],
-    stream: TextIO,
-) -> None:
-    from . import sweep as _sweep
-
-    if scheduler is None:
-        _sweep._run_local(runs, run_fn, workers, on_result)
-    else:
-        _sweep._run_dask(runs, run_fn, scheduler, workers, on_result, stream)
-
-
 def _report(
     search: SearchFile,
-    results: _SearchResults,
+    results: ResultsFile,
     total: int,
     top: Sequence[tuple[Path, Run, list[str]]],
     ran: int,
@@ -812,8 +742,6 @@ def _report(
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim search`` on argparse ``subparsers``; its ``func`` is :func:`main`."""
-    from .sweep import _positive_int, _run_function
-
     p = subparsers.add_parser(
         "search",
         help="search the [random] ranges of a sweep-like file for critical scenarios",
@@ -837,13 +765,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, metavar="FILE.csv", help="the search CSV (required)")
     p.add_argument(
         "--budget",
-        type=_positive_int,
+        type=positive_int,
         metavar="N",
         help="points to propose (each run once per seed); default [search] budget or [random] n",
     )
     p.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         metavar="N",
         help="worker processes (default: the CPU count); with --scheduler local, Dask workers",
     )
@@ -869,7 +797,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=None,
         help="no progress bar, plain progress lines",
     )
-    p.add_argument("--run-function", type=_run_function, default=simulate, help=argparse.SUPPRESS)
+    p.add_argument("--run-function", type=run_function, default=simulate, help=argparse.SUPPRESS)
     p.set_defaults(func=main)
     return p
 

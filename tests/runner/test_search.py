@@ -301,12 +301,19 @@ def test_resume_refuses_the_file_of_another_search(search, tmp_path):
     out = tmp_path / "s.csv"
     quiet(search, out, budget=8)
     other = load_search(write(tmp_path / "o.toml", SEARCH.replace("seed = 3", "seed = 5")))
-    with pytest.raises(ConfigError, match="the file is from another search"):
+    with pytest.raises(ConfigError, match=r"\[search\] seed was 3, is 5; not resuming"):
         quiet(other, out, budget=16, resume=True)
     weights = load_search(write(tmp_path / "w.toml",
                                 SEARCH + "[search.criticality]\nttc = 0.9\n"))  # fmt: skip
-    with pytest.raises(ConfigError, match=r"is not what \[search.criticality\] gives now"):
+    with pytest.raises(ConfigError, match=r"\[search\] criticality.ttc was 0.5, is 0.9"):
         quiet(weights, out, budget=16, resume=True)
+    # a row that is not what the optimiser proposes again (the fingerprint alone cannot see it)
+    text = out.read_text().splitlines()
+    cells = text[4].split(",")
+    cells[2] = "24.5"
+    out.write_text("\n".join([*text[:4], ",".join(cells), *text[5:]]) + "\n")
+    with pytest.raises(ConfigError, match="run 3 has 3, 1, 24.5, .* the file is from another"):
+        quiet(search, out, budget=16, resume=True)
 
 
 def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(search, tmp_path):
