@@ -23,7 +23,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from . import pool as _pool
 from .config import ConfigError
 from .pool import (
     WORKER_DIED,
@@ -43,17 +42,6 @@ from .results import STATUSES, SUMMARY_COLUMNS, check_out_file, out_path
 from .results import cell as _cell
 from .results_file import ResultsFile
 from .sweep_file import MAX_RUNS, Run, Sweep, load_sweep, parse_sweep
-
-# The pool's names as they were here before the split, for callers not yet moved to
-# runner.pool.run_all (runner.search): remove once nothing imports them from here.
-_run_local = _pool._run_local
-_run_dask = _pool._run_dask
-_Progress = Progress
-_cpu_count = cpu_count
-_positive_int = positive_int
-_positive_float = positive_seconds
-_run_function = run_function
-_one_line = one_line
 
 __all__ = [
     "MAIN_METRICS",
