@@ -40,17 +40,25 @@ from .config import Scenario
 from .network import LANE_WIDTH, N_LANES, lane_center_y
 from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
 from .safety_monitor import SafetyMonitor
+from .start import CLEAR_AHEAD, STARTS, ego_start_x, prefill_end, settle_time
 from .sumo_adapter import SumoAdapter
-from .traffic import ACTOR_TYPE, EGO_TYPE, LEAD_TYPE, VEHICLE_LENGTH, write_routes
+from .traffic import (
+    ACTOR_TYPE,
+    EGO_TYPE,
+    LEAD_TYPE,
+    PREFILL_PREFIX,
+    VEHICLE_LENGTH,
+    steady_background,
+    write_routes,
+)
 
 EGO_ID = "ego"
 LEAD_ID = "lead"
 TARGET_LEAD_ID = "target_lead"
 TARGET_LAG_ID = "target_lag"
 ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
-EGO_START_X = 1000.0  # [m] front bumper of the ego when the run starts
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
-CLEAR_AHEAD = 10.0  # [m] ... and this far beyond B's front (and the target-lane pair's)
+# (and CLEAR_AHEAD, from runner.start, beyond B's front and the target-lane pair's)
 ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego is cleared
 
 Planner = Callable[[Observation, PlannerState, PlannerParams], Plan]
@@ -90,25 +98,6 @@ class RunResult:
         return pd.DataFrame({c: self.trace[c] for c in TRACE_COLUMNS})
 
 
-def warmup_time(sc: Scenario) -> float:
-    """[s] background warm-up before the actors are placed.
-
-    The flows enter at x = 0. Traffic must have reached, in steady state, the whole stretch the
-    ego will drive: from the start point to where the ego can be after the run at its highest
-    speed. The slowest common background vehicles (mean minus two deviations) set the pace; the
-    ego moves on during the run, so the front of the traffic only has to be ahead of it at every
-    instant. At least 60 s, for the flows' headways to settle. No traffic: no warm-up.
-    """
-    if sc.traffic.flow == 0:
-        return 0.0
-    slow = sc.traffic.speed_mean * max(1.0 - 2.0 * sc.traffic.speed_dev, 0.5)
-    fast = max(sc.ego.speed, sc.ego.target_speed, sc.lead.speed)
-    reach = EGO_START_X + 300.0 + fast * sc.scenario.duration
-    needed = reach / slow - sc.scenario.duration
-    step = sc.scenario.step_length
-    return math.ceil(max(60.0, needed, EGO_START_X / slow + 30.0) / step) * step
-
-
 def _default_planner() -> Planner:
     from lcplanner.behaviour import plan
 
@@ -133,6 +122,7 @@ def run_scenario(
     planner: Planner | None = None,
     driver: str = "planner",
     measure: bool = True,
+    start: str = "prefill",
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -156,6 +146,10 @@ def run_scenario(
         False (with a SUMO driver only): just step SUMO after placing the actors, with no
         observation or recording at all; the summary is then mostly empty. The benchmark's
         baseline of SUMO's own cost.
+    start
+        How the background reaches steady state before the actors are placed
+        (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 and settled for a few
+        seconds, or ``"warmup"``, the older long warm-up of an empty road (kept to compare).
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -164,25 +158,12 @@ def run_scenario(
     wall0 = wallclock.perf_counter()
     plan_fn = (planner or _default_planner()) if driver == "planner" else None
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
-        warm = warmup_time(sc)
-        routes = write_routes(
-            Path(tmp) / "run.rou.xml",
-            flow_per_lane=sc.traffic.flow,
-            speed_mean=sc.traffic.speed_mean,
-            speed_dev=sc.traffic.speed_dev,
-            end_time=warm + sc.scenario.duration + 10.0,
-            **_ego_type_args(sc, driver),
+        sim = start_traffic(
+            sc, Path(tmp), start=start, driver=driver, backend=backend, gui=gui, fcd_file=fcd_file
         )
-        sim = SumoAdapter()
-        extra = SUMO_DRIVER_ARGS[driver]
-        sim.start(
-            NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
-            backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
-        )  # fmt: skip
         try:
             loop = _Loop(sim, sc, plan_fn, driver)
-            loop.warm_up(warm)
-            loop.place_actors()
+            loop.place_actors(ego_start_x(sc, start))
             loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
@@ -192,6 +173,73 @@ def run_scenario(
     return RunResult(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres)
     )
+
+
+def start_traffic(
+    sc: Scenario,
+    folder: Path,
+    *,
+    start: str = "prefill",
+    driver: str = "planner",
+    backend: str = "libsumo",
+    gui: bool = False,
+    fcd_file: str | Path | None = None,
+) -> SumoAdapter:
+    """Start SUMO on the scenario's background and drive it to the instant the actors are placed.
+
+    Parameters
+    ----------
+    sc
+        The validated scenario.
+    folder
+        Where the route file is written (it must exist until the simulation is closed).
+    start
+        ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`).
+    driver, backend, gui, fcd_file
+        As for :func:`run_scenario`.
+
+    Returns
+    -------
+    SumoAdapter
+        The running simulation at ``settle_time(sc, start)``; the caller closes it.
+    """
+    if start not in STARTS:
+        raise ValueError(f"start = {start!r}: must be one of {', '.join(STARTS)}")
+    warm = settle_time(sc, start)
+    tr = sc.traffic
+    prefill = ()
+    if start == "prefill" and tr.flow > 0:
+        prefill = steady_background(
+            sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
+            speed_dev=tr.speed_dev, x_to=prefill_end(sc),
+        )  # fmt: skip
+    routes = write_routes(
+        folder / "run.rou.xml",
+        flow_per_lane=tr.flow,
+        speed_mean=tr.speed_mean,
+        speed_dev=tr.speed_dev,
+        end_time=warm + sc.scenario.duration + 10.0,
+        prefill=prefill,
+        **_ego_type_args(sc, driver),
+    )
+    sim = SumoAdapter()
+    sim.start(
+        NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
+        backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID,
+        extra_args=SUMO_DRIVER_ARGS[driver],
+    )  # fmt: skip
+    try:
+        if prefill:
+            sim.step()
+            # steady_background keeps every vehicle safe to insert; one SUMO still refused would
+            # be inserted later at a place that is no longer free: it goes
+            sim.remove_pending(prefix=PREFILL_PREFIX)
+        while sim.time < warm - 1e-9:
+            sim.step()
+    except BaseException:
+        sim.close()
+        raise
+    return sim
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -241,14 +289,10 @@ class _Loop:
         self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
 
     # -- set-up -----------------------------------------------------------------------------
-    def warm_up(self, warm: float) -> None:
-        while self.sim.time < warm - 1e-9:
-            self.sim.step()
-
-    def place_actors(self) -> None:
+    def place_actors(self, x0: float) -> None:
+        """Clear the actors' places and insert them, the ego's front at ``x0`` [m]."""
         sc, sim = self.sc, self.sim
         length = VEHICLE_LENGTH
-        x0 = EGO_START_X
         own, other = self.home, 1 - self.home
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]

@@ -274,6 +274,19 @@ class SumoAdapter:
         """Ids of added vehicles that SUMO has not been able to insert yet."""
         return tuple(self._s.simulation.getPendingVehicles())
 
+    def remove_pending(self, prefix: str = "") -> list[str]:
+        """Withdraw the vehicles (whose id starts with ``prefix``) still waiting for insertion.
+
+        Returns
+        -------
+        list[str]
+            Their ids.
+        """
+        gone = [v for v in self.pending() if v.startswith(prefix)]
+        for veh_id in gone:
+            self._s.vehicle.remove(veh_id, tc.REMOVE_VAPORIZED)
+        return gone
+
     def check_inserted(self, veh_ids: Iterable[str]) -> None:
         """Raise ``RuntimeError`` if any of ``veh_ids`` is still waiting for insertion."""
         waiting = set(self.pending())

@@ -1,22 +1,28 @@
-"""The per-run SUMO route file: vehicle types, the one route and the background flows.
+"""The per-run SUMO route file: vehicle types, the one route and the background traffic.
 
 The ego, the lead car B and the target-lane actors are not in this file: the adapter adds them
-with ``SumoAdapter.add_vehicle`` at exact positions once the background has warmed up. Their
+with ``SumoAdapter.add_vehicle`` at exact positions once the background is in steady state. Their
 types are here so that the route file is the one place where vehicle dimensions and dynamics are
 written.
 
 Background vehicles arrive as a Poisson process on each lane (one ``<flow>`` per lane with
 ``period="exp(rate)"``), depart at the start of the edge at their desired speed, and draw their
 desired speed from a normal distribution clipped at two standard deviations (``speedFactor`` of
-the lane limit).
+the lane limit). :func:`steady_background` gives the vehicles such a flow has on the road after
+a long time, so that a run can start on a road that is already full (``docs/traffic-start.md``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
+import random
 from collections.abc import Sequence
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+import numpy as np
 
 from .network import EDGE_ID, N_LANES, ROUTE_ID, SPEED_LIMIT
 
@@ -24,6 +30,8 @@ EGO_TYPE = "ego"
 LEAD_TYPE = "lead"
 ACTOR_TYPE = "actor"
 BACKGROUND_TYPE = "background"
+PREFILL_PREFIX = "fill"  # ids of the vehicles already on the road at t = 0: fill0, fill1, ...
+QUEUED_PREFIX = "queue"  # ... and of those waiting at the entry at t = 0
 
 VEHICLE_LENGTH = 5.0  # [m] every type (SUMO's passenger default)
 VEHICLE_WIDTH = 1.8  # [m] every type
@@ -32,6 +40,15 @@ VEHICLE_WIDTH = 1.8  # [m] every type
 CONTROLLED_MAX_SPEED = 70.0  # [m/s]
 CONTROLLED_SPEED_FACTOR = 2.0
 MIN_SPEED_FACTOR = 0.1  # lower clip of the background's speedFactor distribution
+
+
+# SUMO's own values for the background's type (passenger class, Krauss), which the route file
+# leaves at their defaults; steady_background models the traffic with them, and
+# tests/runner/test_traffic_start.py checks them against the type SUMO loads.
+BACKGROUND_MIN_GAP = 2.5  # [m] standstill gap, bumper to bumper
+BACKGROUND_TAU = 1.0  # [s] Krauss's reaction time, the time gap it keeps to its leader
+BACKGROUND_DECEL = 4.5  # [m/s^2] Krauss's braking, assumed of the leader too
+BACKGROUND_MAX_SPEED = 200.0 / 3.6  # [m/s] the passenger class's top speed
 
 
 def _num(x: float) -> str:
@@ -50,6 +67,34 @@ def _vtype(type_id: str, params: dict[str, str] | None = None, **attrs: str) -> 
     return f'    <vType id="{type_id}" {body}>{inner}\n    </vType>'
 
 
+def speed_factor_params(speed_mean: float, speed_dev: float) -> tuple[float, float, float, float]:
+    """``(mean, dev, lo, hi)`` of the background's speedFactor, as written in the route file.
+
+    Parameters
+    ----------
+    speed_mean
+        [m/s] mean desired speed of the background traffic.
+    speed_dev
+        [-] standard deviation of the desired speed relative to ``speed_mean``.
+
+    Returns
+    -------
+    tuple
+        Mean and deviation of a normal distribution of the factor on the lane limit, and the
+        bounds it is clipped at (two standard deviations), each rounded as in the file.
+    """
+    if speed_mean <= 0.0:
+        raise ValueError(f"speed_mean must be > 0 m/s, got {speed_mean}")
+    if not 0.0 <= speed_dev < 1.0:
+        raise ValueError(f"speed_dev must be in [0, 1), got {speed_dev}")
+    mean = speed_mean / SPEED_LIMIT
+    dev = speed_dev * mean
+    lo = max(MIN_SPEED_FACTOR, mean - 2.0 * dev)
+    hi = mean + 2.0 * dev
+    mean, dev, lo, hi = (float(_num(x)) for x in (mean, dev, lo, hi))
+    return mean, dev, lo, hi
+
+
 def background_speed_factor(speed_mean: float, speed_dev: float) -> str:
     """SUMO distribution text of the background's speedFactor.
 
@@ -64,17 +109,9 @@ def background_speed_factor(speed_mean: float, speed_dev: float) -> str:
     -------
     str
         ``normc(mean, dev, lo, hi)`` of the factor on the lane limit, clipped at two standard
-        deviations.
+        deviations (:func:`speed_factor_params`).
     """
-    if speed_mean <= 0.0:
-        raise ValueError(f"speed_mean must be > 0 m/s, got {speed_mean}")
-    if not 0.0 <= speed_dev < 1.0:
-        raise ValueError(f"speed_dev must be in [0, 1), got {speed_dev}")
-    mean = speed_mean / SPEED_LIMIT
-    dev = speed_dev * mean
-    lo = max(MIN_SPEED_FACTOR, mean - 2.0 * dev)
-    hi = mean + 2.0 * dev
-    return f"normc({_num(mean)},{_num(dev)},{_num(lo)},{_num(hi)})"
+    return "normc({},{},{},{})".format(*map(_num, speed_factor_params(speed_mean, speed_dev)))
 
 
 def write_routes(
@@ -89,6 +126,7 @@ def write_routes(
     ego_accel: float = 2.6,
     ego_decel: float = 4.5,
     ego_lc_model: str = "LC2013",
+    prefill: Sequence[BackgroundVehicle] = (),
 ) -> Path:
     """Write the route file of one run.
 
@@ -115,20 +153,16 @@ def write_routes(
     ego_lc_model
         SUMO's lane-change model of the ego: ``"LC2013"`` or ``"SL2015"`` (the latter needs
         SUMO's sublane model, ``--lateral-resolution``).
+    prefill
+        Background vehicles already on the road at t = 0 (:func:`steady_background`), inserted
+        at their positions and speeds with their own speed factors.
 
     Returns
     -------
     Path
         ``path``. The text depends only on the arguments.
     """
-    if isinstance(flow_per_lane, int | float):
-        flows = [float(flow_per_lane)] * N_LANES
-    else:
-        flows = [float(f) for f in flow_per_lane]
-    if len(flows) != N_LANES:
-        raise ValueError(f"flow_per_lane needs {N_LANES} values, got {len(flows)}")
-    if any(f < 0.0 for f in flows):
-        raise ValueError(f"flow_per_lane must be >= 0 veh/h, got {flows}")
+    flows = _flows(flow_per_lane)
     if end_time <= begin_time:
         raise ValueError(f"end_time ({end_time}) must be after begin_time ({begin_time})")
     if not 0.0 <= sigma <= 1.0:
@@ -177,6 +211,20 @@ def write_routes(
         ),
         f'    <route id="{ROUTE_ID}" edges="{EDGE_ID}"/>',
     ]
+    # on the road first (SUMO inserts in this order and stops at the first that waits), then the
+    # entry's queue, which enters like the flows
+    for k, veh in enumerate(v for v in prefill if not v.waiting):
+        lines.append(
+            f'    <vehicle id="{PREFILL_PREFIX}{k}" type="{BACKGROUND_TYPE}" route="{ROUTE_ID}" '
+            f'depart="0" departLane="{veh.lane}" departPos="{_num(veh.x)}" '
+            f'departSpeed="{_num(veh.speed)}" speedFactor="{_num(veh.speed_factor)}"/>'
+        )
+    for k, veh in enumerate(v for v in prefill if v.waiting):
+        lines.append(
+            f'    <vehicle id="{QUEUED_PREFIX}{k}" type="{BACKGROUND_TYPE}" route="{ROUTE_ID}" '
+            f'depart="0" departLane="{veh.lane}" departPos="base" departSpeed="desired" '
+            f'speedFactor="{_num(veh.speed_factor)}"/>'
+        )
     for lane, rate in enumerate(flows):
         if rate == 0.0:
             continue
@@ -189,4 +237,154 @@ def write_routes(
     lines.append("</routes>")
     out = Path(path)
     out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return out
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class BackgroundVehicle:
+    """One background vehicle of a pre-filled road, as it is inserted at t = 0."""
+
+    lane: int  # 0 = right lane
+    x: float  # [m] front bumper
+    speed: float  # [m/s]
+    speed_factor: float  # [-] its desired speed over the lane limit (its draw of the flow's)
+    waiting: bool = False  # queued for insertion at the entry, not on the road (x, speed unused)
+
+
+# Margins of the car following modelled in steady_background over Krauss's exact equilibrium
+# (time gap tau, gap minGap at standstill): a follower exactly at it is "unsafe" to SUMO's
+# insertion check by rounding, and Krauss's imperfect drivers keep somewhat more.
+_TIME_GAP_MARGIN = 1.1  # [-] on BACKGROUND_TAU
+_GAP_MARGIN = 1.0  # [m] on BACKGROUND_MIN_GAP
+_SAFE_SPEED_MARGIN = 0.97  # [-] on Krauss's safe speed behind the leader
+_EXTRA_HISTORY = 60.0  # [s] the flow is emulated this much longer than its slowest car needs
+
+
+def steady_background(
+    seed: int | str,
+    *,
+    flow_per_lane: float | Sequence[float],
+    speed_mean: float,
+    speed_dev: float,
+    x_to: float,
+) -> list[BackgroundVehicle]:
+    """The background vehicles on ``[0, x_to]`` after the flows have run for a long time.
+
+    Each lane's flow is emulated as :func:`write_routes` writes it: Poisson arrivals at the rate
+    of the lane's flow and desired speeds drawn from the same ``normc`` speed factor. A vehicle
+    enters at x = 0 (its rear, as ``departPos="base"``) when it arrives, or later, as soon as
+    the entry is clear (as SUMO delays an insertion). It then drives at its desired speed until
+    it catches up with a slower vehicle, and follows that one at Krauss's time gap from then
+    on: Newell's simplified car following, ``x_i(t) = min(free, x_{i-1}(t - tau) - delta)``,
+    solved in closed form at the instant the road is filled. There are no lane changes; last,
+    each follower's speed is lowered where needed to below what Krauss calls safe behind its
+    leader, so that SUMO inserts every vehicle. The few seconds SUMO then drives them before
+    the actors are placed bring the lane changes and the drivers' imperfection (``sigma``) to
+    their own steady state (``docs/traffic-start.md``; ``tests/runner/test_traffic_start.py``
+    compares the result with a road filled by the flows themselves).
+
+    Parameters
+    ----------
+    seed
+        Seeds one Python random generator per lane (``random.Random(f"{seed}:{lane}")``), so
+        the same seed gives the same vehicles, and a longer ``x_to`` only adds vehicles farther
+        down the road.
+    flow_per_lane
+        [veh/h] one number for every lane or one per lane, as for :func:`write_routes`.
+    speed_mean, speed_dev
+        [m/s], [-] the flows' desired speeds, as for :func:`write_routes`.
+    x_to
+        [m] the road is filled from x = 0 to here (front bumpers).
+
+    Returns
+    -------
+    list[BackgroundVehicle]
+        Ordered from the farthest down the road backwards (the order SUMO inserts them in),
+        then those still waiting at the entry, which are part of the flow's steady state too.
+    """
+    flows = _flows(flow_per_lane)
+    mean, dev, lo, hi = speed_factor_params(speed_mean, speed_dev)
+    v_floor = min(lo * SPEED_LIMIT, BACKGROUND_MAX_SPEED)
+    history = max(x_to, 0.0) / v_floor + _EXTRA_HISTORY  # [s] long enough to reach x_to
+    tau = BACKGROUND_TAU * _TIME_GAP_MARGIN
+    delta = VEHICLE_LENGTH + BACKGROUND_MIN_GAP + _GAP_MARGIN  # [m] front to front, standing
+    out: list[BackgroundVehicle] = []
+    for lane, rate in enumerate(flows):
+        if rate <= 0.0:
+            continue
+        rng = random.Random(f"{seed}:{lane}")
+        # arrivals drawn backwards in time from the filling instant t = 0: the vehicles nearest
+        # the entry come first, whatever the length filled
+        arrivals, factors = [], []
+        t = 0.0
+        while True:
+            t -= rng.expovariate(rate / 3600.0)
+            factor = _normc(rng, mean, dev, lo, hi)
+            if t < -history:
+                break
+            arrivals.append(t)
+            factors.append(factor)
+        arrivals.reverse()  # earliest (farthest down the road) first
+        factors.reverse()
+        out.extend(_newell_snapshot(lane, arrivals, factors, tau, delta, x_to))
+    out.sort(key=lambda v: (v.waiting, -v.x, v.lane))
+    return out
+
+
+def _flows(flow_per_lane: float | Sequence[float]) -> list[float]:
+    if isinstance(flow_per_lane, int | float):
+        flows = [float(flow_per_lane)] * N_LANES
+    else:
+        flows = [float(f) for f in flow_per_lane]
+    if len(flows) != N_LANES:
+        raise ValueError(f"flow_per_lane needs {N_LANES} values, got {len(flows)}")
+    if any(not f >= 0.0 for f in flows):
+        raise ValueError(f"flow_per_lane must be >= 0 veh/h, got {flows}")
+    return flows
+
+
+def _normc(rng: random.Random, mean: float, dev: float, lo: float, hi: float) -> float:
+    """A normal draw, drawn again until it lies in [lo, hi] (SUMO's ``normc``)."""
+    for _ in range(1000):
+        x = rng.gauss(mean, dev)
+        if lo <= x <= hi:
+            return x
+    return min(max(mean, lo), hi)
+
+
+def _newell_snapshot(
+    lane: int,
+    arrivals: list[float],
+    factors: list[float],
+    tau: float,
+    delta: float,
+    x_to: float,
+) -> list[BackgroundVehicle]:
+    """Positions and speeds at t = 0 of one lane's vehicles (earliest arrival first)."""
+    n = len(arrivals)
+    speed = np.minimum(np.asarray(factors) * SPEED_LIMIT, BACKGROUND_MAX_SPEED)
+    headway = tau + delta / speed  # [s] behind a vehicle j driving freely, per vehicle between
+    depart = np.asarray(arrivals, dtype=float)
+    for i in range(1, n):
+        # enter when every vehicle j ahead is far enough: x_j(t - (i - j) tau) - (i - j) delta
+        # reaches the entry
+        k = np.arange(i, 0, -1)
+        depart[i] = max(depart[i], float(np.max(depart[:i] + k * headway[:i])))
+    xs, vs = np.empty(n), np.empty(n)
+    for i in range(n):
+        k = np.arange(i, -1, -1)
+        x = VEHICLE_LENGTH + speed[: i + 1] * (-k * tau - depart[: i + 1]) - k * delta
+        j = int(np.argmin(x))
+        xs[i], vs[i] = x[j], speed[j]
+    b, g0 = BACKGROUND_DECEL * BACKGROUND_TAU, BACKGROUND_MIN_GAP
+    out = []
+    for i in range(n):
+        if i > 0:
+            gap = max(xs[i - 1] - VEHICLE_LENGTH - xs[i] - g0, 0.0)
+            safe = -b + math.sqrt(b * b + vs[i - 1] ** 2 + 2.0 * BACKGROUND_DECEL * gap)
+            vs[i] = min(vs[i], _SAFE_SPEED_MARGIN * safe)
+        if depart[i] > 0.0:  # arrived, but the entry is not clear yet
+            out.append(BackgroundVehicle(lane, 0.0, float(speed[i]), factors[i], waiting=True))
+        elif VEHICLE_LENGTH <= xs[i] <= x_to:
+            out.append(BackgroundVehicle(lane, float(xs[i]), float(vs[i]), factors[i]))
     return out

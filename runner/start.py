@@ -1,0 +1,170 @@
+"""How a run starts: the background in steady state, where the ego starts, how long a run fits.
+
+Two starts (``docs/traffic-start.md``):
+
+- ``"prefill"`` (the default): the background a long-running flow would have on the road is
+  inserted along it at t = 0 (:func:`runner.traffic.steady_background`), SUMO drives it for
+  :data:`SETTLE_TIME`, and the actors are placed with the ego at :func:`ego_start_x`, near the
+  road's start.
+- ``"warmup"``: the older start, kept to compare with: the flows fill an empty road from x = 0
+  for :func:`warmup_time`, and the ego starts at :data:`WARMUP_EGO_X`.
+
+The road is finite: :func:`longest_duration` is the longest run that never leaves it, checked
+when a scenario is validated.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from .network import LENGTH, SPEED_LIMIT
+from .traffic import VEHICLE_LENGTH, speed_factor_params
+
+if TYPE_CHECKING:
+    from .config import Scenario
+
+STARTS = ("prefill", "warmup")
+SETTLE_TIME = 10.0  # [s] SUMO drives the pre-filled background this long before the actors come
+WARMUP_EGO_X = 1000.0  # [m] the ego's front at the start after a warm-up ("warmup")
+EGO_MIN_X = 300.0  # [m] the ego's front at the start, at least, on a pre-filled road
+# [m] the ego's rear sensing window (and the target-lane lag's clearing) begins at least this far
+# into the road, so that what the ego sees behind it at the start is pre-filled traffic
+REAR_MARGIN = 100.0
+CLEAR_AHEAD = 10.0  # [m] the actors' lanes are cleared this far beyond an actor's front or rear
+AHEAD_MARGIN = 150.0  # [m] steady background reaches this far beyond what the ego can see
+SCRIPTED_MAX_SPEED = 60.0  # [m/s] fastest a scripted target-lane actor is driven (simulation.py)
+ROAD_END_MARGIN = 10.0  # [m] a scripted vehicle's front stays this far short of the road's end
+
+
+def ego_start_x(sc: Scenario, start: str = "prefill") -> float:
+    """[m] the ego's front bumper when the actors are placed.
+
+    On a pre-filled road: as near the road's start as lets the ego's rear sensing window, and
+    the target-lane lag with its clearing, begin :data:`REAR_MARGIN` into the road.
+    """
+    if start == "warmup":
+        return WARMUP_EGO_X
+    _check_start(start)
+    behind = sc.planner.sensing_range
+    if sc.target.has_lag:
+        behind = max(behind, sc.target.lag_gap + VEHICLE_LENGTH + CLEAR_AHEAD)
+    return max(EGO_MIN_X, VEHICLE_LENGTH + behind + REAR_MARGIN)
+
+
+def settle_time(sc: Scenario, start: str = "prefill") -> float:
+    """[s] simulated time from SUMO's start until the actors are placed."""
+    if start == "warmup":
+        return warmup_time(sc)
+    _check_start(start)
+    return SETTLE_TIME if sc.traffic.flow > 0 else 0.0
+
+
+def slowest_background(sc: Scenario) -> float:
+    """[m/s] the lowest desired speed of the background (its speed factor's lower clip)."""
+    _, _, lo, _ = speed_factor_params(sc.traffic.speed_mean, sc.traffic.speed_dev)
+    return lo * SPEED_LIMIT
+
+
+def fastest_ego(sc: Scenario) -> float:
+    """[m/s] the ego's highest speed: it starts at v_i and is driven towards v_t, never past it."""
+    return max(sc.ego.speed, sc.ego.target_speed)
+
+
+def prefill_end(sc: Scenario) -> float:
+    """[m] the road is pre-filled from x = 0 to here.
+
+    Far enough that, all through the run, the stretch from the ego to :data:`AHEAD_MARGIN`
+    beyond its sensing range (and beyond the actors ahead) holds only vehicles that were
+    pre-filled or entered at x = 0: a vehicle there at time t was at that place minus its
+    distance driven at time 0, and the slowest background drive at
+    :func:`slowest_background`.
+    """
+    x0 = ego_start_x(sc)
+    t = sc.target
+    ahead = max(
+        sc.planner.sensing_range,
+        sc.lead.gap + VEHICLE_LENGTH,
+        (t.lead_gap + VEHICLE_LENGTH) if t.has_lead else 0.0,
+    )
+    slow = slowest_background(sc)
+    settle = settle_time(sc)
+    run = sc.scenario.duration
+    end = x0 + ahead + AHEAD_MARGIN - slow * settle + max(0.0, (fastest_ego(sc) - slow) * run)
+    return min(LENGTH, end)
+
+
+def warmup_time(sc: Scenario) -> float:
+    """[s] the older start's warm-up of an empty road before the actors are placed.
+
+    The flows enter at x = 0. Traffic must have reached, in steady state, the whole stretch the
+    ego will drive: from the start point to where the ego can be after the run at its highest
+    speed. The slowest common background vehicles (mean minus two deviations) set the pace; the
+    ego moves on during the run, so the front of the traffic only has to be ahead of it at every
+    instant. At least 60 s, for the flows' headways to settle. No traffic: no warm-up.
+    """
+    if sc.traffic.flow == 0:
+        return 0.0
+    slow = sc.traffic.speed_mean * max(1.0 - 2.0 * sc.traffic.speed_dev, 0.5)
+    fast = max(sc.ego.speed, sc.ego.target_speed, sc.lead.speed)
+    reach = WARMUP_EGO_X + 300.0 + fast * sc.scenario.duration
+    needed = reach / slow - sc.scenario.duration
+    step = sc.scenario.step_length
+    return math.ceil(max(60.0, needed, WARMUP_EGO_X / slow + 30.0) / step) * step
+
+
+def longest_duration(sc: Scenario) -> tuple[float, str]:
+    """[s] the longest run on a pre-filled road that never leaves it, and what sets it.
+
+    The ego, at its highest speed from its start, must keep its sensing range on the road to
+    the end; a target-lane actor whose speed is scripted (``target.*_accel`` not 0) must stay on
+    it, accelerating from the first instant. Vehicles that are not addressed after the start
+    (B, an unscripted target-lane actor) may leave at the road's end: the ego's sensing range
+    does not reach it.
+    """
+    x0 = ego_start_x(sc)
+    v = fastest_ego(sc)
+    sensing = sc.planner.sensing_range
+    limits = [
+        (
+            (LENGTH - x0 - sensing) / v,
+            f"the ego from x = {x0:g} m at up to {v:g} m/s and its {sensing:g} m sensing range "
+            f"stay on the {LENGTH:g} m road",
+        )
+    ]
+    t = sc.target
+    for name, has, gap, speed, acc in (
+        ("lead", t.has_lead, t.lead_gap, t.lead_speed, t.lead_accel),
+        ("lag", t.has_lag, t.lag_gap, t.lag_speed, t.lag_accel),
+    ):
+        if not has or acc == 0.0:
+            continue
+        x = x0 + gap + VEHICLE_LENGTH if name == "lead" else x0 - VEHICLE_LENGTH - gap
+        room = LENGTH - ROAD_END_MARGIN - x
+        limits.append(
+            (
+                _time_to_drive(room, speed, acc),
+                f"the target-lane {name} from x = {x:g} m at {speed:g} m/s, accelerating at "
+                f"{acc:g} m/s^2, stays on the {LENGTH:g} m road",
+            )
+        )
+    return min(limits)
+
+
+def _time_to_drive(distance: float, v0: float, acc: float) -> float:
+    """[s] the shortest time to drive ``distance`` from ``v0`` at ``acc`` up to the scripted cap."""
+    if distance <= 0.0:
+        return 0.0
+    if acc <= 0.0:  # it slows down at some time, or never: at most v0 all the way
+        return math.inf if v0 <= 0.0 else distance / v0
+    v_top = max(SCRIPTED_MAX_SPEED, v0)
+    t_top = (v_top - v0) / acc
+    d_top = v0 * t_top + 0.5 * acc * t_top**2
+    if distance <= d_top:
+        return (math.sqrt(v0 * v0 + 2.0 * acc * distance) - v0) / acc
+    return t_top + (distance - d_top) / v_top
+
+
+def _check_start(start: str) -> None:
+    if start not in STARTS:
+        raise ValueError(f"start = {start!r}: must be one of {', '.join(STARTS)}")
