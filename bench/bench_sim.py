@@ -1,4 +1,4 @@
-"""Benchmark of the closed loop (issue 3): what the controller costs on top of SUMO.
+"""Benchmark of the closed loop (issues 3 and 13): what the controller costs on top of SUMO.
 
 Run by hand::
 
@@ -9,8 +9,13 @@ core; the best of the repeats is compared (the figure least disturbed by other l
 (1) the default scenario with the ego driven by the planner (observe, plan, apply, record every
 step), (2) the same scenario, seed and traffic with the ego driven by SUMO alone and no Python in
 the loop but ``simulationStep``, and (3) the default run through traci instead of libsumo.
-Target: (1) / (2) <= 1.30. Wall times include SUMO's start-up and the background's warm-up,
-which both variants share.
+
+Per run, the wall time is split into the start (route file, pre-filled background, SUMO's start
+and the settling before the actors are placed), the actors' placement, and the controlled steps
+of the run itself. Per controlled step, the time inside SUMO's ``simulationStep`` is measured
+apart from the rest of the loop (the controller: observe, plan, apply, record), so that the
+controller's own cost per step stands side by side with SUMO's stepping of the same steps, in
+the same run and in the SUMO-alone run. Targets: the whole run (1) / (2) <= 1.30 (issue 3).
 """
 
 from __future__ import annotations
@@ -24,28 +29,58 @@ import time
 
 def _one(kind: str, overrides: list[str], queue) -> None:
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    from runner import simulation
     from runner.config import load_scenario
-    from runner.simulation import run_scenario
+    from runner.sumo_adapter import SumoAdapter
+
+    acc = {"in_loop": False, "sumo_s": 0.0, "steps": 0, "loop_s": 0.0, "place_s": 0.0}
+    step = SumoAdapter.step
+
+    def timed_step(self):
+        if not acc["in_loop"]:
+            return step(self)
+        t0 = time.perf_counter()
+        step(self)
+        acc["sumo_s"] += time.perf_counter() - t0
+        acc["steps"] += 1
+
+    def timed(method, key, in_loop):
+        def wrapper(self, *args, **kwargs):
+            acc["in_loop"] = in_loop
+            t0 = time.perf_counter()
+            try:
+                return method(self, *args, **kwargs)
+            finally:
+                acc[key] += time.perf_counter() - t0
+                acc["in_loop"] = False
+
+        return wrapper
+
+    SumoAdapter.step = timed_step
+    simulation._Loop.run = timed(simulation._Loop.run, "loop_s", True)
+    simulation._Loop.step_only = timed(simulation._Loop.step_only, "loop_s", True)
+    simulation._Loop.place_actors = timed(simulation._Loop.place_actors, "place_s", False)
 
     sc = load_scenario(None, overrides)
     t0 = time.perf_counter()
     if kind == "planner":
-        r = run_scenario(sc)
+        r = simulation.run_scenario(sc)
     elif kind == "traci":
-        r = run_scenario(sc, backend="traci")
+        r = simulation.run_scenario(sc, backend="traci")
     else:
-        r = run_scenario(sc, driver="lc2013", measure=False)
-    queue.put((kind, time.perf_counter() - t0, r.summary["status"]))
+        r = simulation.run_scenario(sc, driver="lc2013", measure=False)
+    wall = time.perf_counter() - t0
+    queue.put((kind, wall, r.summary["status"], dict(acc)))
 
 
-def measure(kind: str, overrides: list[str]) -> tuple[float, str]:
+def measure(kind: str, overrides: list[str]) -> tuple[float, str, dict]:
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     p = ctx.Process(target=_one, args=(kind, overrides, q))
     p.start()
     out = q.get()
     p.join()
-    return out[1], out[2]
+    return out[1], out[2], out[3]
 
 
 def main() -> None:
@@ -54,16 +89,16 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     args = ap.parse_args()
     kinds = ("planner", "sumo", "traci")
-    times: dict[str, list[float]] = {k: [] for k in kinds}
+    runs: dict[str, list[tuple[float, dict]]] = {k: [] for k in kinds}
     status = ""
     for _ in range(args.repeat):
         for k in kinds:
-            t, st = measure(k, args.overrides)
-            times[k].append(t)
+            t, st, acc = measure(k, args.overrides)
+            runs[k].append((t, acc))
             if k == "planner":
                 status = st
-    best = {k: min(v) for k, v in times.items()}
-    med = {k: statistics.median(v) for k, v in times.items()}
+    best = {k: min(v, key=lambda r: r[0]) for k, v in runs.items()}
+    med = {k: statistics.median(t for t, _ in v) for k, v in runs.items()}
     print(
         f"default scenario ({' '.join(args.overrides) or 'no overrides'}), {args.repeat} runs "
         f"of each, interleaved; wall time per run, best and median; planner status: {status}; "
@@ -75,14 +110,31 @@ def main() -> None:
         ("traci", "planner in the loop, traci"),
     )
     for k, label in rows:
-        print(f"  {label:48s} {best[k]:7.3f} s  {med[k]:7.3f} s")
-    ratio = best["planner"] / best["sumo"]
+        print(f"  {label:48s} {best[k][0]:7.3f} s  {med[k]:7.3f} s")
+    ratio = best["planner"][0] / best["sumo"][0]
     verdict = "PASS" if ratio <= 1.30 else "FAIL"
     print(
         f"  controller overhead (best / best): {ratio:.3f}x SUMO's own time, median / median "
         f"{med['planner'] / med['sumo']:.3f}x (target <= 1.30x): {verdict}"
     )
-    print(f"  traci / libsumo (best): {best['traci'] / best['planner']:.2f}x")
+    print(f"  traci / libsumo (best): {best['traci'][0] / best['planner'][0]:.2f}x")
+    print("  where the time of the best run goes [s]: start (routes, background, SUMO, settling) "
+          "/ placing the actors / the run's controlled steps")  # fmt: skip
+    for k, label in rows:
+        t, a = best[k]
+        start = t - a["loop_s"] - a["place_s"]
+        print(f"    {label:46s} {start:7.3f} / {a['place_s']:6.3f} / {a['loop_s']:7.3f}")
+    p, s = best["planner"][1], best["sumo"][1]
+    n = max(p["steps"], 1)
+    ctrl = (p["loop_s"] - p["sumo_s"]) / n
+    print(f"  per controlled step ({p['steps']} steps; best runs) [ms]:")
+    print(f"    controller (observe, plan, apply, record), planner run   {1e3 * ctrl:7.4f}")
+    print(f"    SUMO's simulationStep of the same steps, planner run     "
+          f"{1e3 * p['sumo_s'] / n:7.4f}")  # fmt: skip
+    print(f"    SUMO's simulationStep of the same steps, SUMO-alone run  "
+          f"{1e3 * s['sumo_s'] / max(s['steps'], 1):7.4f}")  # fmt: skip
+    print(f"    controller / SUMO's step (planner run): {ctrl / (p['sumo_s'] / n):.2f}x; "
+          f"per run: controller {ctrl * n:.3f} s, SUMO's steps {p['sumo_s']:.3f} s")  # fmt: skip
 
 
 if __name__ == "__main__":

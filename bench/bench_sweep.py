@@ -13,6 +13,9 @@ slow a sweep down; the load average is printed with them.
    included) and the steady per-run part (excluding the start) are reported.
 3. A worker's memory over ``--memory-runs`` runs (one worker): its resident set after each run;
    target: the peak after the first 50 runs grows less than 10 % above the peak of the first 50.
+4. ``lcsim sweep`` itself, as a user runs it (issue 13): ``--cli-runs`` default runs (one seed
+   each) with ``--workers 2``; the median ``wall_s`` of a run in the CSV (target <= 0.25 s) and
+   runs per hour from the command's whole wall time, start-up included (target >= 25,000).
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ import argparse
 import csv
 import json
 import os
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -73,11 +78,32 @@ def _spawn_cost(folder: Path) -> float:
     return wall - own
 
 
+def _cli_sweep(n: int, folder: Path) -> tuple[float, float]:
+    """``lcsim sweep`` of ``n`` default runs with 2 workers: its wall time [s] and the median
+    of the runs' own ``wall_s``."""
+    spec = folder / "cli-sweep.toml"
+    spec.write_text(f"seeds = {list(range(1, n + 1))}\n")
+    out = folder / "cli-sweep.csv"
+    cmd = [sys.executable, "-m", "runner.cli", "sweep", str(spec), "--out", str(out),
+           "--workers", "2", "--overwrite", "--no-progress"]  # fmt: skip
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        sys.exit(f"bench: lcsim sweep failed ({proc.returncode}): {proc.stderr.strip()}")
+    with out.open() as f:
+        rows = list(csv.DictReader(f))
+    if len(rows) != n or any(r["status"] == "error" for r in rows):
+        sys.exit(f"bench: lcsim sweep gave {len(rows)} rows or errors; see {out}")
+    return wall, statistics.median(float(r["wall_s"]) for r in rows)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=16, help="runs of the throughput sweeps")
     parser.add_argument("--memory-runs", type=int, default=500, help="runs of the memory check")
     parser.add_argument("--repeat", type=int, default=3, help="repeats of each timing (best)")
+    parser.add_argument("--cli-runs", type=int, default=400, help="runs of the lcsim sweep")
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
     results: dict[str, object] = {"cpus": os.cpu_count(), "runs": args.runs}
@@ -146,6 +172,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"memory: one worker over {len(rss)} runs, peak RSS of the first 50 "
                   f"{head / 1024:.1f} MB, of the rest {tail / 1024:.1f} MB, growth "
                   f"{growth:+.1f} % (target < 10 %)")  # fmt: skip
+
+        if args.cli_runs > 0:
+            wall, median = _cli_sweep(args.cli_runs, folder)
+            per_hour = args.cli_runs / wall * 3600.0
+            results.update(cli_runs=args.cli_runs, cli_wall_s=wall, cli_median_wall_s=median,
+                           cli_runs_per_hour=per_hour,
+                           cli_load_average=os.getloadavg())  # fmt: skip
+            print(f"lcsim sweep --workers 2, {args.cli_runs} default runs: median wall_s "
+                  f"{median:.3f} s (target <= 0.25 s), {per_hour:,.0f} runs per hour from "
+                  f"{wall:.1f} s wall, start-up included (target >= 25,000); load average "
+                  f"{os.getloadavg()[0]:.2f}")  # fmt: skip
 
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import math
 import re
 import tomllib
 import types
@@ -87,7 +88,13 @@ class ScenarioSection:
     seed: int = param(
         42, "one seed fixes SUMO's and Python's randomness", lo=0, hi=2**31 - 1, integer=True
     )
-    duration: float = param(60.0, "[s] simulated time", lo=0.0, hi=3600.0, lo_open=True)
+    duration: float = param(
+        60.0,
+        "[s] simulated time; refused beyond what keeps the run on the road (docs/traffic-start.md)",
+        lo=0.0,
+        hi=3600.0,
+        lo_open=True,
+    )
     step_length: float = param(0.05, "[s] SUMO's step", lo=0.001, hi=1.0)
 
 
@@ -435,7 +442,23 @@ def _build(data: Mapping[str, Any], source: str | None, override_keys: frozenset
             raise fail(
                 f"{given} is given without target.{e.missing}: give both or neither", given
             ) from None
-    return Scenario(**sections)
+    sc = Scenario(**sections)
+    _check_road(sc, fail)
+    return sc
+
+
+def _check_road(sc: Scenario, fail: typing.Callable[[str, str | None], ConfigError]) -> None:
+    """A run must never leave the finite road: ``scenario.duration`` is bounded by the rest."""
+    from .start import longest_duration  # the road's geometry; imports nothing of this module
+
+    longest, why = longest_duration(sc)
+    duration = sc.scenario.duration
+    if duration > longest:
+        raise fail(
+            f"scenario.duration = {_show(duration)}: must be a number in (0, "
+            f"{math.floor(longest * 10.0) / 10.0:g}] for this scenario, so that {why}",
+            "scenario.duration",
+        )
 
 
 def _build_table(

@@ -18,7 +18,7 @@ from sumo_net import NET_DIR
 
 EDGE_ID = "highway"
 ROUTE_ID = "highway_route"  # the one route (this edge) that every vehicle follows
-LENGTH = 6000.0  # [m] edge length, x from 0 to LENGTH
+LENGTH = 12000.0  # [m] edge length, x from 0 to LENGTH
 LANE_WIDTH = 3.6  # [m]
 N_LANES = 2  # lane 0 = right, lane 1 = left
 SPEED_LIMIT = 36.11  # [m/s] lane speed limit (130 km/h); vehicles scale it by their speedFactor

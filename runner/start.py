@@ -46,10 +46,15 @@ def ego_start_x(sc: Scenario, start: str = "prefill") -> float:
     if start == "warmup":
         return WARMUP_EGO_X
     _check_start(start)
-    behind = sc.planner.sensing_range
+    behind = sensing_range(sc)
     if sc.target.has_lag:
         behind = max(behind, sc.target.lag_gap + VEHICLE_LENGTH + CLEAR_AHEAD)
     return max(EGO_MIN_X, VEHICLE_LENGTH + behind + REAR_MARGIN)
+
+
+def sensing_range(sc: Scenario) -> float:
+    """[m] how far the ego's planner sees (0 for a planner class without the parameter)."""
+    return float(getattr(sc.planner, "sensing_range", 0.0))
 
 
 def settle_time(sc: Scenario, start: str = "prefill") -> float:
@@ -83,7 +88,7 @@ def prefill_end(sc: Scenario) -> float:
     x0 = ego_start_x(sc)
     t = sc.target
     ahead = max(
-        sc.planner.sensing_range,
+        sensing_range(sc),
         sc.lead.gap + VEHICLE_LENGTH,
         (t.lead_gap + VEHICLE_LENGTH) if t.has_lead else 0.0,
     )
@@ -124,7 +129,7 @@ def longest_duration(sc: Scenario) -> tuple[float, str]:
     """
     x0 = ego_start_x(sc)
     v = fastest_ego(sc)
-    sensing = sc.planner.sensing_range
+    sensing = sensing_range(sc)
     limits = [
         (
             (LENGTH - x0 - sensing) / v,

@@ -1,0 +1,274 @@
+"""The pre-filled start (issue 13) and the road's length (issue 12, item 3).
+
+A run starts on a road filled at t = 0 with the background a long-running flow would have
+(:func:`runner.traffic.steady_background`), settled for a few seconds in SUMO. What must hold:
+SUMO takes every pre-filled vehicle exactly where it was put; the background in the ego's window
+when the actors are placed is the same traffic as after the long warm-up of an empty road (the
+older start, kept as ``start="warmup"``); and every valid duration runs to its end, the rest is
+refused at validation.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from runner.config import ConfigError, load_scenario
+from runner.network import LENGTH
+from runner.simulation import run_scenario, start_traffic
+from runner.start import (
+    SETTLE_TIME,
+    ego_start_x,
+    longest_duration,
+    prefill_end,
+    sensing_range,
+)
+from runner.sumo_adapter import SumoAdapter
+from runner.traffic import (
+    BACKGROUND_DECEL,
+    BACKGROUND_MAX_SPEED,
+    BACKGROUND_MIN_GAP,
+    BACKGROUND_TAU,
+    BACKGROUND_TYPE,
+    PREFILL_PREFIX,
+    VEHICLE_LENGTH,
+    speed_factor_params,
+    steady_background,
+    write_routes,
+)
+from sumo_net import NET_FILE
+
+# --- the generator, without SUMO ----------------------------------------------------------------
+
+
+def fill(seed=1, flow=1200.0, mean=30.0, dev=0.1, x_to=2000.0):
+    return steady_background(seed, flow_per_lane=flow, speed_mean=mean, speed_dev=dev, x_to=x_to)
+
+
+def test_same_seed_same_vehicles_and_a_longer_road_only_adds_vehicles_beyond():
+    a, b, other = fill(7), fill(7), fill(8)
+    assert a == b
+    assert a != other
+    short = fill(7, x_to=1000.0)
+    assert [v for v in a if v.waiting or v.x <= 1000.0] == short
+
+
+@pytest.mark.parametrize(
+    ("flow", "mean", "dev"), [(1200, 30, 0.1), (3000, 20, 0.5), (300, 80, 0.3)]
+)
+def test_filled_road_keeps_the_flows_order_gaps_and_speed_range(flow, mean, dev):
+    vehicles = fill(3, flow, mean, dev, x_to=3000.0)
+    _, _, lo, hi = speed_factor_params(mean, dev)
+    assert vehicles
+    for lane in (0, 1):
+        on = [v for v in vehicles if v.lane == lane and not v.waiting]
+        xs = np.array([v.x for v in on])
+        assert np.all(np.diff(xs) < 0)  # front to back
+        assert xs.min() >= VEHICLE_LENGTH and xs.max() <= 3000.0
+        gaps = -np.diff(xs) - VEHICLE_LENGTH
+        assert gaps.min() > BACKGROUND_MIN_GAP  # nobody overlaps or stands closer than SUMO's
+        for v in on:
+            assert lo - 1e-12 <= v.speed_factor <= hi + 1e-12
+            assert 0.0 < v.speed <= min(v.speed_factor * 36.11, BACKGROUND_MAX_SPEED) + 1e-9
+
+
+def test_filled_road_carries_the_flow_in_free_traffic():
+    # light traffic of equal desired speeds: hardly anyone catches up, so the vehicles per metre
+    # are the flow over the speed, q / v (within 3 standard errors of a Poisson count)
+    flow, v = 300.0, 30.0
+    n = [
+        sum(1 for x in fill(seed, flow, v, 0.0, x_to=5000.0) if not x.waiting and x.x >= 1000)
+        for seed in range(20)
+    ]
+    expected = flow / 3600.0 / v * 4000.0 * 2  # two lanes, 4 km
+    assert np.mean(n) == pytest.approx(expected, abs=3.0 * math.sqrt(expected / len(n)))
+
+
+# --- SUMO takes the filled road as it is ------------------------------------------------------
+
+
+@pytest.mark.sumo
+def test_background_type_has_the_values_the_model_assumes(tmp_path):
+    routes = write_routes(tmp_path / "r.rou.xml", flow_per_lane=600, end_time=10.0)
+    with SumoAdapter() as sim:
+        sim.start(NET_FILE, routes, step_length=0.05, seed=1)
+        vt = sim._s.vehicletype
+        assert vt.getMinGap(BACKGROUND_TYPE) == pytest.approx(BACKGROUND_MIN_GAP)
+        assert vt.getTau(BACKGROUND_TYPE) == pytest.approx(BACKGROUND_TAU)
+        assert vt.getDecel(BACKGROUND_TYPE) == pytest.approx(BACKGROUND_DECEL)
+        assert vt.getMaxSpeed(BACKGROUND_TYPE) == pytest.approx(BACKGROUND_MAX_SPEED)
+        assert vt.getLength(BACKGROUND_TYPE) == pytest.approx(VEHICLE_LENGTH)
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize(
+    ("flow", "mean", "dev"), [(1200, 30, 0.1), (3000, 30, 0.5), (3000, 10, 0.1), (600, 100, 0.2)]
+)
+def test_sumo_inserts_every_prefilled_vehicle_exactly_where_it_was_put(tmp_path, flow, mean, dev):
+    vehicles = fill(5, flow, mean, dev, x_to=4000.0)
+    on_road = [v for v in vehicles if not v.waiting]
+    routes = write_routes(
+        tmp_path / "r.rou.xml", flow_per_lane=flow, speed_mean=mean, speed_dev=dev,
+        end_time=100.0, prefill=vehicles,
+    )  # fmt: skip
+    with SumoAdapter() as sim:
+        sim.start(NET_FILE, routes, step_length=0.05, seed=5)
+        sim.step()
+        assert [v for v in sim.pending() if v.startswith(PREFILL_PREFIX)] == []
+        for k, v in enumerate(on_road):
+            st = sim.state(f"{PREFILL_PREFIX}{k}")
+            assert (st.lane, st.x) == (v.lane, pytest.approx(v.x, abs=1e-5))
+            assert st.speed == pytest.approx(v.speed, abs=1e-5)
+            assert sim._s.vehicle.getSpeedFactor(f"{PREFILL_PREFIX}{k}") == pytest.approx(
+                v.speed_factor, abs=1e-6
+            )
+        for _ in range(100):  # and drives on without a collision
+            sim.step()
+            assert sim.collisions() == []
+
+
+# --- the same traffic as after the long warm-up ------------------------------------------------
+
+SEEDS = range(1, 101)
+
+
+def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
+    """(vehicles, sum of speeds, vehicles in the right lane, speeds) within the ego's sensing
+    range of its start point, at the instant the actors are placed."""
+    half = sensing_range(sc)
+    x0 = ego_start_x(sc, start)
+    sim = start_traffic(sc, tmp_path, start=start)
+    try:
+        s = sim._s.vehicle
+        rows = [(s.getLaneIndex(v), s.getSpeed(v)) for v in s.getIDList()]
+        xs = [s.getLanePosition(v) for v in s.getIDList()]
+    finally:
+        sim.close()
+    seen = [(lane, v) for (lane, v), x in zip(rows, xs, strict=True) if abs(x - x0) <= half]
+    speeds = np.array([v for _, v in seen])
+    right = sum(1 for lane, _ in seen if lane == 0)
+    return len(speeds), float(speeds.sum()), right, speeds
+
+
+@pytest.mark.sumo
+def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
+    """Density, flow, lane shares and speeds in the ego's window (its sensing range, +-150 m)
+    when the actors are placed, over 100 seeds of the default scenario (1200 veh/h/lane):
+    ``prefill`` (ego at x = 300 m after 10 s) against ``warmup`` (x = 1000 m after 84.45 s).
+
+    Tolerances. Each run gives one window; the windows of different seeds are independent, so
+    the per-run means of the two starts are compared with the standard error of their
+    difference, ``se = sqrt(s_a^2 / n + s_b^2 / n)``. A difference within 3 se is what two
+    samples of the same traffic show 99.7 % of the time. That bound must also be tight enough
+    to mean something: with 100 seeds, 3 se is about 7 % of the density and of the flow and
+    0.05 of the right lane's share (asserted, so a noisier measurement fails rather than
+    passing everything). Speeds are pooled over all windows (about 700 vehicles each) and
+    compared as distributions: the two-sample Kolmogorov-Smirnov distance stays below its 1 %
+    critical value 1.63 sqrt((n + m) / (n m)), and the means within 0.5 m/s (about 3 se of
+    pooled speeds whose spread is 2.2 m/s, vehicles of one platoon counted as independent).
+    """
+    runs = {}
+    for start in ("warmup", "prefill"):
+        per_run, speeds = [], []
+        for seed in SEEDS:
+            sc = load_scenario(None, [f"scenario.seed={seed}"])
+            n, vsum, right, v = _window(sc, start, tmp_path)
+            km = 2.0 * sensing_range(sc) / 1000.0
+            # density [veh/km] and flow [veh/h], both lanes; Edie's definitions at one instant
+            per_run.append((n / km, vsum / km * 3.6, right / n if n else math.nan))
+            speeds.append(v)
+        runs[start] = (np.array(per_run), np.concatenate(speeds))
+    (a, va), (b, vb) = runs["warmup"], runs["prefill"]
+    checks = ((0, "density", 0.08), (1, "flow", 0.08), (2, "right share", None))
+    for col, name, resolution in checks:
+        x, y = a[:, col], b[:, col]
+        x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+        se = math.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
+        assert abs(y.mean() - x.mean()) <= 3.0 * se, (name, x.mean(), y.mean(), se)
+        if resolution is not None:
+            assert 3.0 * se <= resolution * x.mean(), (name, "too noisy to tell", se)
+        else:
+            assert 3.0 * se <= 0.06, (name, "too noisy to tell", se)
+    assert abs(va.mean() - vb.mean()) <= 0.5, (va.mean(), vb.mean())
+    grid = np.sort(np.concatenate([va, vb]))
+    cdf_a = np.searchsorted(np.sort(va), grid, side="right") / va.size
+    cdf_b = np.searchsorted(np.sort(vb), grid, side="right") / vb.size
+    ks = float(np.max(np.abs(cdf_a - cdf_b)))
+    assert ks <= 1.63 * math.sqrt((va.size + vb.size) / (va.size * vb.size)), ks
+    # the flow as the scenario gives it, 1200 veh/h in each of two lanes, within 10 %
+    assert b[:, 1].mean() == pytest.approx(2400.0, rel=0.10)
+
+
+def test_prefilled_road_reaches_beyond_what_the_ego_can_reach():
+    sc = load_scenario(None)
+    x0 = ego_start_x(sc)
+    reach = x0 + sc.ego.target_speed * sc.scenario.duration + sensing_range(sc)
+    slow = 0.8 * sc.traffic.speed_mean  # the slowest background: two deviations below the mean
+    # a slowest vehicle from the end of the filled stretch is still ahead of the ego's window at
+    # the end of the run, so the ego never reaches the end of the steady traffic
+    assert prefill_end(sc) + slow * (SETTLE_TIME + sc.scenario.duration) >= reach - 1e-6
+
+
+# --- the road is long enough, or the duration is refused ----------------------------------------
+
+
+def test_longest_duration_follows_from_the_road_the_start_and_the_speed():
+    sc = load_scenario(None)
+    longest, why = longest_duration(sc)
+    v = max(sc.ego.speed, sc.ego.target_speed)
+    assert longest == pytest.approx((LENGTH - ego_start_x(sc) - sensing_range(sc)) / v)
+    assert "sensing range" in why
+    fast = load_scenario(None, ["ego.speed=100", "ego.target_speed=100"])
+    assert longest_duration(fast)[0] == pytest.approx(
+        (LENGTH - ego_start_x(fast) - sensing_range(fast)) / 100.0
+    )
+    # a target-lane lead scripted to accelerate sets its own, shorter bound
+    scripted = load_scenario(
+        None, ["target.lead_gap=900", "target.lead_speed=40", "target.lead_accel=5"]
+    )
+    assert longest_duration(scripted)[0] < longest_duration(sc)[0]
+    assert "target-lane lead" in longest_duration(scripted)[1]
+
+
+def test_a_duration_beyond_the_road_is_refused_naming_the_key_and_the_range():
+    longest = longest_duration(load_scenario(None))[0]
+    bound = math.floor(longest * 10.0) / 10.0
+    assert load_scenario(None, [f"scenario.duration={bound}"]).scenario.duration == bound
+    with pytest.raises(ConfigError) as err:
+        load_scenario(None, [f"scenario.duration={bound + 1.0}"])
+    assert err.value.key == "scenario.duration"
+    assert f"(0, {bound:g}]" in str(err.value)
+
+
+def test_cli_refuses_a_duration_beyond_the_road_with_one_line_and_exit_2(tmp_path):
+    p = subprocess.run(
+        [sys.executable, "-m", "runner.cli", "run", "--set", "scenario.duration=3600",
+         "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("lcsim: error: --set: scenario.duration = 3600")
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "out" / "summary.csv").exists()
+
+
+@pytest.mark.sumo
+def test_the_longest_allowed_run_at_full_speed_drives_to_its_end_on_the_road():
+    # the ego cruising at v_t from the first instant (nothing to overtake: B is faster), for the
+    # longest duration the validation allows
+    base = ["traffic.flow=0", "ego.speed=50", "ego.target_speed=50", "lead.speed=60"]
+    longest = longest_duration(load_scenario(None, base))[0]
+    duration = math.floor(longest * 10.0) / 10.0
+    sc = load_scenario(None, [*base, f"scenario.duration={duration}"])
+    r = run_scenario(sc)
+    assert r.summary["status"] != "error"
+    t = r.trace["time"]
+    assert t[-1] == pytest.approx(duration, abs=sc.scenario.step_length + 1e-9)
+    x_end = float(r.trace["x"][-1])
+    assert x_end == pytest.approx(ego_start_x(sc) + 50.0 * duration, rel=0.01)
+    assert x_end + sensing_range(sc) <= LENGTH
