@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 STARTS = ("prefill", "warmup")
 SETTLE_TIME = 10.0  # [s] SUMO drives the pre-filled background this long before the actors come
 WARMUP_EGO_X = 1000.0  # [m] the ego's front at the start after a warm-up ("warmup")
-EGO_MIN_X = 300.0  # [m] the ego's front at the start, at least, on a pre-filled road
+EGO_MIN_X = 500.0  # [m] the ego's front at the start, at least, on a pre-filled road
 # [m] the ego's rear sensing window (and the target-lane lag's clearing) begins at least this far
 # into the road, so that what the ego sees behind it at the start is pre-filled traffic
 REAR_MARGIN = 100.0
@@ -41,7 +41,9 @@ def ego_start_x(sc: Scenario, start: str = "prefill") -> float:
     """[m] the ego's front bumper when the actors are placed.
 
     On a pre-filled road: as near the road's start as lets the ego's rear sensing window, and
-    the target-lane lag with its clearing, begin :data:`REAR_MARGIN` into the road.
+    the target-lane lag with its clearing, begin :data:`REAR_MARGIN` into the road, but not
+    before :data:`EGO_MIN_X`: nearer the entry the traffic is younger, with fewer vehicles held
+    up behind slower ones, than after the warm-up (docs/traffic-start.md).
     """
     if start == "warmup":
         return WARMUP_EGO_X

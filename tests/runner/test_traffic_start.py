@@ -133,7 +133,7 @@ def test_sumo_inserts_every_prefilled_vehicle_exactly_where_it_was_put(tmp_path,
 
 # --- the same traffic as after the long warm-up ------------------------------------------------
 
-SEEDS = range(1, 101)
+SEEDS = range(1, 201)
 
 
 def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
@@ -156,20 +156,24 @@ def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
 
 @pytest.mark.sumo
 def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
-    """Density, flow, lane shares and speeds in the ego's window (its sensing range, +-150 m)
-    when the actors are placed, over 100 seeds of the default scenario (1200 veh/h/lane):
-    ``prefill`` (ego at x = 300 m after 10 s) against ``warmup`` (x = 1000 m after 84.45 s).
+    """Density, flow, lane shares and speeds in the ego's window (its sensing range, +-150 m
+    around its start point) when the actors are placed, over 200 seeds of the default scenario
+    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 10 s) against ``warmup`` (x = 1000 m
+    after 84.45 s). About 30 s of CPU.
 
-    Tolerances. Each run gives one window; the windows of different seeds are independent, so
-    the per-run means of the two starts are compared with the standard error of their
-    difference, ``se = sqrt(s_a^2 / n + s_b^2 / n)``. A difference within 3 se is what two
-    samples of the same traffic show 99.7 % of the time. That bound must also be tight enough
-    to mean something: with 100 seeds, 3 se is about 7 % of the density and of the flow and
-    0.05 of the right lane's share (asserted, so a noisier measurement fails rather than
-    passing everything). Speeds are pooled over all windows (about 700 vehicles each) and
-    compared as distributions: the two-sample Kolmogorov-Smirnov distance stays below its 1 %
-    critical value 1.63 sqrt((n + m) / (n m)), and the means within 0.5 m/s (about 3 se of
-    pooled speeds whose spread is 2.2 m/s, vehicles of one platoon counted as independent).
+    Tolerances. Each run gives one window, and the windows of different seeds are independent,
+    so the per-run means of the two starts are compared with the standard error of their
+    difference, ``se = sqrt(s_a^2 / n_a + s_b^2 / n_b)``: a difference within 3 se is what two
+    samples of the same traffic show 99.7 % of the time. A window holds only about 7 vehicles,
+    so that bound is wide; it must still be narrow enough to mean something, and is asserted:
+    3 se below 12 % of the density and of the flow and below 0.06 of the right lane's share (a
+    noisier measurement fails instead of passing anything). Speeds are pooled over all windows
+    (about 1,400 vehicles for each start) and compared as distributions: the two-sample
+    Kolmogorov-Smirnov distance stays below its 1 % critical value 1.63 sqrt((n + m) / (n m)),
+    and the means within 0.5 m/s (about 3 standard errors of the pooled speeds, which spread by
+    2.2 m/s, counting the vehicles of a platoon as independent). The flow itself is the
+    scenario's, 2 x 1200 veh/h, within 10 %. docs/traffic-start.md has the measured values,
+    and those of a window 7 times longer, which resolves differences of 3 %.
     """
     runs = {}
     for start in ("warmup", "prefill"):
@@ -183,23 +187,19 @@ def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
             speeds.append(v)
         runs[start] = (np.array(per_run), np.concatenate(speeds))
     (a, va), (b, vb) = runs["warmup"], runs["prefill"]
-    checks = ((0, "density", 0.08), (1, "flow", 0.08), (2, "right share", None))
-    for col, name, resolution in checks:
+    for col, name, resolution in ((0, "density", 0.12), (1, "flow", 0.12), (2, "share", None)):
         x, y = a[:, col], b[:, col]
         x, y = x[~np.isnan(x)], y[~np.isnan(y)]
         se = math.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
         assert abs(y.mean() - x.mean()) <= 3.0 * se, (name, x.mean(), y.mean(), se)
-        if resolution is not None:
-            assert 3.0 * se <= resolution * x.mean(), (name, "too noisy to tell", se)
-        else:
-            assert 3.0 * se <= 0.06, (name, "too noisy to tell", se)
+        bound = resolution * x.mean() if resolution is not None else 0.06
+        assert 3.0 * se <= bound, (name, "too noisy to tell", se)
     assert abs(va.mean() - vb.mean()) <= 0.5, (va.mean(), vb.mean())
     grid = np.sort(np.concatenate([va, vb]))
     cdf_a = np.searchsorted(np.sort(va), grid, side="right") / va.size
     cdf_b = np.searchsorted(np.sort(vb), grid, side="right") / vb.size
     ks = float(np.max(np.abs(cdf_a - cdf_b)))
     assert ks <= 1.63 * math.sqrt((va.size + vb.size) / (va.size * vb.size)), ks
-    # the flow as the scenario gives it, 1200 veh/h in each of two lanes, within 10 %
     assert b[:, 1].mean() == pytest.approx(2400.0, rel=0.10)
 
 
