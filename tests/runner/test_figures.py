@@ -52,7 +52,11 @@ def test_sumo_run_figure(tmp_path):
 def test_run_records_the_neighbours_paths():
     from runner.simulation import run_scenario
 
-    sc = load_scenario(None, ["scenario.duration=5", "target.lead_gap=60", "target.lead_speed=33"])
+    # no background: nothing slower ahead for SUMO to brake B for, so B holds its speed exactly
+    sc = load_scenario(
+        None,
+        ["scenario.duration=5", "target.lead_gap=60", "target.lead_speed=33", "traffic.flow=0"],
+    )
     r = run_scenario(sc)
     n = len(r.trace["time"])
     assert set(r.actor_paths) == {"lead", "target_lead", "target_lag"}

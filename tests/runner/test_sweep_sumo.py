@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 import runner.simulation
+import runner.start
 import runner.sumo_adapter
 from runner.cli import main as lcsim
 from runner.sweep import SUMMARY_COLUMNS, WORKER_DIED
@@ -55,7 +56,7 @@ def sumo_failing(scenario):
     if scenario.lead.gap == 40.0 and scenario.scenario.seed == 2 and scenario.ego.speed == 25.0:
         # Killed by the run itself 5 simulated seconds after the actors are placed (of 30 s):
         # mid-run however fast the machine is. The worker dies, so the patch dies with it.
-        kill_at = runner.simulation.warmup_time(scenario) + 5.0
+        kill_at = runner.start.settle_time(scenario) + 5.0
         step = runner.sumo_adapter.SumoAdapter.step
 
         def step_then_die(sim):
