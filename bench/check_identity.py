@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -153,6 +154,44 @@ def _first_difference(a: object, b: object, where: str = "") -> str | None:
     return None
 
 
+def _leaves(v: object, where: str = ""):
+    """(path, value) of every leaf of a JSON value, in order."""
+    if isinstance(v, dict):
+        for k, x in v.items():
+            yield from _leaves(x, f"{where}.{k}" if where else k)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            yield from _leaves(x, f"{where}[{i}]")
+    else:
+        yield where, v
+
+
+def _extent(a: object, b: object) -> str:
+    """How large a difference is, where both runs have the same shape: which fields differ
+    (trace columns, summary keys, manoeuvre fields), how many values, and the largest absolute
+    difference between two numbers."""
+    la, lb = list(_leaves(a)), list(_leaves(b))
+    if [p for p, _ in la] != [p for p, _ in lb]:
+        return "different shapes (rows or manoeuvres added or lost)"
+    n_diff, worst, worst_at = 0, 0.0, ""
+    fields: dict[str, int] = {}
+    for (path, x), (_, y) in zip(la, lb, strict=True):
+        if x == y:
+            continue
+        n_diff += 1
+        field = re.sub(r"\[\d+\]", "[]", path)
+        fields[field] = fields.get(field, 0) + 1
+        try:
+            dx = abs(float.fromhex(x) - float.fromhex(y))  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            continue
+        if dx > worst:  # NaN against a number does not count here (it is in the fields)
+            worst, worst_at = dx, path
+    where = ", ".join(f"{f} ({n})" for f, n in fields.items())
+    largest = f"{worst:.3g} ({worst_at})"
+    return f"{n_diff} values differ, in {where}; largest numeric difference {largest}"
+
+
 def _show(v: object) -> str:
     """A hex float with its decimal value next to it, for people."""
     if isinstance(v, str):
@@ -217,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 n_diff += 1
                 print(f"{name:24s} different: {d}")
+                print(f"{'':24s} extent: {_extent(old[name], new[name])}")
         print(
             f"{len(names) - n_diff} of {len(names)} runs identical"
             + ("" if not n_diff else f", {n_diff} different")

@@ -19,12 +19,14 @@ the next decision. The desired x'' is a **jerk-limited Intelligent Driver Model*
    2013), which does not brake hard for a small excess.
 2. **A braking leader, predicted at constant acceleration until it stops**: the kinematic
    deceleration b_kin = v^2 / (2 (s + v_l^2 / (2 |a_l|) - s_0)) to stop behind the point where it
-   stops, applied as IDM applies its own, -b_kin^2 / b (gentle while b_kin < b, harder beyond:
-   Treiber and Kesting 2013, the IDM's "intelligent braking strategy"). A leader dawdling at
-   -1 m/s^2 costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
-3. The result is clipped to [a_min, a_max] and, near standstill, to x'' >= -sqrt(2 j v): the brake
-   is released at the jerk limit j so that the ego stands still with x'' = 0 (no stopping jerk).
-4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step.
+   stops, in IDM's law in place of its interaction term: a (1 - (v / v_0)^4) - b_kin^2 / b
+   (gentle while b_kin < b, harder beyond: Treiber and Kesting 2013, the IDM's "intelligent
+   braking strategy"); the smaller of the two laws is taken. A leader dawdling at -1 m/s^2
+   costs almost nothing; one braking at 6 m/s^2 near the ego makes it brake at once.
+3. The result is clipped to [a_min, a_max].
+4. x'' moves towards it at most at j = ``lon_jerk_max``, so x'' is continuous from step to step;
+   braking is released at j from the instant when v = x''^2 / (2 j), so that the ego stands
+   still with x'' = 0 (no stopping jerk).
 5. **Emergency braking** (:attr:`LonMode.EMERGENCY`): where braking within a_min (x'' ramping to
    a_min at the jerk limit, then held until the ego stops) would still touch a vehicle ahead
    predicted as in 2, the command is ``a_emergency`` reached at :data:`EMERGENCY_JERK`. It ends
@@ -40,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +56,6 @@ EMERGENCY_JERK = 40.0
 #: more than this and the change waits until the braking need has passed
 EASE_MAX = 1.0
 _DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
-_CHECK_DT = 0.1  # [s] sampling of the emergency check's braking profile
 _STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
 
 
@@ -90,10 +92,37 @@ class LonCommand:
         return self.mode is LonMode.EMERGENCY
 
     def state_at(self, time: float) -> tuple[float, float, float]:
-        """``(x, v, a)`` at simulation time ``time`` (>= t0): [m], [m/s], [m/s^2]."""
+        """``(x, v, a)`` at simulation time ``time`` (>= t0): [m], [m/s], [m/s^2].
+
+        Braking (not in an emergency) releases the brake at the jerk limit from the instant
+        when v = x''^2 / (2 jerk), so that the ego stands still with x'' = 0.
+        """
         tau = max(time - self.t0, 0.0)
-        s, v, a = _ramp_hold(self.v0, self.a0, self.a_target, self.jerk, tau)
-        return self.x0 + s, v, a
+        t_rel = math.inf if self.emergency else self._release_time()
+        if tau <= t_rel:
+            s, v, a = _profile(self.v0, self.a0, self.a_target, self.jerk, tau)
+            return self.x0 + s, v, a
+        s1, v1, a1 = _profile(self.v0, self.a0, self.a_target, self.jerk, t_rel)
+        s2, v2, a2 = _profile(v1, a1, 0.0, self.jerk, tau - t_rel)
+        return self.x0 + s1 + s2, v2, a2
+
+    def _release_time(self) -> float:
+        """[s] from t0, the first instant with x'' < 0 and v <= x''^2 / (2 jerk) (inf: none)."""
+        v0, a0, at, j = self.v0, self.a0, self.a_target, self.jerk
+        if min(a0, at) >= 0.0 or (v0 <= 0.0 and a0 <= 0.0):
+            return math.inf  # not braking, or standing (then it stays: _ramp_hold)
+        if a0 < 0.0 and v0 <= a0 * a0 / (2.0 * j):
+            return 0.0
+        t_r = abs(at - a0) / j
+        if at < a0:  # x'' falls at j: v - x''^2 / (2 j) = v0 - a0^2 / (2 j) + 2 a0 t - j t^2
+            roots = _quadratic_roots(-j, 2.0 * a0, v0 - a0 * a0 / (2.0 * j))
+            hits = [t for t in roots if 0.0 <= t <= t_r and a0 - j * t < 0.0]
+            if hits:
+                return min(hits)
+        v_r = v0 + a0 * t_r + 0.5 * math.copysign(1.0, at - a0) * j * t_r * t_r
+        if at < 0.0 and v_r > at * at / (2.0 * j):
+            return t_r + (v_r - at * at / (2.0 * j)) / -at
+        return math.inf if at >= 0.0 else t_r
 
     def text(self) -> str:
         """One line for people, e.g. ``follow 'bg0.3': x'' -0.40 -> -0.62 m/s^2``."""
@@ -129,18 +158,20 @@ def idm_acceleration(
     ``gap = inf`` gives the free-road term alone.
     """
     a, b = params.a_max, params.follow_decel
-    acc = _free(v, v_des, a, b)
+    free = _free(v, v_des, a, b)
     if not math.isfinite(gap):
-        return acc
+        return free
     s = max(gap, 1e-3)
     s_star = params.safety_distance + max(
         0.0, v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
     )
-    acc -= a * (s_star / s) ** 2
+    acc = free - a * (s_star / s) ** 2
     if a_lead < 0.0:
+        # the same law with the leader's predicted stop in place of its present speed: the free
+        # term less the intelligent braking of the kinematic deceleration
         room = s + v_lead * v_lead / (-2.0 * a_lead) - params.safety_distance
         b_kin = v * v / (2.0 * room) if room > 0.0 else math.inf
-        acc = min(acc, -(b_kin * b_kin) / b)
+        acc = min(acc, free - (b_kin * b_kin) / b)
     return acc
 
 
@@ -181,8 +212,6 @@ def longitudinal_command(
             wanted, binding = acc, lead.id
             mode = LonMode.STOP if lead.speed < _STOPPED else LonMode.FOLLOW
     target = min(max(wanted, params.a_min), params.a_max)
-    if target < 0.0:  # stand still with x'' = 0: release the brake in time at the jerk limit
-        target = max(target, -math.sqrt(2.0 * j * v))
     hit = _contact_within_a_min(obs, leaders, params)
     if hit is not None:
         return LonCommand(
@@ -214,18 +243,79 @@ def _contact_within_a_min(
     if not leaders:
         return None
     t_stop = _stop_time(v0, a0, params.a_min, j)
-    d_stop = float(_ramp_hold(v0, a0, params.a_min, j, np.array([t_stop]))[0][0])
-    near = [lead for lead in leaders if lead.rear - ego.x < d_stop]
-    if not near:
-        return None  # the ego stops short of where each leader is now (none moves backwards)
-    tau = np.append(np.arange(0.0, t_stop, _CHECK_DT), t_stop)
-    s_ego, _, _ = _ramp_hold(v0, a0, params.a_min, j, tau)
-    for lead in sorted(near, key=lambda x: x.rear):
-        a_l = min(lead.acc, 0.0)
-        s_lead, _, _ = _ramp_hold(lead.speed, a_l, a_l, 1.0, tau)
-        if np.min(lead.rear - ego.x + s_lead - s_ego) < 0.0:
+    d_stop = _profile(v0, a0, params.a_min, j, t_stop)[0]
+    for lead in sorted(leaders, key=lambda x: x.rear):
+        gap = lead.rear - ego.x
+        if gap >= d_stop:
+            break  # the ego stops short of where it is now (no vehicle moves backwards)
+        if _touches(gap, v0, a0, params.a_min, j, lead.speed, lead.acc, t_stop):
             return lead
     return None
+
+
+def _touches(
+    gap: float, v0: float, a0: float, a_min: float, j: float, v_l: float, a_l: float, t_se: float
+) -> bool:
+    """Does the ego, braking within a_min from (v0, a0) and standing at ``t_se``, touch a leader
+    ``gap`` ahead at ``v_l`` keeping ``min(a_l, 0)`` until it stops?
+
+    Exact, in plain floats: the gap is smallest where the relative speed changes sign or at a
+    breakpoint of either profile (the end of the ego's ramp, either stop), so it is evaluated
+    there only.
+    """
+    a_l = min(a_l, 0.0)
+    v_l = max(v_l, 0.0)
+    t_sl = v_l / -a_l if a_l < 0.0 else math.inf
+    t_r = abs(a_min - a0) / j
+    sgn = math.copysign(1.0, a_min - a0) if a_min != a0 else 0.0
+    sj = sgn * j
+    v_r = v0 + a0 * t_r + 0.5 * sj * t_r * t_r
+    s_r = v0 * t_r + 0.5 * a0 * t_r * t_r + sj * t_r**3 / 6.0
+    cuts = sorted({0.0, t_se, *(t for t in (t_r, t_sl) if 0.0 < t < t_se)})
+    times = list(cuts)
+    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        # relative speed v_l(t) - v_e(t) = c2 t^2 + c1 t + c0 on (lo, hi)
+        c2, c1, c0 = 0.0, 0.0, 0.0
+        if mid < t_sl:
+            c1, c0 = a_l, v_l
+        if mid < t_r:
+            c2, c1, c0 = -0.5 * sj, c1 - a0, c0 - v0
+        else:
+            c1, c0 = c1 - a_min, c0 - (v_r - a_min * t_r)
+        times.extend(t for t in _quadratic_roots(c2, c1, c0) if lo < t < hi)
+    for t in times:  # all within [0, t_se]: the ego's profile before its stop
+        te = min(t, t_sl)
+        s_lead = v_l * te + 0.5 * a_l * te * te
+        if t <= t_r:
+            s_ego = v0 * t + 0.5 * a0 * t * t + sj * t**3 / 6.0
+        else:
+            th = t - t_r
+            s_ego = s_r + v_r * th + 0.5 * a_min * th * th
+        if gap + s_lead - s_ego < 0.0:
+            return True
+    return False
+
+
+def _profile(
+    v0: float, a0: float, a_target: float, jerk: float, t: float
+) -> tuple[float, float, float]:
+    """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
+    t_stop = _stop_time(v0, a0, a_target, jerk)
+    stopped = t >= t_stop
+    if stopped:
+        t = t_stop
+    t_r = abs(a_target - a0) / jerk
+    sgn = math.copysign(1.0, a_target - a0) if a_target != a0 else 0.0
+    tr = min(t, t_r)
+    th = max(t - t_r, 0.0)
+    a = a0 + sgn * jerk * tr if t <= t_r else a_target
+    v = v0 + a0 * tr + 0.5 * sgn * jerk * tr * tr
+    s = v0 * tr + 0.5 * a0 * tr * tr + sgn * jerk * tr**3 / 6.0 + v * th + 0.5 * a_target * th * th
+    v += a_target * th
+    if stopped:
+        return s, 0.0, 0.0
+    return s, max(v, 0.0), a
 
 
 def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
@@ -235,12 +325,15 @@ def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
     if v0 <= 0.0 and (a0 < 0.0 or (a0 == 0.0 and sgn <= 0.0)):
         return 0.0  # standing, and not pulling away
     # during the ramp: v0 + a0 t + sgn jerk t^2 / 2 = 0 (the first root after 0 is a stop)
-    roots = [t for t in _quadratic_roots(0.5 * sgn * jerk, a0, v0) if 0.0 < t <= t_r]
+    all_roots = _quadratic_roots(0.5 * sgn * jerk, a0, v0)
+    roots = [t for t in all_roots if 0.0 < t <= t_r]
     if roots:
         return min(roots)
     v_r = v0 + a0 * t_r + 0.5 * sgn * jerk * t_r * t_r
-    if v_r <= 0.0:
-        return 0.0  # a stop within the ramp too close to 0 for the roots to resolve it
+    if v_r <= 0.0:  # v reaches 0 within the ramp, at a root lost to rounding: one rounded to 0
+        if any(t == 0.0 for t in all_roots):  # (v0 tiny), or a double root (at the vertex)
+            return 0.0
+        return min(max(-a0 / (sgn * jerk), 0.0), t_r) if sgn else 0.0
     if a_target < 0.0:
         return t_r + v_r / -a_target
     return math.inf
@@ -259,7 +352,9 @@ def _quadratic_roots(a: float, b: float, c: float) -> list[float]:
     return [q / a, c / q]
 
 
-def _ramp_hold(v0: float, a0: float, a_target: float, jerk: float, tau):
+def _ramp_hold(
+    v0: float, a0: float, a_target: float, jerk: float, tau: Any
+) -> tuple[Any, Any, Any]:  # floats for a float tau, arrays for an array
     """Distance, speed and x'' at ``tau`` (float or array) of the ramp-and-hold profile, with a
     stop at v = 0 (then it stands: distance held, speed and x'' 0)."""
     t = np.asarray(tau, dtype=float)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,19 +31,17 @@ from .closed_forms import (
     lon_terms,
 )
 from .params import Limits
-from .polynomial import Polynomial, derivative_matrix, solve_boundary_value
+from .polynomial import (
+    Polynomial,
+    derivative_stack,
+    pad_coeffs,
+    solve_boundary_value,
+    vandermonde,
+)
 from .timing import lane_change_distance
 
 FloatArray = NDArray[np.float64]
 WIDTH = 8  # both axes are padded to this many coefficients
-
-
-@lru_cache(maxsize=8)
-def _derivatives_stack(n: int) -> FloatArray:
-    """(4, n, n): D_k for k = 0..3, so that D @ c gives value, speed, acceleration, jerk."""
-    out = np.stack([derivative_matrix(n, k) for k in range(4)])
-    out.setflags(write=False)
-    return out
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)  # arrays: compared by identity
@@ -130,7 +129,8 @@ class ConstraintReport:
         self._violations: tuple[Violation, ...] | None = tuple(violations)
         self._broken: tuple[str, ...] | None = tuple(v.constraint for v in violations)
         self._ok = not self._broken
-        self._pending: tuple | None = None
+        # the check's own samples, until the report's details are worked out from them
+        self._pending: tuple[Any, ...] | None = None
 
     @classmethod
     def _deferred(cls, *pending: object) -> ConstraintReport:
@@ -153,10 +153,12 @@ class ConstraintReport:
     def broken(self) -> tuple[str, ...]:
         """Names of the broken constraints, in the order of ``CONSTRAINTS``."""
         if self._broken is None:
-            flags, v, _, end, fa, _, _, limits = self._pending
+            pending = self._pending
+            assert pending is not None  # set by _deferred whenever _broken is None
+            flags, v, _, end, fa, _, _, limits = pending
             if fa is None:
                 fa = np.hypot(v[1], v[3])
-                self._pending = (*self._pending[:4], fa, *self._pending[5:])
+                self._pending = (*pending[:4], fa, *pending[5:])
             fa_broken = max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL
             hits = (flags[0], fa_broken, *flags[1:])
             self._broken = tuple(n for n, hit in zip(CONSTRAINTS, hits, strict=True) if hit)
@@ -167,7 +169,9 @@ class ConstraintReport:
         """The worst breach of each broken constraint: where, and by how much."""
         if self._violations is None:
             names = list(self.broken)
-            _, v, peak, end, fa, T, dt, limits = self._pending
+            pending = self._pending
+            assert pending is not None  # set by _deferred whenever _violations is None
+            _, v, peak, end, fa, T, dt, limits = pending
             rows = _Rows(v, peak.tolist(), end.tolist(), fa)
             self._violations = _violations(rows, T, dt, limits, names)
             self._pending = None
@@ -216,6 +220,7 @@ def _violations(
         return (e, T) if e > value else (value, time)
 
     out = []
+    bound: float | None
     for name in names:
         if name == "f_a":
             fa = rows.fa if rows.fa is not None else np.hypot(v[1], v[3])
@@ -239,6 +244,7 @@ def _violations(
                 "lat_jerk": ((7, 8), limits.lat_jerk_max),
                 "lon_jerk": ((5, 6), limits.lon_jerk_max),
             }[name]
+            assert bound is not None  # only a limit that is set can be broken
             value, time = worst_of(*rs)
             excess = value - bound
         # motion must be strictly forward, so x' equal to its bound is a breach as well
@@ -262,6 +268,8 @@ class LaneChangeTrajectory:
     """
 
     __slots__ = ("_lon", "_lat", "_sizes", "_packed", "duration", "_table")
+    _lon: Polynomial | None
+    _lat: Polynomial | None
 
     def __init__(self, lon: Polynomial, lat: Polynomial, duration: float) -> None:
         if not (isinstance(duration, int | float) and 0 < duration < math.inf):
@@ -322,7 +330,7 @@ class LaneChangeTrajectory:
         if self._table is None:
             c = self._packed.reshape(2, WIDTH).T
             # (4, W, 2) -> (W, 4, 2) -> (W, 8)
-            self._table = (_derivatives_stack(WIDTH) @ c).transpose(1, 0, 2).reshape(WIDTH, 8)
+            self._table = (derivative_stack(WIDTH) @ c).transpose(1, 0, 2).reshape(WIDTH, 8)
         return self._table
 
     def evaluate(self, t: ArrayLike) -> TrajectorySamples:
@@ -331,7 +339,7 @@ class LaneChangeTrajectory:
         if tt.ndim != 1 or not np.all(np.isfinite(tt) & (tt >= 0)):
             raise ValueError("t must be finite times >= 0 s")
         T = self.duration
-        v = np.power.outer(np.minimum(tt, T), _POWERS) @ self.table
+        v = vandermonde(np.minimum(tt, T), WIDTH) @ self.table
         beyond = tt > T
         if beyond.any():
             # straight continuation at the final speed, zero acceleration and jerk
@@ -425,13 +433,13 @@ _CHECK_COLS = (
 
 def _check_map() -> FloatArray:
     """(2 W, 9 W): stacked [lon, lat] coefficients to the rows of ``_CHECK_COLS`` (flattened)."""
-    d = _derivatives_stack(WIDTH)
+    d = derivative_stack(WIDTH)
     out = np.zeros((2 * WIDTH, len(_CHECK_COLS), WIDTH))
     for row, (axis, k, sign) in enumerate(_CHECK_COLS):
         out[axis * WIDTH : (axis + 1) * WIDTH, row, :] = sign * d[k].T
-    out = out.reshape(2 * WIDTH, len(_CHECK_COLS) * WIDTH)
-    out.setflags(write=False)
-    return out
+    flat = out.reshape(2 * WIDTH, len(_CHECK_COLS) * WIDTH)
+    flat.setflags(write=False)
+    return flat
 
 
 _CHECK_MAP = _check_map()
@@ -450,8 +458,8 @@ def _samples(t: FloatArray, v: FloatArray) -> TrajectorySamples:
 @lru_cache(maxsize=256)
 def _grid_powers(n: int, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Times k dt for k < n, their powers as rows (n, W), and the same transposed (W, n)."""
-    t = np.arange(n) * dt
-    p = np.power.outer(t, _POWERS)
+    t = np.arange(n, dtype=np.float64) * dt
+    p = vandermonde(t, WIDTH)
     p_t = np.ascontiguousarray(p.T)
     for a in (t, p, p_t):
         a.setflags(write=False)
@@ -509,7 +517,7 @@ def plan_lane_change(
     check_order("lon_order", lon_order, LON_ORDERS)  # before it selects a formula below
     check_order("lat_order", lat_order, LAT_ORDERS)
     if lon_order == 5 and d is None:
-        d = lane_change_distance(T, vi, vt)
+        d = float(lane_change_distance(T, vi, vt))
     if lon_order != 6:
         a6 = 0.0
     # the closed forms' own checks and formulas, without building Polynomial objects
@@ -582,7 +590,7 @@ def replan(
     if lon_order == 4:
         lon = quartic
     else:
-        dist = quartic(T) if d is None else d
+        dist = float(quartic(T)) if d is None else d
         check_positive("d", dist, "m")
         fixed = {6: a6} if lon_order == 6 else None
         lon = solve_boundary_value(lon_order, T, start, [dist, vt, 0.0], fixed)
@@ -641,8 +649,8 @@ def evaluate_candidates(
         [s] sampling step; every candidate is sampled at k dt <= T and at T.
     """
     check_positive("dt", dt, "s")
-    lon_c = _pad(np.atleast_2d(np.asarray(lon, float)))
-    lat_c = _pad(np.atleast_2d(np.asarray(lat, float)))
+    lon_c = pad_coeffs(np.atleast_2d(np.asarray(lon, float)), WIDTH)
+    lat_c = pad_coeffs(np.atleast_2d(np.asarray(lat, float)), WIDTH)
     T_ = np.atleast_1d(np.asarray(T, float))
     if not (lon_c.shape[0] == lat_c.shape[0] == T_.size):
         raise ValueError("lon, lat and T must describe the same number of candidates")
@@ -664,22 +672,12 @@ def evaluate_candidates(
     return CandidateBatch(**fields)
 
 
-def _pad(c: FloatArray) -> FloatArray:
-    if c.shape[1] > WIDTH:
-        raise ValueError(f"polynomial orders above {WIDTH - 1} are not supported")
-    if c.shape[1] == WIDTH:
-        return c
-    out = np.zeros((c.shape[0], WIDTH))
-    out[:, : c.shape[1]] = c
-    return out
-
-
 @lru_cache(maxsize=16)
 def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
     """(4, n_steps, WIDTH): value and first three derivatives' rows of the Vandermonde matrix."""
-    t = np.arange(n_steps) * dt
-    v = np.power.outer(t, np.arange(WIDTH, dtype=float))
-    out = np.einsum("mi,kij->kmj", v, _derivatives_stack(WIDTH))
+    t = np.arange(n_steps, dtype=np.float64) * dt
+    v = vandermonde(t, WIDTH)
+    out = np.einsum("mi,kij->kmj", v, derivative_stack(WIDTH))
     out.setflags(write=False)
     return out
 
@@ -692,8 +690,8 @@ def _evaluate_chunk(
     n_steps = int(math.floor(T.max() / dt + 1e-9)) + 2
     g = _grid_matrix(n_steps, dt)  # (4, m, W)
     # the end point T itself, which the grid may miss; rows: value and derivatives 1..3 at T
-    tv = np.power.outer(T, np.arange(WIDTH, dtype=float))  # (n, W)
-    d = _derivatives_stack(WIDTH)
+    tv = vandermonde(T, WIDTH)  # (n, W)
+    d = derivative_stack(WIDTH)
     m_end = tv @ d  # (4, n, W): row k dotted with c gives the k-th derivative at T
     x_end = (m_end * lon).sum(axis=-1)  # (4, n)
     y_end = (m_end * lat).sum(axis=-1)

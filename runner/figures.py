@@ -110,7 +110,7 @@ def setup_from(sc: Scenario) -> Setup:
     if p.t_min <= t9 <= p.t_max and plan_lane_change(vi, vt, t9, 3.6, 6, 5, 0.0).check(limits).ok:
         T = t9
     else:
-        for t in np.arange(p.t_min, p.t_max + 0.5 * p.t_step, p.t_step):
+        for t in p.t_grid(p.t_min):
             if plan_lane_change(vi, vt, float(t), 3.6, 6, 5, 0.0).check(limits).ok:
                 T = float(t)
                 break
@@ -147,7 +147,7 @@ def _a6_colours(family: tuple[float, ...]) -> list:
     neg = sorted((a for a in family if a < 0), reverse=True)
     pos = sorted(a for a in family if a > 0)
     blues, purples = colormaps["Blues"], colormaps["Purples"]
-    out = []
+    out: list[Any] = []  # a colour: a name or an RGBA tuple
     for a in family:
         if a == 0:
             out.append("k")
@@ -364,7 +364,7 @@ def fig7(s: Setup):
     lines = ax.get_lines()[:1] + right.get_lines()
     ax.legend(
         lines,
-        [ln.get_label() for ln in lines],
+        [str(ln.get_label()) for ln in lines],
         loc="upper left",
         bbox_to_anchor=(0.0, 0.8),
         fontsize=7.5,
@@ -529,8 +529,8 @@ def fig_sumo_run(result: Any, sc: Scenario):
                 label=names[vid] + " (front bumper)",
             )
     # where everybody is every 5 s: markers at the same instants
-    marks = np.flatnonzero(np.isclose(np.mod(t + 1e-6, 5.0), 0.0, atol=1e-3))
-    marks = [i for i in marks if xlo <= x[i] <= xhi]
+    every_5s = np.flatnonzero(np.isclose(np.mod(t + 1e-6, 5.0), 0.0, atol=1e-3))
+    marks = [i for i in every_5s if xlo <= x[i] <= xhi]
     a.plot(x[marks], y[marks], "o", color=EGO, ms=4)
     for i in marks:
         a.annotate(f"{t[i]:.0f} s", (x[i], y[i]), xytext=(0, 5), textcoords="offset points",
@@ -586,7 +586,7 @@ def fig_sumo_run(result: Any, sc: Scenario):
     c.legend(loc="upper right", fontsize=7)
     c.set_title(
         "(c) gaps to the nearest vehicles in range, lanes relative to the ego's current one "
-        "(< 0: alongside)",
+        "(as the planner sees them)",
         loc="left", fontsize=8.5,
     )  # fmt: skip
     # how the first change was chosen, from its decision record (the run's summary says it in

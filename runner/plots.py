@@ -132,7 +132,7 @@ def heatmaps(df, keys: list[str], title: str):
         ax.set_ylabel(ky)
         ax.set_title(name, fontsize=9)
         bar = fig.colorbar(im, ax=ax, shrink=0.85, label=unit or "share")
-        bar.formatter.set_useOffset(False)
+        bar.formatter.set_useOffset(False)  # type: ignore[attr-defined]  # a ScalarFormatter
     rest = f"; mean over {', '.join(keys[2:])} too" if len(keys) > 2 else ""
     fig.suptitle(f"{title}: {len(df)} runs, {df['seed'].nunique()} seeds per point{rest} "
                  "('–': no value, e.g. no approach so no TTC)", fontsize=9.5)  # fmt: skip
@@ -233,6 +233,13 @@ def write_plots(csv: Path, out: Path) -> list[Path]:
         else:
             written.append(save(metric_lines(df, keys[0], stem), out / f"{stem}_metrics.png"))
         written.append(save(status_chart(df, keys, stem), out / f"{stem}_status.png"))
+        if "criticality" in df.columns:  # a search's CSV (lcsim search)
+            from . import search_plots
+
+            chart = search_plots.criticality_chart(df, stem)
+            written.append(save(chart, out / f"{stem}_criticality.png"))
+            chart = search_plots.space_chart(df, keys, stem)
+            written.append(save(chart, out / f"{stem}_space.png"))
     return written
 
 

@@ -1,8 +1,10 @@
 """One closed-loop run: SUMO traffic, the ego driven by the behaviour planner.
 
 The loop is four verbs each step: observe (the ego and its neighbours, from SUMO), plan (the pure
-planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, SUMO's
-car following otherwise), record (one trace row). Only :mod:`runner.sumo_adapter` talks to SUMO.
+planner of ``lcplanner``), apply (``moveToXY`` along the trajectory while a manoeuvre runs, along
+the lane centre by the plan's longitudinal command otherwise, with the speed given to SUMO too;
+SUMO's car following only for a planner that gives no longitudinal command), record (one trace
+row). Only :mod:`runner.sumo_adapter` talks to SUMO.
 
 Timing: a move commanded before a step is applied at the end of that step, so the position planned
 for ``t + dt`` is sent before stepping from ``t``, and the trace row of ``t + dt`` holds both the
@@ -23,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
+from lcplanner.longitudinal import LonCommand
+from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -92,6 +96,13 @@ class RunResult:
     decision_times: np.ndarray
     actor_paths: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     manoeuvres: tuple[tuple[str, Manoeuvre], ...] = ()  # (phase, manoeuvre) of every one started
+    # for the animation (neighbours.csv, manoeuvres.csv): the run time [s] at which each of
+    # ``manoeuvres`` was decided, the simulation time [s] of run time 0, and (only with
+    # ``run_scenario(..., keep_seen=True)``) per trace row the run time, the ego's state and
+    # every vehicle within sensing range
+    manoeuvre_times: tuple[float, ...] = ()
+    t_start: float = 0.0
+    seen: tuple[tuple[float, VehicleState, tuple[VehicleState, ...]], ...] = ()
 
     def trace_frame(self):
         """The trace as a pandas DataFrame (imported here: the loop itself does not need it)."""
@@ -124,6 +135,8 @@ def run_scenario(
     planner: Planner | None = None,
     driver: str = "planner",
     measure: bool = True,
+    view: Any = None,
+    keep_seen: bool = False,
     start: str = "prefill",
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
@@ -148,6 +161,13 @@ def run_scenario(
         False (with a SUMO driver only): just step SUMO after placing the actors, with no
         observation or recording at all; the summary is then mostly empty. The benchmark's
         baseline of SUMO's own cost.
+    view
+        With ``gui``: a :class:`runner.gui.GuiView` that follows the ego in sumo-gui (default:
+        one with its default options).
+    keep_seen
+        Keep the ego's and the neighbours' states of every step in ``RunResult.seen`` (what
+        ``lcsim run`` writes to neighbours.csv). Off by default: a sweep does not need them, and
+        an hour-long run would hold some hundred MB of them.
     start
         How the background reaches steady state before the actors are placed
         (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 and settled for a few
@@ -159,22 +179,32 @@ def run_scenario(
         raise ValueError(f"driver = {driver!r}: must be one of {', '.join(DRIVERS)}")
     wall0 = wallclock.perf_counter()
     plan_fn = (planner or _default_planner()) if driver == "planner" else None
+    if gui and view is None:
+        from .gui import GuiView
+
+        view = GuiView()
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
         sim = start_traffic(
-            sc, Path(tmp), start=start, driver=driver, backend=backend, gui=gui, fcd_file=fcd_file
-        )
+            sc, Path(tmp), start=start, driver=driver, backend=backend, gui=gui,
+            fcd_file=fcd_file, gui_quit_on_end=view.quit_on_end if gui else True,
+        )  # fmt: skip
         try:
-            loop = _Loop(sim, sc, plan_fn, driver)
+            loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
+            if not keep_seen:
+                loop.seen = None
             loop.place_actors(ego_start_x(sc, start))
             loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
-        finally:
-            sim.close()
+        except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+            sim.abort()
+            raise
+        sim.close()
     summary["wall_s"] = round(wallclock.perf_counter() - wall0, 3)
     return RunResult(
-        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres)
-    )
+        summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
+        tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
+    )  # fmt: skip
 
 
 def start_traffic(
@@ -186,6 +216,7 @@ def start_traffic(
     backend: str = "libsumo",
     gui: bool = False,
     fcd_file: str | Path | None = None,
+    gui_quit_on_end: bool = True,
 ) -> SumoAdapter:
     """Start SUMO on the scenario's background and drive it to the instant the actors are placed.
 
@@ -199,6 +230,8 @@ def start_traffic(
         ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`).
     driver, backend, gui, fcd_file
         As for :func:`run_scenario`.
+    gui_quit_on_end
+        As for :meth:`runner.sumo_adapter.SumoAdapter.start`.
 
     Returns
     -------
@@ -228,7 +261,7 @@ def start_traffic(
     sim.start(
         NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
         backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID,
-        extra_args=SUMO_DRIVER_ARGS[driver],
+        extra_args=SUMO_DRIVER_ARGS[driver], gui_quit_on_end=gui_quit_on_end,
     )  # fmt: skip
     try:
         if prefill:
@@ -238,8 +271,8 @@ def start_traffic(
             sim.remove_pending(prefix=PREFILL_PREFIX)
         while sim.time < warm - 1e-9:
             sim.step()
-    except BaseException:
-        sim.close()
+    except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+        sim.abort()
         raise
     return sim
 
@@ -261,8 +294,11 @@ def _ego_type_args(sc: Scenario, driver: str) -> dict[str, Any]:
 class _Loop:
     """State of one run; each tick: observe, plan, apply, record."""
 
-    def __init__(self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str):
+    def __init__(
+        self, sim: SumoAdapter, sc: Scenario, planner: Planner | None, driver: str, view=None
+    ):
         self.sim = sim
+        self.view = view  # runner.gui.GuiView, or None without sumo-gui
         self.sc = sc
         self.params = sc.planner
         self.planner = planner
@@ -273,10 +309,15 @@ class _Loop:
         self.state = PlannerState()
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
+        # the planner's longitudinal command of this step (Plan.longitudinal)
+        self.lon: LonCommand | None = None
+        self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
         self.monitor = SafetyMonitor(EGO_ID)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
+        self.manoeuvre_times: list[float] = []
+        self.seen: list[tuple[float, VehicleState, tuple[VehicleState, ...]]] | None = []
         self.fallbacks: list[str] = []
         self.decision_s: list[float] = []
         self.reason = ""
@@ -302,9 +343,9 @@ class _Loop:
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]
         t = sc.target
-        if t.has_lead:
+        if t.lead_gap is not None:  # has_lead, spelled so that the type checker narrows it
             ahead.append(x0 + t.lead_gap + length)
-        lag_front = x0 - length - t.lag_gap if t.has_lag else None
+        lag_front = x0 - length - t.lag_gap if t.lag_gap is not None else None
         # the ego's lane, from behind the ego to beyond B, holds no one else: B is its leader
         sim.remove_vehicles_between(x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, lanes=[own])
         if t.has_lead or t.has_lag:
@@ -317,9 +358,9 @@ class _Loop:
         # scenario gaps forever, so every actor is forced in at its exact place
         actors = [(EGO_ID, EGO_TYPE, own, x0, sc.ego.speed, False)]
         actors.append((LEAD_ID, LEAD_TYPE, own, b_front, sc.lead.speed, True))
-        if t.has_lead:
+        if t.lead_speed is not None:  # (gap, speed) come in pairs: has_lead
             actors.append((TARGET_LEAD_ID, ACTOR_TYPE, other, ahead[1], t.lead_speed, True))
-        if t.has_lag:
+        if lag_front is not None and t.lag_speed is not None:  # has_lag
             actors.append((TARGET_LAG_ID, ACTOR_TYPE, other, lag_front, t.lag_speed, True))
         for vid, vtype, lane, pos, speed, _held in actors:
             ego_by_sumo = vid == EGO_ID and self.driver != "planner"
@@ -343,12 +384,16 @@ class _Loop:
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
         end = self.t_start + self.sc.scenario.duration - 1e-9
+        if self.view is not None:
+            self.view.start(self)
         while self.now < end:
             obs = self.observe()
             self.decide(obs)
             self.apply(obs.time)
             self.sim.step()
             self.record()
+            if self.view is not None:
+                self.view.update(self)
             if self.monitor.collided:
                 break
 
@@ -361,7 +406,14 @@ class _Loop:
         st = self.ego_now
         m = self.state.manoeuvre
         now = self.now
-        if self.controlled and m is not None:
+        lon = self.lon_commanded
+        if self.controlled and lon is not None:
+            # driven by the planner's longitudinal command: the state it gave for now
+            ego = EgoState(
+                x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
+                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
+            )  # fmt: skip
+        elif self.controlled and m is not None:
             # the state the last move was planned for is the state now (moves land exactly)
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
@@ -390,6 +442,7 @@ class _Loop:
         new = plan.state
         if new.manoeuvre is not None and new.manoeuvre is not self.state.manoeuvre:
             self.manoeuvres.append((new.phase.value, new.manoeuvre))
+            self.manoeuvre_times.append(round(obs.time - self.t_start, 6))
             if self.first_change is None and new.phase is Phase.CHANGE:
                 self.first_change = new.manoeuvre
             if new.manoeuvre.decision.kind is not DecisionKind.EQ9:
@@ -399,6 +452,7 @@ class _Loop:
         if plan.emergency and not self.emergency_now:
             self.emergency_brakes += 1
         self.emergency_now = plan.emergency
+        self.lon = plan.longitudinal
         # the trace shows the reason where the decision changes the phase
         self.row_reason = plan.reason if new.phase is not self.state.phase else ""
         self.state = new
@@ -408,19 +462,42 @@ class _Loop:
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
         self._script_target_actors(now + self.dt)
+        self._script_lead(now + self.dt)
         m = self.state.manoeuvre
+        t_next = now + self.dt
         if m is not None and now < m.t_end - 1e-9:
-            t_next = now + self.dt
             k = m.state_at(t_next)
-            sim.move_to_xy(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]))
+            sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
             self.planned = (k[0], k[1])
             self.commanded, self.commanded_by = (t_next, k), m
+            self.lon_commanded = None
+            self.controlled = True
+        elif self.lon is not None:
+            # the planner's longitudinal command, along the centre of the ego's lane
+            x, v, a = self.lon.state_at(t_next)
+            sim.drive_to(EGO_ID, x, self.road.center(self.ego_now.lane), 0.0, v)
+            self.planned = None
+            self.lon_commanded = (t_next, v, a)
             self.controlled = True
         else:
             self.planned = None
+            self.lon_commanded = None
             if self.controlled:
                 sim.release(EGO_ID)
                 self.controlled = False
+
+    def _script_lead(self, t_next: float) -> None:
+        """B's scripted acceleration (``lead.accel``) from ``lead.accel_start``, or from the
+        ego's first lane change when that is not given."""
+        lead = self.sc.lead
+        if lead.accel == 0.0:
+            return
+        start = self.lag_start if lead.accel_start is None else self.t_start + lead.accel_start
+        if start is None or t_next <= start:
+            return
+        v = min(max(lead.speed + lead.accel * (t_next - start), 0.0), 60.0)
+        self.sim.set_max_speed(LEAD_ID, max(v, 1.0))  # its maximum was its initial speed
+        self.sim.hold_speed(LEAD_ID, v)
 
     def _script_target_actors(self, t_next: float) -> None:
         """Scripted accelerations of the target-lane pair from the ego's first change on."""
@@ -443,6 +520,8 @@ class _Loop:
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        if self.seen is not None:
+            self.seen.append((t_run, st, neighbours))
         seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
         self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
         if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
@@ -455,7 +534,7 @@ class _Loop:
             lat_acc = (y0 - 2.0 * y1 + y2) / self.dt**2
         else:
             lat_acc = 0.0
-        gaps = _gaps(st, neighbours, lane)
+        gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
             t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
@@ -494,6 +573,7 @@ class _Loop:
         first = self.monitor.first
         status, message = self._status()
         p = self.params
+        lc: tuple[float, ...]
         if m is not None:
             lc = (
                 round(m.t0 - self.t_start, 6),
@@ -616,23 +696,18 @@ def _sumo_driver_status(rows: list[tuple], home: int) -> tuple[str, str]:
     return "changed", "SUMO's model changed lane and did not return"
 
 
-def _gaps(ego: VehicleState, neighbours, lane: int) -> tuple[float, float, float]:
-    """Bumper-to-bumper gaps to the leader in the ego's lane and to the nearest leader and
-    follower in the other lane; NaN where there is none within range."""
+def _gaps(
+    ego: VehicleState, neighbours: tuple[VehicleState, ...], lane: int, sensing_range: float
+) -> tuple[float, float, float]:
+    """Bumper-to-bumper gaps to the lead in the ego's lane and to the lead and lag of the other
+    lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
+    there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    lead = t_lead = t_lag = math.nan
-    for v in neighbours:
-        if v.lane == lane and v.x > ego.x:
-            g = v.x - v.length - ego.x
-            if not g >= lead:
-                lead = g
-        elif v.lane == other:
-            if v.x > ego.x:
-                g = v.x - v.length - ego.x
-                if not g >= t_lead:
-                    t_lead = g
-            else:
-                g = ego.x - ego.length - v.x
-                if not g >= t_lag:
-                    t_lag = g
-    return lead, t_lead, t_lag
+    own = lane_neighbours(ego, neighbours, lane, sensing_range)
+    near = lane_neighbours(ego, neighbours, other, sensing_range)
+    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
+    return (
+        lead if math.isfinite(lead) else math.nan,
+        t_lead if math.isfinite(t_lead) else math.nan,
+        t_lag if math.isfinite(t_lag) else math.nan,
+    )

@@ -124,10 +124,10 @@ def longest_duration(sc: Scenario) -> tuple[float, str]:
     """[s] the longest run on a pre-filled road that never leaves it, and what sets it.
 
     The ego, at its highest speed from its start, must keep its sensing range on the road to
-    the end; a target-lane actor whose speed is scripted (``target.*_accel`` not 0) must stay on
-    it, accelerating from the first instant. Vehicles that are not addressed after the start
-    (B, an unscripted target-lane actor) may leave at the road's end: the ego's sensing range
-    does not reach it.
+    the end; an actor whose speed is scripted (``lead.accel``, ``target.*_accel`` not 0) must
+    stay on it, accelerating from the first instant. Vehicles that are not addressed after the
+    start (B or a target-lane actor held at a constant speed) may leave at the road's end: the
+    ego's sensing range does not reach it.
     """
     x0 = ego_start_x(sc)
     v = fastest_ego(sc)
@@ -139,20 +139,23 @@ def longest_duration(sc: Scenario) -> tuple[float, str]:
             f"stay on the {LENGTH:g} m road",
         )
     ]
-    t = sc.target
-    for name, has, gap, speed, acc in (
-        ("lead", t.has_lead, t.lead_gap, t.lead_speed, t.lead_accel),
-        ("lag", t.has_lag, t.lag_gap, t.lag_speed, t.lag_accel),
-    ):
+    t, b = sc.target, sc.lead
+    lead_accel = getattr(b, "accel", 0.0)
+    for name, has, x, speed, acc in (
+        ("B", True, x0 + b.gap + VEHICLE_LENGTH, b.speed, lead_accel),
+        ("the target-lane lead", t.has_lead, x0 + (t.lead_gap or 0.0) + VEHICLE_LENGTH,
+         t.lead_speed, t.lead_accel),
+        ("the target-lane lag", t.has_lag, x0 - VEHICLE_LENGTH - (t.lag_gap or 0.0),
+         t.lag_speed, t.lag_accel),
+    ):  # fmt: skip
         if not has or acc == 0.0:
             continue
-        x = x0 + gap + VEHICLE_LENGTH if name == "lead" else x0 - VEHICLE_LENGTH - gap
         room = LENGTH - ROAD_END_MARGIN - x
         limits.append(
             (
                 _time_to_drive(room, speed, acc),
-                f"the target-lane {name} from x = {x:g} m at {speed:g} m/s, accelerating at "
-                f"{acc:g} m/s^2, stays on the {LENGTH:g} m road",
+                f"{name} from x = {x:g} m at {speed:g} m/s, accelerating at {acc:g} m/s^2, "
+                f"stays on the {LENGTH:g} m road",
             )
         )
     return min(limits)

@@ -231,7 +231,7 @@ def test_longest_duration_follows_from_the_road_the_start_and_the_speed():
         None, ["target.lead_gap=900", "target.lead_speed=40", "target.lead_accel=5"]
     )
     assert longest_duration(scripted)[0] < longest_duration(sc)[0]
-    assert "target-lane lead" in longest_duration(scripted)[1]
+    assert "the target-lane lead" in longest_duration(scripted)[1]
 
 
 def test_a_duration_beyond_the_road_is_refused_naming_the_key_and_the_range():
