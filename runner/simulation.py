@@ -54,6 +54,7 @@ from .traffic import (
     LEAD_TYPE,
     PREFILL_PREFIX,
     VEHICLE_LENGTH,
+    BackgroundVehicle,
     steady_background,
     write_routes,
 )
@@ -242,7 +243,7 @@ def start_traffic(
         raise ValueError(f"start = {start!r}: must be one of {', '.join(STARTS)}")
     warm = settle_time(sc, start)
     tr = sc.traffic
-    prefill = ()
+    prefill: list[BackgroundVehicle] = []
     if start == "prefill" and tr.flow > 0:
         prefill = steady_background(
             sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,

@@ -50,7 +50,7 @@ def ego_start_x(sc: Scenario, start: str = "prefill") -> float:
     _check_start(start)
     behind = sensing_range(sc)
     if sc.target.has_lag:
-        behind = max(behind, sc.target.lag_gap + VEHICLE_LENGTH + CLEAR_AHEAD)
+        behind = max(behind, (sc.target.lag_gap or 0.0) + VEHICLE_LENGTH + CLEAR_AHEAD)
     return max(EGO_MIN_X, VEHICLE_LENGTH + behind + REAR_MARGIN)
 
 
@@ -92,7 +92,7 @@ def prefill_end(sc: Scenario) -> float:
     ahead = max(
         sensing_range(sc),
         sc.lead.gap + VEHICLE_LENGTH,
-        (t.lead_gap + VEHICLE_LENGTH) if t.has_lead else 0.0,
+        ((t.lead_gap or 0.0) + VEHICLE_LENGTH) if t.has_lead else 0.0,
     )
     slow = slowest_background(sc)
     settle = settle_time(sc)
@@ -153,7 +153,7 @@ def longest_duration(sc: Scenario) -> tuple[float, str]:
         room = LENGTH - ROAD_END_MARGIN - x
         limits.append(
             (
-                _time_to_drive(room, speed, acc),
+                _time_to_drive(room, speed or 0.0, acc),
                 f"{name} from x = {x:g} m at {speed:g} m/s, accelerating at {acc:g} m/s^2, "
                 f"stays on the {LENGTH:g} m road",
             )

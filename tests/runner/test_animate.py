@@ -17,7 +17,7 @@ from runner.cli import main as lcsim_main
 
 pytestmark = pytest.mark.sumo
 
-DURATION = 12.0
+DURATION = 22.0  # the default run starts its first change at 15.7 s (seed 42, pre-filled road)
 FPS = 10.0
 SPEED = 1.0
 

@@ -22,7 +22,8 @@ from runner.charts import PHASE_COLOURS
 
 pytestmark = pytest.mark.sumo
 
-DURATION = 6.0
+DURATION = 12.0
+SEED = 1  # its run changes lane from 0.05 to 9.85 s, within DURATION (pre-filled road)
 EVERY = 40  # steps between screenshots
 
 
@@ -82,7 +83,7 @@ def gui_run(display, tmp_path_factory):
     p = lcsim(
         "run", "--gui", "--quit-on-end", "--delay", "0", "--screenshots", str(shots),
         "--screenshot-every", str(EVERY), "--out", str(out / "run"), "--quiet",
-        "--set", f"scenario.duration={DURATION}",
+        "--set", f"scenario.duration={DURATION}", "--set", f"scenario.seed={SEED}",
         env=env_with(display),
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
@@ -92,7 +93,10 @@ def gui_run(display, tmp_path_factory):
 def test_gui_run_gives_the_same_trace_as_without_the_gui(gui_run, tmp_path):
     out, p = gui_run
     assert "Retrying" not in p.stdout  # traci's connection retries are not shown (item 15)
-    q = lcsim("run", "--out", str(tmp_path), "--quiet", "--set", f"scenario.duration={DURATION}")
+    q = lcsim(
+        "run", "--out", str(tmp_path), "--quiet", "--set", f"scenario.duration={DURATION}",
+        "--set", f"scenario.seed={SEED}",
+    )  # fmt: skip
     assert q.returncode == 0, q.stderr
     assert (out / "run" / "trace.csv").read_bytes() == (tmp_path / "trace.csv").read_bytes()
 
@@ -204,7 +208,7 @@ def test_ctrl_c_during_a_traci_run_is_exit_130_and_keeps_old_results(tmp_path):
     # a long run, in a session of its own like a terminal's foreground job
     proc = subprocess.Popen(
         [sys.executable, "-m", "runner.cli", "run", "--backend", "traci", "--out", str(tmp_path),
-         "--set", "scenario.duration=600"],
+         "--set", "scenario.duration=300"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     sumo = None

@@ -32,11 +32,12 @@ def jerk_jumps(sc, r) -> list[tuple[float, str, str, float, float]]:
     ]
 
 
-@pytest.mark.parametrize("flow", [1200, 2000])
-def test_default_and_dense_runs_x_dd_continuous_across_every_phase_change(flow):
+# seeds whose runs go through every phase (change, pass, change back, done) on the pre-filled road
+@pytest.mark.parametrize(("flow", "seed"), [(1200, 1), (2000, 4)])
+def test_default_and_dense_runs_x_dd_continuous_across_every_phase_change(flow, seed):
     # before issue 9, SUMO's car following took over at the end of each change: x'' jumped from
     # -0.08 to +0.82 m/s^2 in one step at the end of the change back (18 m/s^3) in the default run
-    sc, r = run(f"traffic.flow={flow}")
+    sc, r = run(f"traffic.flow={flow}", f"scenario.seed={seed}")
     s = r.summary
     assert s["collisions"] == 0
     assert s["emergency_brakes"] == 0
