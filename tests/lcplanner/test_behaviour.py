@@ -197,13 +197,22 @@ def test_eq9_out_of_range_fallback_is_named():
     assert p.state.manoeuvre.decision.eq9 is Eq9Failure.OUT_OF_RANGE
 
 
-def test_paper_a6_breaking_every_limit_falls_back_to_zero_and_says_so():
+def test_paper_a6_breaking_every_limit_is_replaced_by_the_nearest_feasible_and_says_so():
     # a6 t^3 (t - T)^3 adds about 0.375 a6 T^4 to x'': with a6 = 0.01 that is > 2 m/s^2 for every
-    # T >= 4.8 s, and the 8.3 m/s speed gain needs T >= 6.25 s: a6 = 0.01 is infeasible
+    # T >= 4.8 s, and the 8.3 m/s speed gain needs T >= 6.25 s with a6 = 0: a6 = 0.01 is
+    # infeasible, and the feasible a6 nearest it is used (issue 10), as data in the decision.
+    # At 6.25 s the quartic's f_a just reaches a_max, so the feasible a6 are all <= about 0
+    from lcplanner.observation import Freedom
+
     b = car("B", 45.0, 0, 25.0)
     p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), VI), [b]), PlannerState(), P)
-    assert p.state.manoeuvre.decision.a6 == 0.0 and P.a6 == 0.01
-    assert p.state.manoeuvre.trajectory.lon.coeffs[-1] == pytest.approx(0.0, abs=1e-15)
+    man = p.state.manoeuvre
+    dec = man.decision
+    assert man.trajectory.duration == pytest.approx(6.25)
+    assert P.a6 == 0.01 and dec.given == 0.01 and dec.freedom is Freedom.NEAREST_GIVEN
+    lo, hi = dec.feasible
+    assert lo < 0.0 and abs(hi) < 1e-5 and dec.a6 == pytest.approx(hi, abs=1e-5)
+    assert man.trajectory.lon.coeffs[6] == pytest.approx(dec.a6, abs=1e-15)
 
 
 def test_paper_a6_is_kept_where_it_is_feasible():
@@ -366,8 +375,18 @@ def test_lag_accelerating_into_the_gap_mid_change_aborts_back_to_the_home_lane_c
     )  # fmt: skip
     tau = np.linspace(0.0, ab.trajectory.duration, 50)
     got, want = ab.trajectory.evaluate(tau), ref.evaluate(tau)
-    for f in ("x", "y", "vx", "vy", "ax", "ay"):
+    # the lateral profile is replan's; so is the speed profile, unless the abort at the current
+    # speed would end closer behind B than the time gap: then it slows down (lcplanner.braking)
+    lon = ("x", "vx", "ax") if ab.decision.kind is DecisionKind.ABORT else ()
+    for f in ("y", "vy", "ay", *lon):
         np.testing.assert_allclose(getattr(got, f), getattr(want, f), atol=1e-9)
+    if not lon:
+        assert ab.decision.kind is DecisionKind.SLOW_DOWN
+        T = ab.trajectory.duration
+        gap = b_now.rear + b_now.speed * T - float(ab.at(ab.t_end).x[0])
+        v_end = float(ab.at(ab.t_end).vx[0])
+        assert gap >= required_gap(v_end, b_now.speed, P, lag=False)[0]
+        assert float(ab.trajectory.evaluate(tau).ax.min()) >= P.a_min - 1e-9
     assert p.state.aborts == 1 and p.state.last_abort == p.reason
     assert run_status(p.state) == "aborted"
 
@@ -390,9 +409,12 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
             for c in cars
         ]
 
+    # the case was measured with the quartic's T = 6.25 s change; the sextic's a6 now shortens it
+    # to 5.5 s, which moves the abort later and farther across (issue 10): the quartic keeps it
+    params = dataclasses.replace(P, lon_order=4)
     b = car("B", 45.0, 0, 30.558)
     lag = car("G", -5.0 - lag_gap, 1, 28.0)
-    plans, track = drive(P, [b, lag], 10.0, hook=accelerate)
+    plans, track = drive(params, [b, lag], 10.0, hook=accelerate)
     i = next(k for k, p in enumerate(plans) if p.state.phase is Phase.ABORT)
     t, e = track[i][0], track[i][1]
     ab = plans[i].state.manoeuvre
@@ -405,10 +427,12 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
     s = change.at(t)
     vx, ax, vy, ay, jy = (float(getattr(s, f)[0]) for f in ("vx", "ax", "vy", "ay", "jy"))
     others = []
+    # the abort's lateral profile met the dynamic limits (a slow-down may keep it, braking)
+    dynamic = dataclasses.replace(P.limits, lat_acc_max=None, lat_jerk_max=None, lon_jerk_max=None)
     for T in np.arange(P.abort_t_min, P.t_max + 1e-9, P.t_step):
         w = ROAD.center(0) - e.y  # the manoeuvre's y(t) is a displacement from its y0
         traj = replan(vx, ax, 0.0, vy, ay, w, vx, T, P.lon_order, P.lat_order, jy=jy)
-        if traj.check(manoeuvre_limits(ab, P)).ok:
+        if traj.check(dynamic).ok:
             others.append(_excursion(dataclasses.replace(ab, trajectory=traj), t, e.y))
     assert got <= min(others) + 0.05
     assert ab.decision.kind is DecisionKind.ABORT and ab.decision.relaxed == COMFORT_LIMITS
@@ -619,10 +643,13 @@ def test_a_slower_car_cutting_in_ahead_mid_change_lowers_the_end_speed():
     end = new.at(new.t_end)
     assert end.y[0] == pytest.approx(ROAD.center(1), abs=1e-9)
     assert end.vx[0] == pytest.approx(26.4)
-    # it ends farther behind the new lead than the old plan did, and closing no more
-    old_gap, _ = _end_gap_to(man, cut_in_at(cut_in, t, man))
+    # it ends nearer to (or beyond) the end-gap requirement behind the new lead than the old plan
+    # did, and closing no more (the old plan ends faster than the lead; the new one at its speed)
+    old_gap, old_v = _end_gap_to(man, cut_in_at(cut_in, t, man))
     new_gap = cut_in.rear + cut_in.speed * (new.t_end - t) - float(end.x[0])
-    assert new_gap > old_gap
+    old_margin = old_gap - end_lead_gap(old_v, cut_in.speed, P)[0]
+    new_margin = new_gap - end_lead_gap(float(end.vx[0]), cut_in.speed, P)[0]
+    assert new_margin > old_margin and old_v > cut_in.speed
     # the next step keeps the new plan
     e2 = manoeuvre_ego(new, t + DT)
     c2 = dataclasses.replace(cut_in, x=cut_in.x + cut_in.speed * DT)
