@@ -301,12 +301,19 @@ def test_resume_refuses_the_file_of_another_search(search, tmp_path):
     out = tmp_path / "s.csv"
     quiet(search, out, budget=8)
     other = load_search(write(tmp_path / "o.toml", SEARCH.replace("seed = 3", "seed = 5")))
-    with pytest.raises(ConfigError, match="the file is from another search"):
+    with pytest.raises(ConfigError, match=r"\[search\] seed was 3, is 5; not resuming"):
         quiet(other, out, budget=16, resume=True)
     weights = load_search(write(tmp_path / "w.toml",
                                 SEARCH + "[search.criticality]\nttc = 0.9\n"))  # fmt: skip
-    with pytest.raises(ConfigError, match=r"is not what \[search.criticality\] gives now"):
+    with pytest.raises(ConfigError, match=r"\[search\] criticality.ttc was 0.5, is 0.9"):
         quiet(weights, out, budget=16, resume=True)
+    # a row that is not what the optimiser proposes again (the fingerprint alone cannot see it)
+    text = out.read_text().splitlines()
+    cells = text[4].split(",")
+    cells[2] = "24.5"
+    out.write_text("\n".join([*text[:4], ",".join(cells), *text[5:]]) + "\n")
+    with pytest.raises(ConfigError, match="run 3 has 3, 1, 24.5, .* the file is from another"):
+        quiet(search, out, budget=16, resume=True)
 
 
 def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(search, tmp_path):
@@ -358,3 +365,21 @@ def test_a_dask_local_cluster_gives_the_same_csv(search, tmp_path):
     assert without_wall(read_rows(tmp_path / "dask.csv")) == without_wall(
         read_rows(tmp_path / "pool.csv")
     )
+
+
+def test_a_point_that_breaks_a_rule_between_keys_is_an_error_row(tmp_path):
+    text = ('seeds = [1]\n[random]\n"planner.t_min" = [3.0, 9.0]\n"planner.t_max" = [4.0, 10.0]\n'
+            '"target.lead_gap" = [5.0, 120.0]\n"target.lead_speed" = [22.0, 36.0]\n'
+            "[search]\nseed = 2\nbudget = 24\n")  # fmt: skip
+    search = load_search(write(tmp_path / "s.toml", text))
+    report = quiet(search, tmp_path / "s.csv")
+    rows = read_rows(tmp_path / "s.csv")
+    assert len(rows) == 24 and report.ran == len([r for r in rows if r["status"] != "error"])
+    bad = [r for r in rows if float(r["planner.t_min"]) > float(r["planner.t_max"])]
+    assert bad, "no point broke the rule: the test does not test it"
+    for r in rows:
+        if r in bad:
+            assert r["status"] == "error" and r["message"].startswith("invalid point: ")
+            assert "planner.t_min" in r["message"] and r["criticality"] == ""
+        else:
+            assert r["status"] != "error"
