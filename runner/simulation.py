@@ -626,22 +626,32 @@ class _Loop:
 def start_unavoidable(
     ego: VehicleState, neighbours: tuple[VehicleState, ...], params: PlannerParams
 ) -> bool:
-    """Whether at t = 0 avoiding a vehicle ahead in the ego's lane needs harder braking than
+    """Whether at t = 0 braking cannot avoid a vehicle ahead in the ego's lane, even at
     ``params.a_emergency`` (the summary's ``start_unavoidable``).
 
-    For each vehicle ahead whose body overlaps the ego's lane, the braking needed is
-    :func:`lcplanner.safety.braking_to_avoid` of the bumper-to-bumper gap and the two speeds,
-    the vehicle ahead keeping its speed (B is held at its scripted speed; the target-lane pair's
-    scripted accelerations begin only with the ego's first lane change): the ego braking at once
-    at a constant deceleration, without reaction time or jerk limit, the least braking that can
-    avoid it. A lane change might still avoid it.
+    Kinematics: the vehicle ahead keeps its speed (B is held at its scripted speed; scripted
+    accelerations begin later); the ego brakes at once, its x'' falling from 0 at
+    :data:`lcplanner.longitudinal.EMERGENCY_JERK` to ``a_emergency`` (the planner's emergency
+    braking cannot jump either), then held. Unavoidable where the bodies touch during the
+    ramp, or the braking needed from its end on (:func:`lcplanner.safety.braking_to_avoid`)
+    exceeds ``-a_emergency``. No reaction time: a lower bound of what any braking needs. A lane
+    change might still avoid it.
     """
-    need = 0.0
-    for v in neighbours:
-        if v.lane == ego.lane and v.x - v.length >= ego.x:
-            gap = v.x - v.length - ego.x
-            need = max(need, braking_to_avoid(gap, ego.speed, v.speed))
-    return need > -params.a_emergency
+    from lcplanner.longitudinal import EMERGENCY_JERK
+
+    b = -params.a_emergency
+    t_r = b / EMERGENCY_JERK
+    v = ego.speed
+    for n in neighbours:
+        if n.lane != ego.lane or n.x - n.length < ego.x:
+            continue
+        gap = n.x - n.length - ego.x
+        # the ramp: the ego's speed falls by b t_r / 2 and it travels v t_r - J t_r^3 / 6
+        v1 = max(v - 0.5 * b * t_r, 0.0)
+        gap1 = gap - (v * t_r - EMERGENCY_JERK * t_r**3 / 6.0 - n.speed * t_r)
+        if gap1 <= 0.0 or braking_to_avoid(gap1, v1, n.speed) > b:
+            return True
+    return False
 
 
 def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:

@@ -207,8 +207,9 @@ def test_start_unavoidable_from_the_initial_gap_and_speeds():
     hard = scenario("traffic.flow=0", "scenario.duration=1", "lead.gap=30", "lead.speed=5",
                     "ego.speed=30")  # fmt: skip
     assert run_scenario(hard, planner=keep_lane).summary["start_unavoidable"] is True
-    # with a_emergency = -11 it is avoidable; so is the default scenario
-    soft = hard.with_values({"planner.a_emergency": -11.0})
+    # with a_emergency = -13 it is avoidable (11.8 m/s^2 needed after the 0.33 s ramp at
+    # EMERGENCY_JERK); so is the default scenario
+    soft = hard.with_values({"planner.a_emergency": -13.0})
     assert run_scenario(soft, planner=keep_lane).summary["start_unavoidable"] is False
     assert run_scenario(scenario("scenario.duration=1")).summary["start_unavoidable"] is False
 
