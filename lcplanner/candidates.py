@@ -447,7 +447,14 @@ def _free_choice(
     return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10, lo0, hi0)
 
 
-def _end_gap_bounds(ego, lead, lag, v_end, T, params) -> tuple[FloatArray, FloatArray]:
+def _end_gap_bounds(
+    ego: EgoState,
+    lead: VehicleState | None,
+    lag: VehicleState | None,
+    v_end: float,
+    T: FloatArray,
+    params: PlannerParams,
+) -> tuple[FloatArray, FloatArray]:
     """[m] the distances d (k,) at which :func:`end_gaps` holds: lo <= d <= hi."""
     hi = np.full(T.shape, np.inf)
     lo = np.full(T.shape, -np.inf)
@@ -460,7 +467,9 @@ def _end_gap_bounds(ego, lead, lag, v_end, T, params) -> tuple[FloatArray, Float
     return lo, hi
 
 
-def _cost_argmin(x4, b, y, T, params) -> FloatArray:
+def _cost_argmin(
+    x4: FloatArray, b: FloatArray, y: FloatArray, T: FloatArray, params: PlannerParams
+) -> FloatArray:
     """The u minimising J(x4 + u b) of each candidate: J is quadratic in u, so exactly
     -<b, x4> / <b, b> in J's bilinear form (0 where b = 0)."""
     j = np.arange(WIDTH)
@@ -475,7 +484,17 @@ def _cost_argmin(x4, b, y, T, params) -> FloatArray:
         return np.where(bb > 0, -bx / bb, 0.0)
 
 
-def _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params):
+def _clearest(
+    free: _FreeChoice,
+    ok: NDArray[np.int_],
+    lon: FloatArray,
+    lat: FloatArray,
+    T: FloatArray,
+    traffic: Traffic,
+    ego: EgoState,
+    to_lane: int,
+    params: PlannerParams,
+) -> tuple[int | None, float, FloatArray, FloatArray, float]:
     """Obstacle avoidance with the free parameter: when every feasible candidate at its chosen
     value collides, the value of largest clearance within each candidate's interval (the
     interval sampled at _CLEAR_SAMPLES points, the best refined once between its neighbours)
@@ -509,7 +528,17 @@ def _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params):
     return i, float(best_sep[good[0]]), lon, d, float(best_u[good[0]])
 
 
-def _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params):
+def _best_clearance(
+    free: _FreeChoice,
+    ids: NDArray[np.int_],
+    u: FloatArray,
+    lat: FloatArray,
+    T: FloatArray,
+    traffic: Traffic,
+    ego: EgoState,
+    to_lane: int,
+    params: PlannerParams,
+) -> tuple[FloatArray, FloatArray]:
     n, k = u.shape
     rows = np.repeat(ids, k)
     lon = free.x4[rows] + u.reshape(-1)[:, None] * free.b[rows]
@@ -519,7 +548,23 @@ def _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params):
     return u[np.arange(n), j], sep[np.arange(n), j]
 
 
-def _shorter(free, i, vt, lon, lat, T, d, traffic, ego, to_lane, params, w, lead, lag, limits):
+def _shorter(
+    free: _FreeChoice,
+    i: int,
+    vt: float,
+    lon: FloatArray,
+    lat: FloatArray,
+    T: FloatArray,
+    d: FloatArray,
+    traffic: Traffic,
+    ego: EgoState,
+    to_lane: int,
+    params: PlannerParams,
+    w: float,
+    lead: VehicleState | None,
+    lag: VehicleState | None,
+    limits: Limits,
+) -> tuple[int, _FreeChoice, FloatArray, FloatArray, FloatArray, FloatArray]:
     """min_time: T between the grid point before candidate ``i`` and ``i`` itself, by bisection
     on feasibility (every limit with the free parameter re-chosen at each T, the end gaps, the
     clearance). Returns ``(i, free, lon, lat, T, d)``: unchanged, or the shorter candidate as a

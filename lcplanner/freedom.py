@@ -114,7 +114,13 @@ def _grid_powers_t(m: int, dt: float) -> FloatArray:
     return out
 
 
-def _affine_interval(c, s, lo, hi, valid):
+def _affine_interval(
+    c: FloatArray,
+    s: FloatArray,
+    lo: FloatArray | float,
+    hi: FloatArray | float,
+    valid: NDArray[np.bool_],
+) -> tuple[FloatArray, FloatArray]:
     """For each row, the u with ``lo <= c + u s <= hi`` at every valid column: (lo_u, hi_u);
     lo_u > hi_u where there is none. Columns where s is zero (relative to the row) must hold
     as they are, within the check's slack."""
@@ -199,15 +205,28 @@ def feasible_intervals(
     return (lo, hi, *_between(smp, x4, b, y, T_, limits, fa, dt, lo, hi))
 
 
-def _between(smp, x4, b, y, T_, limits, fa, dt, lo, hi):
+def _between(
+    smp: _Samples,
+    x4: FloatArray,
+    b: FloatArray,
+    y: FloatArray,
+    T_: FloatArray,
+    limits: Limits,
+    fa: bool,
+    dt: float,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
     U = np.where(lo <= hi, np.maximum(np.abs(lo), np.abs(hi)), 0.0)
     U = np.where(np.isfinite(U), U, 0.0)  # an unbounded interval: b = 0 (the quartic)
     v = smp.valid
 
-    def peak(c, k):
+    def peak(c: FloatArray, k: int) -> FloatArray:
         return np.where(v, np.abs(smp.rows(c, k)), 0.0).max(axis=1)
 
-    def bound(k):  # max |x^(k)| over the interval, from the samples, with a quarter to spare
+    def bound(
+        k: int,
+    ) -> FloatArray:  # max |x^(k)| over the interval, from the samples, with a quarter to spare
         return 1.25 * (peak(x4, k) + U * peak(b, k))
 
     x2, x3, x4_, x5 = bound(2), bound(3), bound(4), bound(5)
@@ -217,7 +236,16 @@ def _between(smp, x4, b, y, T_, limits, fa, dt, lo, hi):
     return _interval(smp, x4, b, y, T_, limits, fa, margins)
 
 
-def _interval(smp, x4, b, y, T_, limits, fa, margins):
+def _interval(
+    smp: _Samples,
+    x4: FloatArray,
+    b: FloatArray,
+    y: FloatArray,
+    T_: FloatArray,
+    limits: Limits,
+    fa: bool,
+    margins: tuple[FloatArray, ...] | None,
+) -> tuple[FloatArray, FloatArray]:
     """The sample-exact interval, each bound tightened by ``margins`` (per candidate: on x',
     x'', x''' and f_a^2) where given."""
     k = T_.size
@@ -310,7 +338,9 @@ def minimax_fa(
     return u, peak
 
 
-def _minimax_one(A, B, Y2, lo, hi):
+def _minimax_one(
+    A: FloatArray, B: FloatArray, Y2: FloatArray, lo: float, hi: float
+) -> tuple[float, float]:
     """(argmin, min) over [lo, hi] of max_j (A_j + u B_j)^2 + Y2_j for one candidate."""
     moving = B != 0
     if not moving.any():  # g does not depend on u
@@ -341,10 +371,10 @@ def _minimax_one(A, B, Y2, lo, hi):
                 left = mid
     # exact: the ends, the vertices, the pairwise crossings of what remains
     cands = [np.array([left, right]), vx[B != 0]]
-    i, j = np.triu_indices(A.size, 1)
-    qa = B[i] ** 2 - B[j] ** 2
-    qb = 2 * (A[i] * B[i] - A[j] * B[j])
-    qc = A[i] ** 2 + Y2[i] - A[j] ** 2 - Y2[j]
+    ii, jj = np.triu_indices(A.size, 1)
+    qa = B[ii] ** 2 - B[jj] ** 2
+    qb = 2 * (A[ii] * B[ii] - A[jj] * B[jj])
+    qc = A[ii] ** 2 + Y2[ii] - A[jj] ** 2 - Y2[jj]
     with np.errstate(divide="ignore", invalid="ignore"):
         disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
         quad = np.abs(qa) > 1e-300
@@ -403,7 +433,16 @@ def shortest_duration(
     return t_best, best_parameter(order, vi, vt, w, lat_order, limits, t_best, dt)
 
 
-def _feasible_at(order, vi, vt, w, lat_order, limits, T, dt) -> NDArray[np.bool_]:
+def _feasible_at(
+    order: int,
+    vi: float,
+    vt: float,
+    w: float,
+    lat_order: int,
+    limits: Limits,
+    T: FloatArray,
+    dt: float,
+) -> NDArray[np.bool_]:
     if order == 4:
         x4, b, y = family(6, vi, vt, T, w, lat_order)
         b = np.zeros_like(b)
@@ -413,7 +452,16 @@ def _feasible_at(order, vi, vt, w, lat_order, limits, T, dt) -> NDArray[np.bool_
     return lo <= hi
 
 
-def best_parameter(order, vi, vt, w, lat_order, limits, T, dt=0.05) -> float:
+def best_parameter(
+    order: int,
+    vi: float,
+    vt: float,
+    w: float,
+    lat_order: int,
+    limits: Limits,
+    T: float,
+    dt: float = 0.05,
+) -> float:
     """The f_a minimax value of the free parameter within the feasible interval at T (NaN for
     order 4 or where the interval is empty): a6 for the sextic, d [m] for the quintic."""
     if order == 4:
