@@ -409,12 +409,9 @@ def test_abort_gets_back_fast_minimising_the_excursion_towards_the_lane_left(lag
             for c in cars
         ]
 
-    # the case was measured with the quartic's T = 6.25 s change; the sextic's a6 now shortens it
-    # to 5.5 s, which moves the abort later and farther across (issue 10): the quartic keeps it
-    params = dataclasses.replace(P, lon_order=4)
     b = car("B", 45.0, 0, 30.558)
     lag = car("G", -5.0 - lag_gap, 1, 28.0)
-    plans, track = drive(params, [b, lag], 10.0, hook=accelerate)
+    plans, track = drive(P, [b, lag], 10.0, hook=accelerate)
     i = next(k for k, p in enumerate(plans) if p.state.phase is Phase.ABORT)
     t, e = track[i][0], track[i][1]
     ab = plans[i].state.manoeuvre
