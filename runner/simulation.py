@@ -47,17 +47,26 @@ from .config import Scenario
 from .network import LANE_WIDTH, N_LANES, lane_center_y
 from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
 from .safety_monitor import SafetyMonitor
+from .start import CLEAR_AHEAD, STARTS, ego_start_x, prefill_end, settle_time
 from .sumo_adapter import SumoAdapter
-from .traffic import ACTOR_TYPE, EGO_TYPE, LEAD_TYPE, VEHICLE_LENGTH, write_routes
+from .traffic import (
+    ACTOR_TYPE,
+    EGO_TYPE,
+    LEAD_TYPE,
+    PREFILL_PREFIX,
+    VEHICLE_LENGTH,
+    BackgroundVehicle,
+    steady_background,
+    write_routes,
+)
 
 EGO_ID = "ego"
 LEAD_ID = "lead"
 TARGET_LEAD_ID = "target_lead"
 TARGET_LAG_ID = "target_lag"
 ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
-EGO_START_X = 1000.0  # [m] front bumper of the ego when the run starts
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
-CLEAR_AHEAD = 10.0  # [m] ... and this far beyond B's front (and the target-lane pair's)
+# (and CLEAR_AHEAD, from runner.start, beyond B's front and the target-lane pair's)
 ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego is cleared
 
 Planner = Callable[[Observation, PlannerState, PlannerParams], Plan]
@@ -104,25 +113,6 @@ class RunResult:
         return pd.DataFrame({c: self.trace[c] for c in TRACE_COLUMNS})
 
 
-def warmup_time(sc: Scenario) -> float:
-    """[s] background warm-up before the actors are placed.
-
-    The flows enter at x = 0. Traffic must have reached, in steady state, the whole stretch the
-    ego will drive: from the start point to where the ego can be after the run at its highest
-    speed. The slowest common background vehicles (mean minus two deviations) set the pace; the
-    ego moves on during the run, so the front of the traffic only has to be ahead of it at every
-    instant. At least 60 s, for the flows' headways to settle. No traffic: no warm-up.
-    """
-    if sc.traffic.flow == 0:
-        return 0.0
-    slow = sc.traffic.speed_mean * max(1.0 - 2.0 * sc.traffic.speed_dev, 0.5)
-    fast = max(sc.ego.speed, sc.ego.target_speed, sc.lead.speed)
-    reach = EGO_START_X + 300.0 + fast * sc.scenario.duration
-    needed = reach / slow - sc.scenario.duration
-    step = sc.scenario.step_length
-    return math.ceil(max(60.0, needed, EGO_START_X / slow + 30.0) / step) * step
-
-
 def _default_planner() -> Planner:
     from lcplanner.behaviour import plan
 
@@ -149,6 +139,7 @@ def run_scenario(
     measure: bool = True,
     view: Any = None,
     keep_seen: bool = False,
+    start: str = "prefill",
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -179,6 +170,10 @@ def run_scenario(
         Keep the ego's and the neighbours' states of every step in ``RunResult.seen`` (what
         ``lcsim run`` writes to neighbours.csv). Off by default: a sweep does not need them, and
         an hour-long run would hold some hundred MB of them.
+    start
+        How the background reaches steady state before the actors are placed
+        (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 and settled for a few
+        seconds, or ``"warmup"``, the older long warm-up of an empty road (kept to compare).
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -191,28 +186,15 @@ def run_scenario(
 
         view = GuiView()
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
-        warm = warmup_time(sc)
-        routes = write_routes(
-            Path(tmp) / "run.rou.xml",
-            flow_per_lane=sc.traffic.flow,
-            speed_mean=sc.traffic.speed_mean,
-            speed_dev=sc.traffic.speed_dev,
-            end_time=warm + sc.scenario.duration + 10.0,
-            **_ego_type_args(sc, driver),
-        )
-        sim = SumoAdapter()
-        extra = SUMO_DRIVER_ARGS[driver]
-        sim.start(
-            NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
-            backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID, extra_args=extra,
-            gui_quit_on_end=view.quit_on_end if gui else True,
+        sim = start_traffic(
+            sc, Path(tmp), start=start, driver=driver, backend=backend, gui=gui,
+            fcd_file=fcd_file, gui_quit_on_end=view.quit_on_end if gui else True,
         )  # fmt: skip
         try:
             loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
             if not keep_seen:
                 loop.seen = None
-            loop.warm_up(warm)
-            loop.place_actors()
+            loop.place_actors(ego_start_x(sc, start))
             loop.run() if measure else loop.step_only()
             summary = loop.summary()
             trace = loop.trace()
@@ -225,6 +207,76 @@ def run_scenario(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
         tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
     )  # fmt: skip
+
+
+def start_traffic(
+    sc: Scenario,
+    folder: Path,
+    *,
+    start: str = "prefill",
+    driver: str = "planner",
+    backend: str = "libsumo",
+    gui: bool = False,
+    fcd_file: str | Path | None = None,
+    gui_quit_on_end: bool = True,
+) -> SumoAdapter:
+    """Start SUMO on the scenario's background and drive it to the instant the actors are placed.
+
+    Parameters
+    ----------
+    sc
+        The validated scenario.
+    folder
+        Where the route file is written (it must exist until the simulation is closed).
+    start
+        ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`).
+    driver, backend, gui, fcd_file
+        As for :func:`run_scenario`.
+    gui_quit_on_end
+        As for :meth:`runner.sumo_adapter.SumoAdapter.start`.
+
+    Returns
+    -------
+    SumoAdapter
+        The running simulation at ``settle_time(sc, start)``; the caller closes it.
+    """
+    if start not in STARTS:
+        raise ValueError(f"start = {start!r}: must be one of {', '.join(STARTS)}")
+    warm = settle_time(sc, start)
+    tr = sc.traffic
+    prefill: list[BackgroundVehicle] = []
+    if start == "prefill" and tr.flow > 0:
+        prefill = steady_background(
+            sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
+            speed_dev=tr.speed_dev, x_to=prefill_end(sc),
+        )  # fmt: skip
+    routes = write_routes(
+        folder / "run.rou.xml",
+        flow_per_lane=tr.flow,
+        speed_mean=tr.speed_mean,
+        speed_dev=tr.speed_dev,
+        end_time=warm + sc.scenario.duration + 10.0,
+        prefill=prefill,
+        **_ego_type_args(sc, driver),
+    )
+    sim = SumoAdapter()
+    sim.start(
+        NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
+        backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID,
+        extra_args=SUMO_DRIVER_ARGS[driver], gui_quit_on_end=gui_quit_on_end,
+    )  # fmt: skip
+    try:
+        if prefill:
+            sim.step()
+            # steady_background keeps every vehicle safe to insert; one SUMO still refused would
+            # be inserted later at a place that is no longer free: it goes
+            sim.remove_pending(prefix=PREFILL_PREFIX)
+        while sim.time < warm - 1e-9:
+            sim.step()
+    except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+        sim.abort()
+        raise
+    return sim
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
@@ -286,14 +338,10 @@ class _Loop:
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
 
     # -- set-up -----------------------------------------------------------------------------
-    def warm_up(self, warm: float) -> None:
-        while self.sim.time < warm - 1e-9:
-            self.sim.step()
-
-    def place_actors(self) -> None:
+    def place_actors(self, x0: float) -> None:
+        """Clear the actors' places and insert them, the ego's front at ``x0`` [m]."""
         sc, sim = self.sc, self.sim
         length = VEHICLE_LENGTH
-        x0 = EGO_START_X
         own, other = self.home, 1 - self.home
         b_front = x0 + sc.lead.gap + length
         ahead = [b_front]
@@ -626,22 +674,32 @@ class _Loop:
 def start_unavoidable(
     ego: VehicleState, neighbours: tuple[VehicleState, ...], params: PlannerParams
 ) -> bool:
-    """Whether at t = 0 avoiding a vehicle ahead in the ego's lane needs harder braking than
+    """Whether at t = 0 braking cannot avoid a vehicle ahead in the ego's lane, even at
     ``params.a_emergency`` (the summary's ``start_unavoidable``).
 
-    For each vehicle ahead whose body overlaps the ego's lane, the braking needed is
-    :func:`lcplanner.safety.braking_to_avoid` of the bumper-to-bumper gap and the two speeds,
-    the vehicle ahead keeping its speed (B is held at its scripted speed; the target-lane pair's
-    scripted accelerations begin only with the ego's first lane change): the ego braking at once
-    at a constant deceleration, without reaction time or jerk limit, the least braking that can
-    avoid it. A lane change might still avoid it.
+    Kinematics: the vehicle ahead keeps its speed (B is held at its scripted speed; scripted
+    accelerations begin later); the ego brakes at once, its x'' falling from 0 at
+    :data:`lcplanner.longitudinal.EMERGENCY_JERK` to ``a_emergency`` (the planner's emergency
+    braking cannot jump either), then held. Unavoidable where the bodies touch during the
+    ramp, or the braking needed from its end on (:func:`lcplanner.safety.braking_to_avoid`)
+    exceeds ``-a_emergency``. No reaction time: a lower bound of what any braking needs. A lane
+    change might still avoid it.
     """
-    need = 0.0
-    for v in neighbours:
-        if v.lane == ego.lane and v.x - v.length >= ego.x:
-            gap = v.x - v.length - ego.x
-            need = max(need, braking_to_avoid(gap, ego.speed, v.speed))
-    return need > -params.a_emergency
+    from lcplanner.longitudinal import EMERGENCY_JERK
+
+    b = -params.a_emergency
+    t_r = b / EMERGENCY_JERK
+    v = ego.speed
+    for n in neighbours:
+        if n.lane != ego.lane or n.x - n.length < ego.x:
+            continue
+        gap = n.x - n.length - ego.x
+        # the ramp: the ego's speed falls by b t_r / 2 and it travels v t_r - J t_r^3 / 6
+        v1 = max(v - 0.5 * b * t_r, 0.0)
+        gap1 = gap - (v * t_r - EMERGENCY_JERK * t_r**3 / 6.0 - n.speed * t_r)
+        if gap1 <= 0.0 or braking_to_avoid(gap1, v1, n.speed) > b:
+            return True
+    return False
 
 
 def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:
