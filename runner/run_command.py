@@ -116,6 +116,7 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
     view = _gui_view(args)
     backend = "traci" if args.gui else args.backend
+    made = [d for d in (args.out, *args.out.parents) if not d.exists()]  # innermost first
     out = make_out_dir(args.out)
     from .simulation import run_scenario
     from .sumo_adapter import GuiUnavailable
@@ -126,6 +127,9 @@ def main(args: argparse.Namespace) -> int:
             fcd_file=out / "fcd.xml" if args.fcd else None,
         )  # fmt: skip
     except GuiUnavailable as e:  # the machine, not the run: nothing is written
+        for d in made:  # nor left behind: the folders made for it go again (if still empty)
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
         raise ConfigError(f"--gui: {e}", key="--gui") from None
     except Exception as e:  # a failing run is reported in one line and as status=error
         message = " ".join(f"{type(e).__name__}: {e}".split())

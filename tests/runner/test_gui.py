@@ -188,7 +188,7 @@ def test_gui_on_a_display_without_server_fails_at_once_with_one_line(tmp_path):
     # traci.start would have started sumo-gui 61 times, 1 s apart, printing ~240 lines: the one
     # start is seen in no line on stdout and one on stderr
     assert p.stdout == ""
-    assert not (tmp_path / "out" / "summary.csv").exists()
+    assert not (tmp_path / "out").exists()  # no summary, and no empty folder left behind
 
 
 def test_gui_options_need_gui(tmp_path):
