@@ -101,31 +101,25 @@ def out_path(text: str) -> Path:
 def make_out_dir(path: Path) -> Path:
     """Create an output folder (``--out``) and prove that files can be written in it, before any
     work is done; else raise a one-line ConfigError naming ``--out``."""
-    from .config import ConfigError
-
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe_writable(path)
-    except OSError as e:
-        raise ConfigError(
-            f"--out {path}: cannot write in this folder ({e.strerror or e})", key="--out"
-        ) from None
+    _writable_folder(path, f"--out {path}: cannot write in this folder")
     return path
 
 
 def check_out_file(path: Path) -> None:
     """Make sure an output file (``--out FILE.csv``) can be written, before any run: its folder
     is created and probed; else a one-line ConfigError naming ``--out``."""
+    _writable_folder(path.parent, f"--out {path}: cannot write in {path.parent}/")
+
+
+def _writable_folder(folder: Path, refusal: str) -> None:
+    """Create ``folder`` and probe it, or raise ConfigError(``refusal`` and the OS's reason)."""
     from .config import ConfigError
 
-    folder = path.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
         probe_writable(folder)
     except OSError as e:
-        raise ConfigError(
-            f"--out {path}: cannot write in {folder}/ ({e.strerror or e})", key="--out"
-        ) from None
+        raise ConfigError(f"{refusal} ({e.strerror or e})", key="--out") from None
 
 
 def probe_writable(folder: Path) -> None:
