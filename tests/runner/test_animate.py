@@ -17,7 +17,10 @@ from runner.cli import main as lcsim_main
 
 pytestmark = pytest.mark.sumo
 
-DURATION = 22.0  # the default run starts its first change at 15.7 s (seed 42, pre-filled road)
+# seed 6 of the default scenario keeps its lane for 1.7 s, then changes lane cleanly (no abort)
+# and passes from 6.45 s: every kind of frame within a short run
+SEED = 6
+DURATION = 12.0
 FPS = 10.0
 SPEED = 1.0
 
@@ -31,7 +34,10 @@ def lcsim(*args: str) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    p = lcsim("run", "--out", str(out), "--quiet", "--set", f"scenario.duration={DURATION}")
+    p = lcsim(
+        "run", "--out", str(out), "--quiet",
+        "--set", f"scenario.duration={DURATION}", "--set", f"scenario.seed={SEED}",
+    )  # fmt: skip
     assert p.returncode == 0, p.stderr
     return out
 
