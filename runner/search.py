@@ -44,9 +44,10 @@ from .pool import (
     run_function,
     simulate,
 )
-from .results import STATUSES, SUMMARY_COLUMNS
+from .results import STATUSES, SUMMARY_COLUMNS, check_out_file
 from .results import cell as _cell
 from .results_file import ResultsFile
+from .sweep import report_exit
 from .sweep_file import Run, parse_sweep
 
 __all__ = [
@@ -807,6 +808,7 @@ def main(args: argparse.Namespace) -> int:
     search = load_search(args.search_file)
     if args.out is None:
         raise ConfigError("--out FILE.csv is required", key="--out")
+    check_out_file(args.out)
     try:
         report = run_search(
             search,
@@ -822,20 +824,7 @@ def main(args: argparse.Namespace) -> int:
     except RuntimeError as e:
         print(f"lcsim: search failed: {' '.join(str(e).split())}", file=sys.stderr)
         return 1
-    print(report.table())
-    if report.interrupted:
-        print(
-            f"interrupted: {report.done} of {report.total} runs in {report.path}; "
-            "--resume to finish",
-            file=sys.stderr,
-        )
-        return 130
-    print(f"wrote {report.path}")
-    errors = report.counts.get("error", 0)
-    if errors:
-        print(f"{errors} runs failed (status=error, see the message column)", file=sys.stderr)
-        return 1
-    return 0
+    return report_exit(report)
 
 
 def _standalone(argv: Sequence[str] | None = None) -> int:

@@ -309,6 +309,12 @@ def main(args: argparse.Namespace) -> int:
     except RuntimeError as e:
         print(f"lcsim: sweep failed: {one_line(e)}", file=sys.stderr)
         return 1
+    return report_exit(report)
+
+
+def report_exit(report: Any) -> int:
+    """Print a finished batch's table and where it went; the exit status of ``lcsim sweep`` and
+    ``lcsim search``: 0 done without error rows, 1 with any, 130 interrupted (``--resume``)."""
     print(report.table())
     if report.interrupted:
         print(

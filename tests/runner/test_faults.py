@@ -64,6 +64,7 @@ def _read_only_folder(tmp_path: Path) -> Path:
         ["compare", "--seeds", "1", "--out", "ro"],
         ["plot", "sweep.csv", "--out", "ro"],
         ["sweep", "sweep.toml", "--out", "ro/s.csv"],
+        ["search", "search.toml", "--out", "ro/s.csv"],
         ["animate", "run", "--out", "ro/a.gif"],
     ],
     ids=lambda c: " ".join(c),
@@ -74,6 +75,8 @@ def test_unwritable_out_is_refused_before_any_run(tmp_path, command):
     ro = _read_only_folder(tmp_path)
     (tmp_path / "sweep.csv").write_text(SWEEP_CSV_EXAMPLE)
     (tmp_path / "sweep.toml").write_text('seeds = [1]\n[grid]\n"ego.speed" = [25.0]\n')
+    search = 'seeds = [1]\n[random]\nn = 2\n"lead.gap" = [30.0, 60.0]\n'
+    (tmp_path / "search.toml").write_text(search)
     if command[0] == "animate":  # a finished run to animate
         assert lcsim("run", "--out", "run", "--quiet", "--set", "scenario.duration=2",
                      cwd=tmp_path).returncode == 0  # fmt: skip
