@@ -7,6 +7,11 @@ are the gaps the trace records.
 
 Sensing range is the sensor's own definition (SUMO's context subscription): a vehicle is seen when
 its front bumper is within ``sensing_range`` of the ego's along the road.
+
+The runner's safety monitor asks :func:`along_road` (the split by bumpers that
+:func:`lane_neighbours` makes of one lane) about the vehicles in the ego's *path*: those whose
+lateral extent overlaps its footprint's, so both lanes while it straddles the line, with the
+ego's bumpers taken from its rotated footprint.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from .params import PlannerParams
 class LaneNeighbours:
     """The vehicles of one lane around the ego at one instant."""
 
-    lane: int
+    lane: int | None  # None: not one lane (the safety monitor's path, see along_road)
     lead: VehicleState | None  # nearest whose rear is ahead of the ego's front (None: nobody)
     lag: VehicleState | None  # nearest whose front is behind the ego's rear (None: nobody)
     alongside: tuple[VehicleState, ...]  # overlapping the ego along the road
@@ -53,14 +58,25 @@ def lane_neighbours(
     Returns
     -------
     LaneNeighbours
-        Gaps are bumper to bumper.
+        Gaps are bumper to bumper (:func:`along_road`).
     """
-    front, rear = ego.x, ego.rear
+    front = ego.x
+    seen = (v for v in neighbours if v.lane == lane and not abs(v.x - front) > sensing_range)
+    return along_road(front, ego.rear, seen, lane)
+
+
+def along_road(
+    front: float, rear: float, vehicles: Iterable[VehicleState], lane: int | None = None
+) -> LaneNeighbours:
+    """Split ``vehicles`` by their bumpers against the ego's ``front`` and ``rear`` [m along the
+    road]: the lead is the nearest whose rear is at or ahead of the ego's front, the lag the
+    nearest whose front is at or behind the ego's rear, the rest overlap it (alongside).
+
+    ``lane`` is only recorded in the result; which vehicles count is the caller's choice.
+    """
     lead = lag = None
     alongside = []
-    for v in neighbours:
-        if v.lane != lane or abs(v.x - front) > sensing_range:
-            continue
+    for v in vehicles:
         if v.rear >= front:
             if lead is None or v.rear < lead.rear:
                 lead = v

@@ -15,6 +15,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from lcplanner.geometry import sat_separation, vehicle_center
+from lcplanner.neighbours import LaneNeighbours, along_road
 from lcplanner.observation import VehicleState
 
 
@@ -99,9 +100,13 @@ def contact_kind(
 class SafetyMonitor:
     """Accumulates the minimum gap and time to collision of the ego and its collisions.
 
-    The gap and the TTC are measured to vehicles *in the ego's path*: those whose lateral extent
-    overlaps the lateral extent of the ego's footprint (so both lanes count while the ego
-    straddles the line), bumper to bumper along the road.
+    The gap and the TTC are measured to the lead and the lag *in the ego's path*: the vehicles
+    whose lateral extent overlaps the lateral extent of the ego's footprint (so both lanes count
+    while the ego straddles the line), split by bumpers along the road as the planner splits a
+    lane (:func:`lcplanner.neighbours.along_road`), the ego's bumpers being its footprint's
+    extent along the road. Where the planner asks about a lane (a lane index, its sensing
+    range), the monitor asks about the space the ego's body sweeps: a car straddling the line
+    beside a neighbour is in that neighbour's path, whatever lane its centre is in.
     """
 
     def __init__(self, ego_id: str) -> None:
@@ -109,6 +114,8 @@ class SafetyMonitor:
         self.min_gap = math.nan  # [m]
         self.min_ttc = math.nan  # [s]
         self.events: dict[str, CollisionEvent] = {}
+        #: the lead and lag in the ego's path at the last update (gaps bumper to bumper)
+        self.path: LaneNeighbours | None = None
         # the previous step's states (for the kind of a first contact)
         self._before_ego: VehicleState | None = None
         self._before_list: tuple[VehicleState, ...] = ()
@@ -161,10 +168,12 @@ class SafetyMonitor:
         ego_lo, ego_hi = cy - ext_y, cy + ext_y
         ego_front, ego_rear = cx + ext_x, cx - ext_x
         v_ego = ego.speed * ch
-        near: list[VehicleState] = []
+        near: list[VehicleState] = []  # close enough for the separating-axis test
+        in_path: list[VehicleState] = []
         r_ego = math.hypot(hl, hw)
-        min_gap, min_ttc = self.min_gap, self.min_ttc
         for n in neighbours:
+            if n.id == self.ego_id:
+                continue
             nx, ny, nl, nw, nh = n.x, n.y, n.length, n.width, n.heading
             # the separating-axis test only where the circumscribed circles meet
             if nh == 0.0:
@@ -172,18 +181,20 @@ class SafetyMonitor:
             else:
                 ncx, ncy = nx - 0.5 * nl * math.cos(nh), ny - 0.5 * nl * math.sin(nh)
             reach = r_ego + 0.5 * math.hypot(nl, nw)
-            if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach and n.id != self.ego_id:
+            if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach:
                 near.append(n)
-            if not (ny + 0.5 * nw > ego_lo and ny - 0.5 * nw < ego_hi) or n.id == self.ego_id:
-                continue  # not in the ego's path: the lateral extents do not overlap
-            if ncx >= cx:  # ahead
-                gap = (nx - nl) - ego_front
-                closing = v_ego - n.speed
-            else:
-                gap = ego_rear - nx
-                closing = n.speed - v_ego
-            if gap < 0.0:
-                continue  # alongside or in contact: the overlap check below handles it
+            if ny + 0.5 * nw > ego_lo and ny - 0.5 * nw < ego_hi:
+                in_path.append(n)  # the lateral extents overlap
+        # the planner's split by bumpers (lcplanner.neighbours), over the ego's path; a vehicle
+        # alongside or in contact has no gap: the overlap check below handles it
+        self.path = path = along_road(ego_front, ego_rear, in_path)
+        measured = []  # (gap [m], closing speed [m/s])
+        if path.lead is not None:
+            measured.append((path.lead_gap, v_ego - path.lead.speed))
+        if path.lag is not None:
+            measured.append((path.lag_gap, path.lag.speed - v_ego))
+        min_gap, min_ttc = self.min_gap, self.min_ttc
+        for gap, closing in measured:
             if not gap >= min_gap:
                 min_gap = gap
             if closing > 1e-9 and not gap / closing >= min_ttc:

@@ -66,3 +66,13 @@ def test_sumo_report_alone_names_the_kind_from_collider_and_victim(collider, kin
     victim = "o" if collider == "ego" else "ego"
     mon.update(0.0, car("ego", 100.0, -1.8), [car("o", 150.0, -1.8)], [(collider, victim)])
     assert mon.first.kind == kind and mon.first.other == "o"
+
+
+def test_path_while_straddling_takes_the_nearest_lead_of_both_lanes():
+    # the ego's centre on the lane line: a car ahead in either lane is in its path; the nearer
+    # one is the lead, and the minimum gap is to it (bumper to bumper: 120 - 5 - 100 = 15 m)
+    mon = SafetyMonitor("ego")
+    right, left = car("right", 130.0, -1.2), car("left", 120.0, 1.2)
+    mon.update(0.0, car("ego", 100.0, 0.0), [right, left, car("far_left", 110.0, 5.4)])
+    assert mon.path.lead is left and mon.path.lag is None
+    assert mon.min_gap == pytest.approx(15.0)
