@@ -99,8 +99,8 @@ def _init_worker() -> None:
     os.environ["MKL_NUM_THREADS"] = "1"
 
 
-def _one(job: tuple[int, int]) -> dict:
-    seed, index = job
+def _one(job: tuple[int, int, str]) -> dict:
+    seed, index, start = job
     import numpy as np
 
     from runner.config import load_scenario
@@ -109,7 +109,7 @@ def _one(job: tuple[int, int]) -> dict:
     values = draw(seed, index)
     row: dict = {"index": index, **values}
     try:
-        r = run_scenario(load_scenario(None, overrides(values)))
+        r = run_scenario(load_scenario(None, overrides(values)), start=start)
     except Exception as exc:  # a failed run is reported, not fatal to the benchmark
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
         return row
@@ -297,6 +297,13 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--csv", type=Path, help="write one row per run here")
     ap.add_argument("--only", type=int, nargs="+", help="run only these draw indices")
+    ap.add_argument(
+        "--start",
+        choices=("prefill", "warmup"),
+        default="prefill",
+        help="how the road is filled: the pre-filled road (default) or the long warm-up of "
+        "before issue 13 (docs/traffic-start.md), to compare the two",
+    )
     ap.add_argument("--report", type=Path, help="report a finished CSV instead of running")
     ap.add_argument("--harsh-out", type=Path, help="with --report: write harsh TOMLs here")
     ap.add_argument("--harsh", type=int, default=24, help="how many harsh scenarios (24)")
@@ -323,7 +330,7 @@ def main() -> None:
                 print(f"wrote {path}")
         return
     indices = args.only or list(range(args.first, args.first + args.n))
-    jobs = [(args.seed, i) for i in indices]
+    jobs = [(args.seed, i, args.start) for i in indices]
     ctx = mp.get_context("spawn")
     t0 = time.perf_counter()
     out: list[dict] = []
@@ -342,7 +349,8 @@ def main() -> None:
                 print(f"  {len(out)}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s",
                       flush=True)  # fmt: skip
     out.sort(key=lambda o: o["index"])
-    print(f"seed {args.seed}, draws {indices[0]}..{indices[-1]}, {args.workers} workers, "
+    print(f"seed {args.seed}, draws {indices[0]}..{indices[-1]}, start {args.start}, "
+          f"{args.workers} workers, "
           f"{time.perf_counter() - t0:.0f} s wall")  # fmt: skip
     if args.csv:
         write_csv(args.csv, out)
