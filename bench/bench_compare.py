@@ -14,13 +14,16 @@ lists eight values of ``planner.a6`` that only number the drivers, and its run f
 a6) and runs it with compare's own :func:`runner.compare.drive`. The two commands alternate
 ``--repeat`` times (compare first, then sweep, then compare, ...), so a change in the machine's
 load hits both alike; the best time of each is compared, and the load average is printed with
-them. Absolute times are for a quiet machine: the lead re-measures them.
+them. The CPU time of each command with all its processes is printed too: on a machine shared
+with other work it moves less than the wall time. Absolute times are for a quiet machine: the
+lead re-measures them.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -73,13 +76,20 @@ def _write_sweep(folder: Path, seeds: list[int], overrides: list[str]) -> Path:
     return path
 
 
-def _timed(command: list[str], env: dict[str, str]) -> float:
-    t0 = time.perf_counter()
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _timed(command: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time [s] of the command with all its processes (its workers are
+    reaped by it, so their CPU time is counted in its own)."""
+    c0, t0 = _children_cpu(), time.perf_counter()
     p = subprocess.run(command, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
     if p.returncode != 0:
         sys.exit(f"bench: {' '.join(command)} exited {p.returncode}:\n{p.stderr[-2000:]}")
-    return wall
+    return wall, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     sets = [a for o in args.overrides for a in ("--set", o)]
     load0 = os.getloadavg()
     times: dict[str, list[float]] = {"compare": [], "sweep": []}
+    cpus: dict[str, list[float]] = {"compare": [], "sweep": []}
     with tempfile.TemporaryDirectory(prefix="bench-compare-") as tmp:
         folder = Path(tmp)
         sweep_file = _write_sweep(folder, seeds, args.overrides)
@@ -113,9 +124,11 @@ def main(argv: list[str] | None = None) -> int:
         }  # fmt: skip
         for r in range(args.repeat):
             for name in ("compare", "sweep"):
-                wall = _timed(commands[name], env)
+                wall, cpu = _timed(commands[name], env)
                 times[name].append(wall)
-                print(f"repeat {r + 1}: {name:<8} {n} runs  {wall:7.1f} s", flush=True)
+                cpus[name].append(cpu)
+                print(f"repeat {r + 1}: {name:<8} {n} runs  {wall:7.1f} s  (CPU {cpu:6.1f} s)",
+                      flush=True)  # fmt: skip
         rows = (folder / "sweep.csv").read_text().count("\n") - 1
         if rows != n:
             sys.exit(f"bench: the sweep wrote {rows} rows, compare ran {n}")
@@ -125,6 +138,10 @@ def main(argv: list[str] | None = None) -> int:
           f"workers: {args.workers}, repeats: {args.repeat}")  # fmt: skip
     print(f"best: compare {best['compare']:.1f} s, sweep {best['sweep']:.1f} s")
     print(f"ratio compare / sweep: {best['compare'] / best['sweep']:.3f} (target <= 1)")
+    cpu = {k: min(v) for k, v in cpus.items()}
+    print(f"CPU time, all processes, best: compare {cpu['compare']:.1f} s, sweep "
+          f"{cpu['sweep']:.1f} s, ratio {cpu['compare'] / cpu['sweep']:.3f} (less sensitive to "
+          "other work on the machine than wall time)")  # fmt: skip
     print(f"load average (1, 5, 15 min): before {load0[0]:.1f} {load0[1]:.1f} {load0[2]:.1f}, "
           f"after {load1[0]:.1f} {load1[1]:.1f} {load1[2]:.1f}")  # fmt: skip
     return 0

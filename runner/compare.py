@@ -17,6 +17,7 @@ lane centre to the other lane's centre) for them, and is the planned T for the p
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import sys
 from collections.abc import Callable, Mapping
@@ -27,7 +28,7 @@ import numpy as np
 
 from .config import ConfigError, Scenario, check_input_file, load_scenario
 from .pool import RunFunction, cpu_count, positive_int, positive_seconds, run_all, run_function
-from .results import STATUSES, SUMMARY_COLUMNS, out_path, write_rows
+from .results import STATUSES, SUMMARY_COLUMNS, make_out_dir, out_path, write_rows
 
 DEFAULT_OUT = Path("results/compare")
 DEFAULT_SEEDS = (1, 2)  # about a minute on 2 cores (16 runs)
@@ -37,6 +38,9 @@ DRIVERS = tuple((f"planner x{lon} y{lat}", "planner", lon, lat) for lon, lat in 
     ("SUMO LC2013", "lc2013", None, None),
     ("SUMO SL2015", "sl2015", None, None),
 )
+#: the order in which the kinds of run are handed to the workers: SUMO's SL2015 (its sublane model
+#: steps much slower) first, then the planner's runs, LC2013 (the cheapest) last
+DISPATCH_RANK = {"sl2015": 0, "planner": 1, "lc2013": 2}
 #: ``freedom``: the free parameter of the first change and how it was chosen (issue 10), e.g.
 #: ``a6: nearest_given`` (the sextic's a6, the feasible value nearest planner.a6), ``d: as_given``
 #: (the quintic's d from eq. 10); empty for the quartic and SUMO's models
@@ -143,32 +147,69 @@ def run_compare(
             progress(f"[{done}/{len(todo)}] {job.label}, {job.name}, seed {row['seed']}: "
                      f"{row['status']}{message}")  # fmt: skip
 
-    run_all(todo, run_fn, workers=workers, timeout=timeout, on_result=on_result)
+    # the costliest runs first, so that the last ones to finish are short and no worker waits
+    # long for the others at the end; the rows stay in the order of jobs()
+    order = sorted(todo, key=lambda job: DISPATCH_RANK.get(job.kind, 1))
+    run_all(order, run_fn, workers=workers, timeout=timeout, on_result=on_result)
     return [r for r in rows if r is not None]
 
 
+def _numbers(rows: list[dict[str, Any]], col: str) -> np.ndarray:
+    """The column as floats; NaN where a row has no number (empty, None, text)."""
+    out = np.full(len(rows), np.nan)
+    for i, row in enumerate(rows):
+        try:
+            out[i] = float(row.get(col))  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            pass
+    return out
+
+
+def _by_driver(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """The rows of each driver present, in the chart's order of :data:`DRIVERS`."""
+    groups: dict[str, list[dict[str, Any]]] = {d[0]: [] for d in DRIVERS}
+    for row in rows:
+        groups.setdefault(row["driver"], []).append(row)
+    return {label: sub for label, sub in groups.items() if sub}
+
+
+def _most_common_rule(sub: list[dict[str, Any]]) -> str:
+    """The free parameter's rule a driver used most often (the first in text order on a tie);
+    empty when it never used one."""
+    rules = [r.get("freedom") or "" for r in sub]
+    if not any(rules):
+        return ""
+    counts = collections.Counter(rules)
+    top = max(counts.values())
+    return min(rule for rule, n in counts.items() if n == top)
+
+
 def chart(rows: list[dict[str, Any]], title: str):
-    """Dot plots per metric, one row per driver: every seed as a dot, the median as a bar."""
-    import pandas as pd
+    """Dot plots per metric, one row per driver: every seed as a dot, the median as a bar.
+
+    Laid out with fixed margins rather than constrained layout, and built from the rows without
+    pandas: the chart is drawn after the runs, so its cost is the command's (issue 11).
+    """
+    from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     from . import charts
-    from .charts import STATUS_COLOURS, new_figure
+    from .charts import STATUS_COLOURS
 
-    df = pd.DataFrame(rows)
-    labels = [d[0] for d in DRIVERS if d[0] in set(df["driver"])]
+    groups = _by_driver(rows)
+    labels = list(groups)
     ypos = {lab: i for i, lab in enumerate(labels)}
     colour = {"planner": charts.EGO, "lc2013": "#d62728", "sl2015": "#9467bd"}
-    fig = new_figure(14.5, 7.6)
-    axes = fig.subplots(3, 5, sharey=True).ravel()
+    fig = Figure(figsize=(14.5, 7.6))
+    fig.subplots_adjust(left=0.085, right=0.99, top=0.89, bottom=0.055, wspace=0.12, hspace=0.32)
+    grid = fig.subplots(3, 5, sharey=True)
+    axes = grid.ravel()
     rng = np.random.default_rng(0)  # jitter only, fixed: the chart is reproducible
     for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
-        for lab in labels:
-            sub = df[df["driver"] == lab]
-            v = pd.to_numeric(sub[col], errors="coerce").to_numpy(dtype=float)
-            kind = sub["kind"].iloc[0]
+        for lab, sub in groups.items():
+            v = _numbers(sub, col)
             y = ypos[lab] + rng.uniform(-0.18, 0.18, v.size)
-            ax.plot(v, y, "o", ms=3.5, alpha=0.65, color=colour[kind], mec="none")
+            ax.plot(v, y, "o", ms=3.5, alpha=0.65, color=colour[sub[0]["kind"]], mec="none")
             if np.isfinite(v).any():
                 med = float(np.nanmedian(v))
                 ax.plot([med, med], [ypos[lab] - 0.32, ypos[lab] + 0.32], color="k", lw=1.6)
@@ -183,21 +224,19 @@ def chart(rows: list[dict[str, Any]], title: str):
         ax.grid(True, axis="x")
     # status and collisions: stacked bars of the runs
     ax = axes[len(METRICS)]
-    for lab in labels:
-        sub = df[df["driver"] == lab]
+    for lab, sub in groups.items():
         left = 0
         for status in STATUSES:
-            n = int((sub["status"] == status).sum())
+            n = sum(r["status"] == status for r in sub)
             if n:
                 ax.barh(ypos[lab], n, left=left, color=STATUS_COLOURS[status], height=0.6)
                 left += n
-    handles = [Patch(color=STATUS_COLOURS[s], label=s)
-               for s in STATUSES if (df["status"] == s).any()]  # fmt: skip
+    seen = {r["status"] for r in rows}
+    handles = [Patch(color=STATUS_COLOURS[s], label=s) for s in STATUSES if s in seen]
     ax.legend(handles=handles, fontsize=6.5, loc="lower right")
     ax.set_title("runs by status", fontsize=8.5)
     ax = axes[len(METRICS) + 1]
-    coll = [pd.to_numeric(df[df["driver"] == lab]["collisions"], errors="coerce").fillna(0).sum()
-            for lab in labels]  # fmt: skip
+    coll = [float(np.nansum(_numbers(sub, "collisions"))) for sub in groups.values()]
     ax.barh([ypos[lab] for lab in labels], coll, color="#d62728", height=0.6)
     for lab, n in zip(labels, coll, strict=True):
         ax.annotate(f"{n:g}", (n, ypos[lab]), xytext=(3, 0), textcoords="offset points",
@@ -206,17 +245,15 @@ def chart(rows: list[dict[str, Any]], title: str):
     ax.set_title("collisions (sum over seeds)", fontsize=8.5)
     for ax in axes[len(METRICS) + 2 :]:
         ax.set_axis_off()
-    # each planner driver with the free parameter's rule it used most (issue 10)
-    rule = {}
-    if "freedom" in df:
-        for lab in labels:
-            f = df[df["driver"] == lab]["freedom"].fillna("")
-            rule[lab] = f.mode().iloc[0] if (f != "").any() else ""
-    ticks = [f"{lab}\n{rule[lab]}" if rule.get(lab) else lab for lab in labels]
-    for ax in axes:
-        ax.set_yticks(range(len(labels)), ticks, fontsize=7)
-        ax.set_ylim(len(labels) - 0.5, -0.5)
-    n_seeds = df["seed"].nunique()
+    # each planner driver with the free parameter's rule it used most (issue 10); the y axis is
+    # shared, so its ticks are set once and labelled in the first column
+    rule = {lab: _most_common_rule(sub) for lab, sub in groups.items()}
+    ticks = [f"{lab}\n{rule[lab]}" if rule[lab] else lab for lab in labels]
+    axes[0].set_yticks(range(len(labels)), ticks)
+    axes[0].set_ylim(len(labels) - 0.5, -0.5)
+    for ax in grid[:, 0]:
+        ax.tick_params(axis="y", labelsize=7)
+    n_seeds = len({r["seed"] for r in rows})
     fig.suptitle(
         f"{title}: this planner (x(t) order 4/5/6 × y(t) order 5/7) against SUMO's LC2013 and "
         f"SL2015, same traffic, {n_seeds} seeds\n"
@@ -227,27 +264,34 @@ def chart(rows: list[dict[str, Any]], title: str):
     return fig
 
 
-def medians_table(rows: list[dict[str, Any]]) -> str:
-    """A plain-text table of the medians per driver (printed after the runs)."""
-    import pandas as pd
+#: columns of :func:`medians_table`
+TABLE_COLUMNS = ("min_ttc_s", "min_gap_m", "max_lon_acc", "min_lon_acc", "max_lat_acc",
+                 "max_lat_jerk", "lc_duration_s", "lc_end_speed", "a6", "time_to_pass_s",
+                 "mean_speed")  # fmt: skip
 
-    df = pd.DataFrame(rows)
-    cols = ["min_ttc_s", "min_gap_m", "max_lon_acc", "min_lon_acc", "max_lat_acc",
-            "max_lat_jerk", "lc_duration_s", "lc_end_speed", "a6", "time_to_pass_s",
-            "mean_speed"]  # fmt: skip
-    for c in cols + ["collisions"]:
-        df[c] = pd.to_numeric(df.get(c), errors="coerce")
-    g = df.groupby("driver", sort=False)
-    table = g[cols].median().round(2)
-    table.insert(
-        0, "completed", g["status"].apply(lambda s: f"{(s == 'completed').sum()}/{len(s)}")
-    )
-    table.insert(1, "collisions", g["collisions"].sum().astype(int))
-    if "freedom" in df:  # the rule that chose the free parameter, most often (issue 10)
-        table["freedom"] = g["freedom"].agg(
-            lambda f: f.fillna("").mode().iloc[0] if len(f.dropna()) else ""
-        )
-    return "medians over seeds\n" + table.to_string()
+
+def medians_table(rows: list[dict[str, Any]]) -> str:
+    """A plain-text table of the medians per driver (printed after the runs): runs completed,
+    collisions (sum), the median of each of :data:`TABLE_COLUMNS` (NaN where no run has a
+    value) and the free parameter's rule used most often."""
+    header = ["driver", "completed", "collisions", *TABLE_COLUMNS, "freedom"]
+    lines = [header]
+    for lab, sub in _by_driver(rows).items():
+        cells = [lab, f"{sum(r['status'] == 'completed' for r in sub)}/{len(sub)}",
+                 f"{int(np.nansum(_numbers(sub, 'collisions')))}"]  # fmt: skip
+        for col in TABLE_COLUMNS:
+            v = _numbers(sub, col)
+            fmt = ".3g" if col == "a6" else ".2f"  # a6 is of the order of 0.01
+            cells.append(f"{np.nanmedian(v):{fmt}}" if np.isfinite(v).any() else "NaN")
+        cells.append(_most_common_rule(sub))
+        lines.append(cells)
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+    text = [
+        "  ".join(c.ljust(w) if i in (0, len(header) - 1) else c.rjust(w)
+                  for i, (c, w) in enumerate(zip(line, widths, strict=True))).rstrip()
+        for line in lines
+    ]  # fmt: skip
+    return "medians over seeds\n" + "\n".join(text)
 
 
 def _scenarios(paths: list[Path], overrides: list[str]) -> list[tuple[str, Scenario]]:
@@ -299,9 +343,7 @@ def main(args: argparse.Namespace) -> int:
     if len(set(args.seeds)) != len(args.seeds):
         raise ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: seeds repeat", key="--seeds")
     workers = args.workers or cpu_count()
-    from .charts import out_dir, save, style  # matplotlib: not in the workers, which run drive()
-
-    out = out_dir(args.out)
+    out = make_out_dir(args.out)
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     rows = run_compare(
         scenarios, list(args.seeds), workers, say, timeout=args.timeout, run_fn=args.run_function
@@ -309,6 +351,8 @@ def main(args: argparse.Namespace) -> int:
     csv = write_rows(out / "compare.csv", COLUMNS, rows)
     modes = ", ".join(dict.fromkeys(sc.planner.mode for _, sc in scenarios))
     title = ", ".join(name for name, _ in scenarios) + f" scenario, planner.mode = {modes}"
+    from .charts import save, style  # matplotlib once the runs are done (about 0.3 s to import)
+
     with style():
         png = save(chart(rows, title), out / "compare.png")
     if not args.quiet:
