@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import collections
 import dataclasses
+import importlib
 import sys
+import threading
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -345,13 +347,20 @@ def main(args: argparse.Namespace) -> int:
     workers = args.workers or cpu_count()
     out = make_out_dir(args.out)
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    # matplotlib (about 0.3 s of CPU) is imported while the workers run rather than after them,
+    # where the chart is the only work left; the workers are spawned, so they inherit no thread
+    charts_import = threading.Thread(
+        target=importlib.import_module, args=(f"{__package__}.charts",), daemon=True
+    )
+    charts_import.start()
     rows = run_compare(
         scenarios, list(args.seeds), workers, say, timeout=args.timeout, run_fn=args.run_function
     )
+    charts_import.join()
     csv = write_rows(out / "compare.csv", COLUMNS, rows)
     modes = ", ".join(dict.fromkeys(sc.planner.mode for _, sc in scenarios))
     title = ", ".join(name for name, _ in scenarios) + f" scenario, planner.mode = {modes}"
-    from .charts import save, style  # matplotlib once the runs are done (about 0.3 s to import)
+    from .charts import save, style
 
     with style():
         png = save(chart(rows, title), out / "compare.png")

@@ -109,3 +109,42 @@ def test_compare_refuses_workers_0_and_a_bad_timeout(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith(f"lcsim: error: argument {bad[0]}: ")
     assert not (tmp_path / "o").exists()
+
+
+def instant(payload):
+    """A run function that returns at once (no SUMO): which driver's run it was."""
+    kind, sc = payload
+    return {"status": "completed", "message": "", "kind_seen": kind}
+
+
+def test_costliest_runs_are_dispatched_first_and_rows_keep_the_job_order():
+    finished: list[str] = []
+    rows = compare.run_compare(
+        [("default", load_scenario(None))], [1], 1, finished.append, run_fn=instant
+    )
+    assert [(r["driver"], r["kind_seen"]) for r in rows] == [(d[0], d[1]) for d in compare.DRIVERS]
+    # one worker: the order finished is the order dispatched
+    drivers = [line.split("] ", 1)[1].split(",")[0] for line in finished]
+    assert drivers[0] == "SUMO SL2015" and drivers[-1] == "SUMO LC2013"
+    assert sorted(drivers) == sorted(d[0] for d in compare.DRIVERS)
+
+
+def test_medians_table_counts_runs_and_takes_medians_per_driver():
+    def row(driver, kind, status, gap, collisions, freedom=""):
+        return {"driver": driver, "kind": kind, "status": status, "min_gap_m": gap,
+                "collisions": collisions, "freedom": freedom, "seed": 1}  # fmt: skip
+
+    rows = [
+        row("planner x6 y5", "planner", "completed", 10.0, 0, "a6: nearest_given"),
+        row("planner x6 y5", "planner", "changed", 30.0, 1, "a6: nearest_given"),
+        row("planner x6 y5", "planner", "completed", "", 1, "a6: as_given"),
+        row("SUMO LC2013", "lc2013", "collision", None, 2),
+    ]
+    lines = compare.medians_table(rows).splitlines()
+    head = lines[1].split()[1:]  # the columns after "driver"
+    planner = dict(zip(head, lines[2].removeprefix("planner x6 y5").split(), strict=False))
+    assert planner["completed"] == "2/3" and planner["collisions"] == "2"
+    assert planner["min_gap_m"] == "20.00" and planner["min_ttc_s"] == "NaN"
+    assert lines[2].endswith("a6: nearest_given")  # the rule used most often
+    lc = dict(zip(head, lines[3].removeprefix("SUMO LC2013").split(), strict=False))
+    assert (lc["completed"], lc["collisions"], lc["min_gap_m"]) == ("0/1", "2", "NaN")
