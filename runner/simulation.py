@@ -47,7 +47,15 @@ from .config import Scenario
 from .network import LANE_WIDTH, N_LANES, lane_center_y
 from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
 from .safety_monitor import SafetyMonitor
-from .start import CLEAR_AHEAD, STARTS, ego_start_x, prefill_end, settle_time
+from .start import (
+    CLEAR_AHEAD,
+    PRUNE_INTERVAL,
+    STARTS,
+    ego_start_x,
+    prefill_end,
+    prune_bounds,
+    settle_time,
+)
 from .sumo_adapter import SumoAdapter
 from .traffic import (
     ACTOR_TYPE,
@@ -336,6 +344,8 @@ class _Loop:
         self.emergency_now = False
         self.start_unavoidable = False
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
+        self.actor_ids: tuple[str, ...] = ()  # the named vehicles placed (ego first)
+        self.prune_at = math.inf  # [s] next removal of the background out of reach
 
     # -- set-up -----------------------------------------------------------------------------
     def place_actors(self, x0: float) -> None:
@@ -373,7 +383,8 @@ class _Loop:
                 lane_changes=ego_by_sumo, force=True,
             )  # fmt: skip
         sim.step()
-        sim.check_inserted([a[0] for a in actors])
+        self.actor_ids = tuple(a[0] for a in actors)
+        sim.check_inserted(self.actor_ids)
         for vid, _, _, _, speed, held in actors:
             if held:
                 sim.hold_speed(vid, speed)
@@ -383,6 +394,26 @@ class _Loop:
         self.ego_now = sim.state(EGO_ID)
         self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
         self.start_unavoidable = start_unavoidable(self.ego_now, self.neighbours, self.params)
+        self.prune_at = self.t_start
+
+    def prune(self, now: float) -> None:
+        """Every :data:`runner.start.PRUNE_INTERVAL`, remove the background that can no longer
+        come within the ego's sensing range before the run ends (:func:`runner.start.prune_bounds`).
+        """
+        if now < self.prune_at - 1e-9:
+            return
+        self.prune_at = now + PRUNE_INTERVAL
+        self.sim.remove(self.out_of_reach(now))
+
+    def out_of_reach(self, now: float) -> list[str]:
+        """Ids of the background that can no longer come within the ego's sensing range."""
+        xs = self.sim.front_xs()
+        if EGO_ID not in xs:
+            return []
+        actors = [xs[a] for a in self.actor_ids[1:] if a in xs]
+        left = self.t_start + self.sc.scenario.duration - now
+        behind, ahead = prune_bounds(self.sc, xs[EGO_ID], actors, left)
+        return [v for v, x in xs.items() if (x < behind or x > ahead) and v not in self.actor_ids]
 
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:
@@ -390,6 +421,7 @@ class _Loop:
         if self.view is not None:
             self.view.start(self)
         while self.now < end:
+            self.prune(self.now)
             obs = self.observe()
             self.decide(obs)
             self.apply(obs.time)
@@ -402,7 +434,8 @@ class _Loop:
 
     def step_only(self) -> None:
         end = self.t_start + self.sc.scenario.duration - 1e-9
-        while self.sim.time < end:
+        while (now := self.sim.time) < end:
+            self.prune(now)
             self.sim.step()
 
     def observe(self) -> Observation:

@@ -11,15 +11,20 @@ Two starts (``docs/traffic-start.md``):
 
 The road is finite: :func:`longest_duration` is the longest run that never leaves it, checked
 when a scenario is validated.
+
+During the run, background vehicles that can no longer come within the ego's sensing range
+before the run ends are removed (:func:`prune_bounds`): SUMO's step costs per vehicle, and its
+collision check, with the continuous lane change, per pair of vehicles on a lane.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from .network import LENGTH, SPEED_LIMIT
-from .traffic import VEHICLE_LENGTH, speed_factor_params
+from .traffic import BACKGROUND_MAX_SPEED, VEHICLE_LENGTH, speed_factor_params
 
 if TYPE_CHECKING:
     from .config import Scenario
@@ -35,6 +40,12 @@ CLEAR_AHEAD = 10.0  # [m] the actors' lanes are cleared this far beyond an actor
 AHEAD_MARGIN = 150.0  # [m] steady background reaches this far beyond what the ego can see
 SCRIPTED_MAX_SPEED = 60.0  # [m/s] fastest a scripted target-lane actor is driven (simulation.py)
 ROAD_END_MARGIN = 10.0  # [m] a scripted vehicle's front stays this far short of the road's end
+PRUNE_INTERVAL = 1.0  # [s] how often the background out of reach is removed during a run
+# [m] what is removed behind stays this much farther back than what could still reach the ego's
+# window: more than a background follower's safe gap at its top speed to a standing vehicle
+# (36 m/s: 144 m braking, 36 m at its 1 s time gap), the farthest a follower acts on the lane
+# changes of a vehicle ahead of it
+BEHIND_MARGIN = 200.0
 
 
 def ego_start_x(sc: Scenario, start: str = "prefill") -> float:
@@ -99,6 +110,44 @@ def prefill_end(sc: Scenario) -> float:
     run = sc.scenario.duration
     end = x0 + ahead + AHEAD_MARGIN - slow * settle + max(0.0, (fastest_ego(sc) - slow) * run)
     return min(LENGTH, end)
+
+
+def fastest_background(sc: Scenario) -> float:
+    """[m/s] the highest desired speed of the background (its speed factor's upper clip)."""
+    _, _, _, hi = speed_factor_params(sc.traffic.speed_mean, sc.traffic.speed_dev)
+    return min(hi * SPEED_LIMIT, BACKGROUND_MAX_SPEED)
+
+
+def prune_bounds(
+    sc: Scenario, ego_x: float, actors_x: Sequence[float], time_left: float
+) -> tuple[float, float]:
+    """[m] ``(behind, ahead)``: background whose front bumper is behind ``behind`` or beyond
+    ``ahead`` can be removed, ``time_left`` [s] before the end of the run with the ego's front
+    at ``ego_x`` and the actors' fronts at ``actors_x``.
+
+    - **Behind**, exactly: the ego never drives backwards, so its sensing window never begins
+      behind ``ego_x - sensing range``; no background vehicle drives faster than
+      :func:`fastest_background`, so one behind ``behind`` can never reach the window before
+      the run ends, and neither can any vehicle behind it, nor one that enters the road at
+      x = 0 later. :data:`BEHIND_MARGIN` more keeps the lane-change decisions of the vehicles
+      that can still reach it as they were (a follower acts on those within its safe gap).
+      Removing followers never changes what their leaders do in car following.
+    - **Ahead**, by the rule that chose the pre-filled stretch (:func:`prefill_end`): the ego
+      (or an actor) catches up with background ahead of it at most at its highest speed minus
+      the slowest background's, so background beyond that reach plus :data:`AHEAD_MARGIN`,
+      ahead of every actor, is the traffic the start does not fill either.
+    """
+    behind = ego_x - sensing_range(sc) - BEHIND_MARGIN - fastest_background(sc) * time_left
+    t, b = sc.target, sc.lead
+    fastest = fastest_ego(sc)
+    scripted = ((b.speed, getattr(b, "accel", 0.0)), (t.lead_speed, t.lead_accel),
+                (t.lag_speed, t.lag_accel))  # fmt: skip
+    for speed, acc in scripted:
+        if speed is not None:
+            fastest = max(fastest, SCRIPTED_MAX_SPEED if acc > 0.0 else speed)
+    front = max([ego_x + sensing_range(sc), *actors_x])
+    ahead = front + AHEAD_MARGIN + max(0.0, (fastest - slowest_background(sc)) * time_left)
+    return behind, ahead
 
 
 def warmup_time(sc: Scenario) -> float:

@@ -390,6 +390,17 @@ class SumoAdapter:
                 removed.append(veh_id)
         return removed
 
+    def remove(self, veh_ids: Iterable[str]) -> None:
+        """Remove these vehicles from the road (gone at once)."""
+        v = self._s.vehicle
+        for veh_id in veh_ids:
+            v.remove(veh_id, tc.REMOVE_VAPORIZED)
+
+    def front_xs(self) -> dict[str, float]:
+        """[m] x of every vehicle's front bumper after the last step, by id."""
+        v = self._s.vehicle
+        return {veh_id: v.getPosition(veh_id)[0] for veh_id in v.getIDList()}
+
     # ------------------------------------------------------------------ reading
     def vehicle_ids(self) -> tuple[str, ...]:
         """Ids of the vehicles on the road."""
