@@ -372,7 +372,7 @@ def _fmt_num(x: float, integer: bool) -> str:
 def _expectation(spec: KeySpec) -> str:
     b = spec.bounds
     if b.choices is not None:
-        shown = [_show(c) for c in b.choices]
+        shown = [show_value(c) for c in b.choices]
         text = " or ".join(shown) if len(shown) == 2 else "one of " + ", ".join(shown)
     elif spec.kind is bool:
         text = "true or false"
@@ -388,7 +388,8 @@ def _expectation(spec: KeySpec) -> str:
     return text + ' or "none"' if spec.optional else text
 
 
-def _show(value: Any) -> str:
+def show_value(value: Any) -> str:
+    """A value as it is written in TOML, for error messages (a table as ``(a table)``)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
@@ -419,7 +420,7 @@ def _check_value(spec: KeySpec, value: Any) -> Any:
         ok = b.contains(value)
     if not ok:
         raise ConfigError(
-            f"{spec.key} = {_show(given)}: must be {_expectation(spec)}", key=spec.key
+            f"{spec.key} = {show_value(given)}: must be {_expectation(spec)}", key=spec.key
         )
     return value
 
@@ -454,7 +455,7 @@ def _build(data: Mapping[str, Any], source: str | None, override_keys: frozenset
             hint = _suggest(f"[{name}]", [f"[{t}]" for t in tables])
             raise fail(f"[{name}]: unknown table{hint}", name)
         if not isinstance(table, Mapping):
-            raise fail(f"{name} = {_show(table)}: must be a table [{name}]", name)
+            raise fail(f"{name} = {show_value(table)}: must be a table [{name}]", name)
     for name, cls in tables.items():
         try:
             sections[name] = _build_table(cls, data.get(name, {}), (name,), specs, fail)
@@ -476,7 +477,7 @@ def _check_road(sc: Scenario, fail: typing.Callable[[str, str | None], ConfigErr
     duration = sc.scenario.duration
     if duration > longest:
         raise fail(
-            f"scenario.duration = {_show(duration)}: must be a number in (0, "
+            f"scenario.duration = {show_value(duration)}: must be a number in (0, "
             f"{math.floor(longest * 10.0) / 10.0:g}] for this scenario, so that {why}",
             "scenario.duration",
         )
@@ -498,7 +499,7 @@ def _build_table(
         hint = hints[name]
         if isinstance(hint, type) and dataclasses.is_dataclass(hint):
             if not isinstance(value, Mapping):
-                raise fail(f"{key} = {_show(value)}: must be a table [{key}]", key)
+                raise fail(f"{key} = {show_value(value)}: must be a table [{key}]", key)
             kwargs[name] = _build_table(hint, value, (*prefix, name), specs, fail)
             continue
         try:

@@ -52,6 +52,9 @@ from .config import ConfigError, Scenario
 from .results import STATUSES
 
 __all__ = [
+    "add_batch_options",
+    "batch_options",
+    "standalone",
     "WORKER_DIED",
     "Progress",
     "RunFunction",
@@ -591,3 +594,62 @@ def run_function(text: str) -> RunFunction:
         return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as e:
         raise argparse.ArgumentTypeError(f"{text!r}: {one_line(e)}") from None
+
+
+def add_batch_options(
+    p: argparse.ArgumentParser, *, resume_help: str, local_cluster: str = "LocalCluster"
+) -> None:
+    """The options of a batch command on the pool (``lcsim sweep``, ``lcsim search``):
+    ``--workers``, ``--scheduler``, ``--resume`` or ``--overwrite``, ``--no-progress``."""
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        metavar="N",
+        help="worker processes (default: the CPU count); with --scheduler local, Dask workers",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local",
+        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a "
+        f"{local_cluster}; needs pip install 'lcsim[dask]'",
+    )
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help=resume_help)
+    again.add_argument(
+        "--overwrite", action="store_true", help="start again although FILE.csv exists"
+    )
+    p.add_argument(
+        "--no-progress",
+        dest="progress",
+        action="store_false",
+        default=None,
+        help="no progress bar, plain progress lines",
+    )
+
+
+def batch_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of ``run_sweep`` and ``run_search`` given by
+    :func:`add_batch_options` and ``--run-function``."""
+    return {
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "resume": args.resume,
+        "overwrite": args.overwrite,
+        "run_fn": args.run_function,
+        "progress": args.progress,
+    }
+
+
+def standalone(
+    command: str, add_parser: Callable[[Any], argparse.ArgumentParser], argv: Sequence[str] | None
+) -> int:
+    """``python -m runner.MODULE ...`` for the ``lcsim`` subcommand ``command`` registered by
+    ``add_parser``, with the CLI's error convention (one line ``lcsim: error: ...``, exit 2)."""
+    parser = argparse.ArgumentParser(prog="lcsim")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args([command, *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.func(args)
+    except ConfigError as e:
+        print(f"lcsim: error: {e}", file=sys.stderr)
+        return 2

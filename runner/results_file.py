@@ -22,22 +22,53 @@ numbered by ``run_id`` in the first column):
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import csv
+import dataclasses
 import fcntl
 import io
 import json
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Self, TextIO
 
 from .config import ConfigError
 from .results import STATUSES
 
-__all__ = ["ResultsFile", "fingerprint_path", "lock_path"]
+__all__ = ["BatchReport", "ResultsFile", "fingerprint_path", "lock_path"]
 
 Identity = Callable[[int], Sequence[str] | None]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BatchReport:
+    """What a finished (or interrupted) batch wrote into its results file (the sweep's and the
+    search's reports add their own figures)."""
+
+    path: Path
+    total: int  # runs the batch stands for
+    counts: Mapping[str, int]  # rows by status, the resumed ones included
+    ran: int  # runs executed by this call
+    interrupted: bool = False
+
+    @classmethod
+    def of(cls, results: ResultsFile, **fields: Any) -> Self:
+        """The report of ``results`` (its path and rows by status) with the other ``fields``."""
+        return cls(path=results.path, counts=results.status_counts(), **fields)
+
+    @property
+    def done(self) -> int:
+        return sum(self.counts.values())
+
+    def table(self) -> str:
+        """Runs by status, then the total (``of N`` when unfinished)."""
+        lines = [f"{'status':<14}{'runs':>8}"]
+        lines += [f"{s:<14}{self.counts[s]:>8}" for s in STATUSES if self.counts.get(s)]
+        of = "" if self.done == self.total else f"  of {self.total}"
+        lines.append(f"{'total':<14}{self.done:>8}{of}")
+        return "\n".join(lines)
 
 
 def lock_path(path: Path) -> Path:
@@ -116,6 +147,10 @@ class ResultsFile:
             self._lock.release()
             raise
         self._writer = csv.writer(self._file, lineterminator="\n")
+
+    def status_counts(self) -> dict[str, int]:
+        """The rows so far by status."""
+        return dict(collections.Counter(cells[self._status_at] for cells in self.rows.values()))
 
     def add(self, run_id: int, cells: Sequence[str]) -> None:
         """Append one row (all its cells, as text) and flush it."""

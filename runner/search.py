@@ -20,7 +20,6 @@ goes on exactly as if it had not been interrupted.
 from __future__ import annotations
 
 import argparse
-import collections
 import dataclasses
 import difflib
 import hashlib
@@ -33,22 +32,25 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml
+from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml, show_value
 from .pool import (
     Progress,
     RunFunction,
+    add_batch_options,
+    batch_options,
     check_options,
     cpu_count,
     positive_int,
     run_all,
     run_function,
     simulate,
+    standalone,
 )
-from .results import STATUSES, SUMMARY_COLUMNS, check_out_file
+from .results import SUMMARY_COLUMNS, check_out_file
 from .results import cell as _cell
-from .results_file import ResultsFile
-from .sweep import report_exit
-from .sweep_file import Run, parse_sweep
+from .results_file import BatchReport, ResultsFile
+from .sweep import run_reported
+from .sweep_file import Run, errors_of, parse_sweep, sample_value, unknown_top
 
 __all__ = [
     "ALGORITHMS",
@@ -220,11 +222,7 @@ def load_search(path: Path) -> SearchFile:
 
 def parse_search(data: Mapping[str, Any], path: Path | None = None) -> SearchFile:
     """Validate the contents of a search file; ``path`` names it in errors and anchors ``base``."""
-    source = None if path is None else str(path)
-
-    def fail(message: str, key: str | None = None) -> ConfigError:
-        return ConfigError(message, source, key)
-
+    fail = errors_of(path)
     for name in data:
         if name not in _TOP_KEYS:
             raise fail(_unknown_top(name), name)
@@ -232,7 +230,7 @@ def parse_search(data: Mapping[str, Any], path: Path | None = None) -> SearchFil
     if random is None:
         raise fail('[random]: missing; the logical scenario, "key" = [low, high] entries', "random")
     if not isinstance(random, dict):
-        raise fail(f"random = {_show(random)}: must be a table [random]", "random")
+        raise fail(f"random = {show_value(random)}: must be a table [random]", "random")
     settings = _parse_settings(data.get("search", {}), random, fail)
     # The sweep's own validation of base, seeds and the ranges, building no point: [random] n is
     # only the default budget, and a point is checked when the optimiser proposes it.
@@ -250,20 +248,15 @@ def _unknown_top(name: str) -> str:
             "[grid]: a search explores [random] ranges only; give fixed values in the base "
             "scenario, or search the key over a [random] range"
         )
-    try:
-        key_spec(name)
-    except ConfigError:
-        close = difflib.get_close_matches(name, _TOP_KEYS, n=1, cutoff=0.6)
-        hint = f" (did you mean {close[0]}?)" if close else ""
-        return f"{name}: unknown key{hint}; a search file has base, seeds, [random] and [search]"
-    return f"{name}: a scenario key at the top level; search it under [random]"
+    return unknown_top(name, _TOP_KEYS, "a search file has base, seeds, [random] and [search]",
+                       "search it under [random]")  # fmt: skip
 
 
 def _parse_settings(
     table: Any, random: Mapping[str, Any], fail: Callable[..., ConfigError]
 ) -> SearchSettings:
     if not isinstance(table, dict):
-        raise fail(f"search = {_show(table)}: must be a table [search]", "search")
+        raise fail(f"search = {show_value(table)}: must be a table [search]", "search")
     for name in table:
         if name not in _SEARCH_KEYS:
             close = difflib.get_close_matches(name, _SEARCH_KEYS, n=1, cutoff=0.6)
@@ -279,7 +272,7 @@ def _parse_settings(
             return None
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             raise fail(
-                f"search.{name} = {_show(value)}: must be an integer in [{lo}, {hi}]",
+                f"search.{name} = {show_value(value)}: must be an integer in [{lo}, {hi}]",
                 f"search.{name}",
             )
         return value
@@ -292,7 +285,7 @@ def _parse_settings(
     algorithm = table.get("algorithm", "tpe")
     if algorithm not in ALGORITHMS:
         raise fail(
-            f"search.algorithm = {_show(algorithm)}: must be one of "
+            f"search.algorithm = {show_value(algorithm)}: must be one of "
             + ", ".join(f'"{a}"' for a in ALGORITHMS),
             "search.algorithm",
         )
@@ -325,7 +318,7 @@ _CRITICALITY_SCALES = ("ttc_scale", "gap_scale", "braking_scale")
 def _parse_criticality(table: Any, fail: Callable[..., ConfigError]) -> Criticality:
     if not isinstance(table, dict):
         raise fail(
-            f"search.criticality = {_show(table)}: must be a table [search.criticality]",
+            f"search.criticality = {show_value(table)}: must be a table [search.criticality]",
             "search.criticality",
         )
     names = [f.name for f in dataclasses.fields(Criticality)]
@@ -339,21 +332,11 @@ def _parse_criticality(table: Any, fail: Callable[..., ConfigError]) -> Critical
         number = isinstance(value, int | float) and not isinstance(value, bool)
         if name in _CRITICALITY_SCALES:
             if not (number and math.isfinite(value) and value > 0):
-                raise fail(f"{key} = {_show(value)}: must be a number in (0, inf)", key)
+                raise fail(f"{key} = {show_value(value)}: must be a number in (0, inf)", key)
         elif not (number and math.isfinite(value) and value >= 0):
-            raise fail(f"{key} = {_show(value)}: must be a number in [0, inf)", key)
+            raise fail(f"{key} = {show_value(value)}: must be a number in [0, inf)", key)
         values[name] = float(value)
     return Criticality(**values)
-
-
-def _show(value: Any) -> str:
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "(a table)"
-    return repr(value)
 
 
 # --- the optimiser --------------------------------------------------------------------------------
@@ -417,13 +400,8 @@ def _point(search: SearchFile, params: Mapping[str, Any]) -> dict[str, Any]:
     point = {}
     for key, (low, high) in search.ranges:
         value = params[key]
-        spec = key_spec(key)
-        if spec.kind is float and spec.bounds.choices is None:
-            # 7 significant digits keep the CSV readable; the run uses exactly the written value.
-            value = min(max(float(f"{float(value):.7g}"), low), high)
-        elif spec.kind is int:
-            value = int(value)
-        point[key] = value
+        choice = key_spec(key).bounds.choices is not None
+        point[key] = value if choice else sample_value(key, low, high, value)
     return point
 
 
@@ -555,29 +533,17 @@ def _write_critical(
 # --- the search -----------------------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class SearchReport:
-    """What a finished (or interrupted) search wrote."""
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SearchReport(BatchReport):
+    """What a finished (or interrupted) search wrote (``total``: the runs the budget stands for)."""
 
-    path: Path
-    total: int  # runs the budget stands for
-    counts: Mapping[str, int]  # rows by status
     critical: int  # rows with a collision or TTC < CRITICAL_TTC
     first_critical: tuple[int, ...]  # run_ids of the critical rows, in run order
     top: tuple[tuple[Path, int, float], ...]  # (scenario file, run_id, criticality)
-    ran: int  # runs executed by this call
-    interrupted: bool = False
-
-    @property
-    def done(self) -> int:
-        return sum(self.counts.values())
 
     def table(self) -> str:
         """Runs by status, critical runs, then the most critical scenarios."""
-        lines = [f"{'status':<14}{'runs':>8}"]
-        lines += [f"{s:<14}{self.counts[s]:>8}" for s in STATUSES if self.counts.get(s)]
-        of = "" if self.done == self.total else f"  of {self.total}"
-        lines.append(f"{'total':<14}{self.done:>8}{of}")
+        lines = [super().table()]
         lines.append(f"{'critical':<14}{self.critical:>8}  (collision or TTC < {CRITICAL_TTC:g} s)")
         if self.top:
             lines += ["", "most critical:"]
@@ -600,29 +566,12 @@ def run_search(
 ) -> SearchReport:
     """Search the logical scenario of ``search`` for critical runs; write the CSV and the top files.
 
-    Parameters
-    ----------
-    search
-        The validated search file (:func:`load_search`).
-    out
-        The search CSV; the most critical scenarios go next to it (:func:`critical_paths`).
-    budget
-        Points to propose in all (each runs once per seed); default ``[search] budget``, then
-        ``[random] n``.
-    workers
-        Local worker processes (or workers of ``--scheduler local``); default: the CPUs available.
-    scheduler
-        ``None`` for the local pool, ``"local"`` for a Dask LocalCluster, else a Dask address.
-    resume
-        Re-tell the rows already in ``out`` to the optimiser and run only what is missing.
-    overwrite
-        Start again although ``out`` exists.
-    run_fn
-        ``Scenario -> summary row``, picklable by reference; default :func:`simulate` (SUMO).
-    progress
-        Force the progress bar on or off; default: a bar when ``stream`` is a terminal.
-    stream
-        Where progress goes; default ``sys.stderr``.
+    ``search`` is the validated search file (:func:`load_search`); ``out`` the search CSV, with
+    the most critical scenarios next to it (:func:`critical_paths`); ``budget`` the points to
+    propose in all (each runs once per seed; default ``[search] budget``, then ``[random] n``);
+    ``resume`` re-tells the rows already in ``out`` to the optimiser and runs only what is
+    missing. ``workers``, ``scheduler``, ``overwrite``, ``run_fn``, ``progress`` and ``stream``
+    are those of :func:`runner.sweep.run_sweep`.
     """
     stream = sys.stderr if stream is None else stream
     workers = workers or cpu_count()
@@ -649,8 +598,7 @@ def run_search(
     )
     at = {c: i for i, c in enumerate(search.columns)}
     total = budget * search.runs_per_point
-    counts0 = collections.Counter(cells[at["status"]] for cells in results.rows.values())
-    bar = Progress(total, counts0, stream, progress)
+    bar = Progress(total, results.status_counts(), stream, progress)
     score = search.settings.criticality.score
     runs: dict[int, Run] = {}
     ran = 0
@@ -726,15 +674,20 @@ def _report(
     interrupted: bool,
 ) -> SearchReport:
     at = {c: i for i, c in enumerate(search.columns)}
-    counts = collections.Counter(cells[at["status"]] for cells in results.rows.values())
     critical = tuple(
         run_id
         for run_id in sorted(results.rows)
         if is_critical(dict(zip(search.columns, results.rows[run_id], strict=True)))
     )
     shown = tuple((p, run.run_id, float(cells[at["criticality"]])) for p, run, cells in top)
-    return SearchReport(
-        results.path, total, dict(counts), len(critical), critical, shown, ran, interrupted
+    return SearchReport.of(
+        results,
+        total=total,
+        critical=len(critical),
+        first_critical=critical,
+        top=shown,
+        ran=ran,
+        interrupted=interrupted,
     )
 
 
@@ -770,33 +723,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="N",
         help="points to propose (each run once per seed); default [search] budget or [random] n",
     )
-    p.add_argument(
-        "--workers",
-        type=positive_int,
-        metavar="N",
-        help="worker processes (default: the CPU count); with --scheduler local, Dask workers",
-    )
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS|local",
-        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a "
-        "LocalCluster; needs pip install 'lcsim[dask]'",
-    )
-    again = p.add_mutually_exclusive_group()
-    again.add_argument(
-        "--resume",
-        action="store_true",
-        help="re-tell the rows already in FILE.csv to the optimiser, then go on",
-    )
-    again.add_argument(
-        "--overwrite", action="store_true", help="start again although FILE.csv exists"
-    )
-    p.add_argument(
-        "--no-progress",
-        dest="progress",
-        action="store_false",
-        default=None,
-        help="no progress bar, plain progress lines",
+    add_batch_options(
+        p, resume_help="re-tell the rows already in FILE.csv to the optimiser, then go on"
     )
     p.add_argument("--run-function", type=run_function, default=simulate, help=argparse.SUPPRESS)
     p.set_defaults(func=main)
@@ -809,34 +737,14 @@ def main(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out FILE.csv is required", key="--out")
     check_out_file(args.out)
-    try:
-        report = run_search(
-            search,
-            args.out,
-            budget=args.budget,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            overwrite=args.overwrite,
-            run_fn=args.run_function,
-            progress=args.progress,
-        )
-    except RuntimeError as e:
-        print(f"lcsim: search failed: {' '.join(str(e).split())}", file=sys.stderr)
-        return 1
-    return report_exit(report)
+    return run_reported(
+        "search", lambda: run_search(search, args.out, budget=args.budget, **batch_options(args))
+    )
 
 
 def _standalone(argv: Sequence[str] | None = None) -> int:
     """``python -m runner.search SEARCH.toml ...``, with the CLI's error convention (exit 2)."""
-    parser = argparse.ArgumentParser(prog="lcsim")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["search", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except ConfigError as e:
-        print(f"lcsim: error: {e}", file=sys.stderr)
-        return 2
+    return standalone("search", add_parser, argv)
 
 
 if __name__ == "__main__":

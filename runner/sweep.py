@@ -14,12 +14,11 @@ process dies or runs over ``--timeout``, is a row with ``status=error``; the swe
 from __future__ import annotations
 
 import argparse
-import collections
 import dataclasses
 import math
 import statistics
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -28,19 +27,21 @@ from .pool import (
     WORKER_DIED,
     Progress,
     RunFunction,
+    add_batch_options,
+    batch_options,
     check_options,
     cpu_count,
     execute,
     one_line,
-    positive_int,
     positive_seconds,
     run_all,
     run_function,
     simulate,
+    standalone,
 )
 from .results import STATUSES, SUMMARY_COLUMNS, check_out_file, out_path
 from .results import cell as _cell
-from .results_file import ResultsFile
+from .results_file import BatchReport, ResultsFile
 from .sweep_file import MAX_RUNS, Run, Sweep, load_sweep, parse_sweep
 
 __all__ = [
@@ -77,27 +78,15 @@ MAIN_METRICS = (
 DRY_RUN_CHECKS_ALL = 10_000
 
 
-@dataclasses.dataclass(frozen=True)
-class SweepReport:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SweepReport(BatchReport):
     """What a finished (or interrupted) sweep wrote."""
 
-    path: Path
-    total: int
-    counts: Mapping[str, int]  # rows by status, the resumed ones included
     medians: Mapping[str, float]  # of MAIN_METRICS over rows that are not errors
-    ran: int  # runs executed by this call
-    interrupted: bool = False
-
-    @property
-    def done(self) -> int:
-        return sum(self.counts.values())
 
     def table(self) -> str:
         """Runs by status, then the medians of the main metrics."""
-        lines = [f"{'status':<14}{'runs':>8}"]
-        lines += [f"{s:<14}{self.counts[s]:>8}" for s in STATUSES if self.counts.get(s)]
-        of = "" if self.done == self.total else f"  of {self.total}"
-        lines.append(f"{'total':<14}{self.done:>8}{of}")
+        lines = [super().table()]
         if self.medians:
             lines.append("")
             lines.append(f"{'median of':<14}{'':>8}")
@@ -156,7 +145,7 @@ def run_sweep(
         overwrite=overwrite,
     )
     status_at = sweep.columns.index("status")
-    done_status = collections.Counter(cells[status_at] for cells in results.rows.values())
+    done_status = results.status_counts()
     todo = [run for run in runs if run.run_id not in results.rows]
     bar = Progress(len(runs), done_status, stream, progress)
 
@@ -187,7 +176,6 @@ def run_sweep(
 
 def _report(sweep: Sweep, results: ResultsFile, ran: int, interrupted: bool) -> SweepReport:
     at = {c: i for i, c in enumerate(sweep.columns)}
-    counts = collections.Counter(cells[at["status"]] for cells in results.rows.values())
     medians = {}
     for metric in MAIN_METRICS:
         values = []
@@ -202,7 +190,9 @@ def _report(sweep: Sweep, results: ResultsFile, ran: int, interrupted: bool) -> 
                 values.append(value)
         if values:
             medians[metric] = statistics.median(values)
-    return SweepReport(results.path, sweep.n_runs, dict(counts), medians, ran, interrupted)
+    return SweepReport.of(
+        results, total=sweep.n_runs, medians=medians, ran=ran, interrupted=interrupted
+    )
 
 
 # --- the command line -----------------------------------------------------------------------------
@@ -234,24 +224,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="FILE.csv",
         help="the summary CSV (required but with --dry-run)",
     )
-    p.add_argument(
-        "--workers",
-        type=positive_int,
-        metavar="N",
-        help="worker processes (default: the CPU count); with --scheduler local, Dask workers",
-    )
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS|local",
-        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a "
-        "LocalCluster of single-threaded worker processes; needs pip install 'lcsim[dask]'",
-    )
-    again = p.add_mutually_exclusive_group()
-    again.add_argument(
-        "--resume", action="store_true", help="keep the rows already in FILE.csv, run the rest"
-    )
-    again.add_argument(
-        "--overwrite", action="store_true", help="start again although FILE.csv exists"
+    add_batch_options(
+        p,
+        resume_help="keep the rows already in FILE.csv, run the rest",
+        local_cluster="LocalCluster of single-threaded worker processes",
     )
     p.add_argument(
         "--dry-run",
@@ -264,13 +240,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=positive_seconds,
         metavar="S",
         help="a run still going after S seconds of wall time is an error (local workers only)",
-    )
-    p.add_argument(
-        "--no-progress",
-        dest="progress",
-        action="store_false",
-        default=None,
-        help="no progress bar, plain progress lines",
     )
     # For tests and benchmarks: another MODULE:FUNCTION taking a Scenario, returning a row.
     p.add_argument("--run-function", type=run_function, default=simulate, help=argparse.SUPPRESS)
@@ -294,25 +263,24 @@ def main(args: argparse.Namespace) -> int:
     check_options(args.workers or 1, args.scheduler, args.timeout)
     sweep = load_sweep(args.sweep_file)
     check_out_file(args.out)
+    return run_reported(
+        "sweep", lambda: run_sweep(sweep, args.out, timeout=args.timeout, **batch_options(args))
+    )
+
+
+def run_reported(command: str, run: Callable[[], BatchReport]) -> int:
+    """Run a batch (``run()`` returns its report) and give :func:`report_exit`'s status; a
+    failure of the batch itself (a ``RuntimeError``: the cluster, the results file) is one line
+    ``lcsim: COMMAND failed: ...`` and exit status 1."""
     try:
-        report = run_sweep(
-            sweep,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            overwrite=args.overwrite,
-            run_fn=args.run_function,
-            timeout=args.timeout,
-            progress=args.progress,
-        )
+        report = run()
     except RuntimeError as e:
-        print(f"lcsim: sweep failed: {one_line(e)}", file=sys.stderr)
+        print(f"lcsim: {command} failed: {one_line(e)}", file=sys.stderr)
         return 1
     return report_exit(report)
 
 
-def report_exit(report: Any) -> int:
+def report_exit(report: BatchReport) -> int:
     """Print a finished batch's table and where it went; the exit status of ``lcsim sweep`` and
     ``lcsim search``: 0 done without error rows, 1 with any, 130 interrupted (``--resume``)."""
     print(report.table())
@@ -359,14 +327,7 @@ def _dry_run(sweep: Sweep, first: int = 5) -> str:
 
 def _standalone(argv: Sequence[str] | None = None) -> int:
     """``python -m runner.sweep SWEEP.toml ...``, with the CLI's error convention (exit 2)."""
-    parser = argparse.ArgumentParser(prog="lcsim")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except ConfigError as e:
-        print(f"lcsim: error: {e}", file=sys.stderr)
-        return 2
+    return standalone("sweep", add_parser, argv)
 
 
 if __name__ == "__main__":

@@ -31,11 +31,28 @@ from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, KeySpec, Scenario, key_spec, load_scenario, read_toml
+from .config import (
+    ConfigError,
+    KeySpec,
+    Scenario,
+    key_spec,
+    load_scenario,
+    read_toml,
+    show_value,
+)
 from .results import SUMMARY_COLUMNS
 from .results import cell as _cell
 
-__all__ = ["MAX_RUNS", "Run", "Sweep", "load_sweep", "parse_sweep"]
+__all__ = [
+    "MAX_RUNS",
+    "Run",
+    "Sweep",
+    "errors_of",
+    "load_sweep",
+    "parse_sweep",
+    "sample_value",
+    "unknown_top",
+]
 
 MAX_RUNS = 1_000_000
 _TOP_KEYS = ("base", "seeds", "grid", "random")
@@ -222,11 +239,7 @@ def parse_sweep(data: Mapping[str, Any], path: Path | None = None, *, build: boo
 
     With ``build``, every run is built (and so validated) here; else only on demand.
     """
-    source = None if path is None else str(path)
-
-    def fail(message: str, key: str | None = None) -> ConfigError:
-        return ConfigError(message, source, key)
-
+    fail = errors_of(path)
     for name in data:
         if name not in _TOP_KEYS:
             raise fail(_unknown_top(name), name)
@@ -256,28 +269,48 @@ def parse_sweep(data: Mapping[str, Any], path: Path | None = None, *, build: boo
     return sweep
 
 
-def _unknown_top(name: str) -> str:
+def errors_of(path: Path | None) -> Callable[..., ConfigError]:
+    """``fail(message, key=None)``: the ConfigError naming the file ``path`` (if any) and key."""
+    source = None if path is None else str(path)
+
+    def fail(message: str, key: str | None = None) -> ConfigError:
+        return ConfigError(message, source, key)
+
+    return fail
+
+
+def unknown_top(name: str, known: Sequence[str], has: str, put: str) -> str:
+    """Why ``name`` is not a top-level key of a file whose top-level keys are ``known``
+    (described as ``has``): a near miss of one of them, or a scenario key that belongs in a table
+    (``put`` says which)."""
     try:
         key_spec(name)
     except ConfigError:
-        close = difflib.get_close_matches(name, _TOP_KEYS, n=1, cutoff=0.6)
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
         hint = f" (did you mean {close[0]}?)" if close else ""
-        return f"{name}: unknown key{hint}; a sweep file has base, seeds, [grid] and [random]"
-    return f"{name}: a scenario key at the top level; sweep it under [grid] or [random]"
+        return f"{name}: unknown key{hint}; {has}"
+    return f"{name}: a scenario key at the top level; {put}"
+
+
+def _unknown_top(name: str) -> str:
+    return unknown_top(name, _TOP_KEYS, "a sweep file has base, seeds, [grid] and [random]",
+                       "sweep it under [grid] or [random]")  # fmt: skip
 
 
 def _parse_base(base: Any, path: Path | None, fail: Callable[..., ConfigError]) -> Scenario:
     if base is None:
         return load_scenario(None)
     if not isinstance(base, str) or not base:
-        raise fail(f"base = {_show(base)}: must be a scenario file name", "base")
+        raise fail(f"base = {show_value(base)}: must be a scenario file name", "base")
     base_path = Path(base)
     if not base_path.is_absolute() and path is not None:
         base_path = path.parent / base_path
     if base_path.is_dir():
-        raise fail(f"base = {_show(base)}: {base_path} is a folder, not a scenario file", "base")
+        raise fail(
+            f"base = {show_value(base)}: {base_path} is a folder, not a scenario file", "base"
+        )
     if not base_path.is_file():
-        raise fail(f"base = {_show(base)}: no such file {base_path}", "base")
+        raise fail(f"base = {show_value(base)}: no such file {base_path}", "base")
     return load_scenario(base_path)
 
 
@@ -291,15 +324,15 @@ def _parse_seeds(
     interval = spec.describe().removeprefix("an integer in ")
     expected = f"must be a non-empty list of distinct integers in {interval}"
     if not isinstance(seeds, list) or not seeds:
-        raise fail(f"seeds = {_show(seeds)}: {expected}", "seeds")
+        raise fail(f"seeds = {show_value(seeds)}: {expected}", "seeds")
     out = []
     for seed in seeds:
         try:
             out.append(spec.check(seed))
         except ConfigError:
-            raise fail(f"seeds: {_show(seed)}: {expected}", "seeds") from None
+            raise fail(f"seeds: {show_value(seed)}: {expected}", "seeds") from None
     if len(set(out)) != len(out):
-        raise fail(f"seeds = {_show(seeds)}: {expected}", "seeds")
+        raise fail(f"seeds = {show_value(seeds)}: {expected}", "seeds")
     return tuple(out)
 
 
@@ -323,12 +356,14 @@ def _parse_grid(
     table: Any, fail: Callable[..., ConfigError]
 ) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     if not isinstance(table, dict):
-        raise fail(f"grid = {_show(table)}: must be a table [grid]", "grid")
+        raise fail(f"grid = {show_value(table)}: must be a table [grid]", "grid")
     grid = []
     for key, values in _flatten(table):
         spec = _spec_of("grid", key, fail)
         if not isinstance(values, list) or not values:
-            raise fail(f"[grid] {key} = {_show(values)}: must be a non-empty list of values", key)
+            raise fail(
+                f"[grid] {key} = {show_value(values)}: must be a non-empty list of values", key
+            )
         checked = []
         for value in values:
             try:
@@ -336,7 +371,7 @@ def _parse_grid(
             except ConfigError as e:
                 raise fail(f"[grid] {e.message}", key) from None
         if len({(type(v), v) for v in checked}) != len(checked):
-            raise fail(f"[grid] {key} = {_show(values)}: lists a value twice", key)
+            raise fail(f"[grid] {key} = {show_value(values)}: lists a value twice", key)
         grid.append((key, tuple(checked)))
     return tuple(grid)
 
@@ -347,7 +382,7 @@ def _parse_random(
     if table is None:
         return (), 1, 0
     if not isinstance(table, dict):
-        raise fail(f"random = {_show(table)}: must be a table [random]", "random")
+        raise fail(f"random = {show_value(table)}: must be a table [random]", "random")
     ranges = []
     for key, bounds in _flatten({k: v for k, v in table.items() if k not in _RANDOM_META}):
         spec = _spec_of("random", key, fail)
@@ -356,15 +391,17 @@ def _parse_random(
                 f"[random] {key}: cannot be sampled ({spec.describe()}); list it in [grid]", key
             )
         if not (isinstance(bounds, list) and len(bounds) == 2):
-            raise fail(f"[random] {key} = {_show(bounds)}: must be [low, high]", key)
+            raise fail(f"[random] {key} = {show_value(bounds)}: must be [low, high]", key)
         try:
             low, high = spec.check(bounds[0]), spec.check(bounds[1])
         except ConfigError as e:
             raise fail(f"[random] {e.message}", key) from None
         if low is None or high is None or low > high:
-            raise fail(f"[random] {key} = {_show(bounds)}: must be [low, high], low <= high", key)
+            raise fail(
+                f"[random] {key} = {show_value(bounds)}: must be [low, high], low <= high", key
+            )
         if spec.bounds.choices is not None and not _choices_in(spec, low, high):
-            raise fail(f"[random] {key} = {_show(bounds)}: no allowed value in it", key)
+            raise fail(f"[random] {key} = {show_value(bounds)}: no allowed value in it", key)
         ranges.append((key, (low, high)))
     n = table.get("n")
     if n is None:
@@ -374,12 +411,14 @@ def _parse_random(
     if not ranges:
         raise fail('[random]: no key to sample; give "key" = [low, high] entries', "random")
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_RUNS:
-        raise fail(f"[random] n = {_show(n)}: must be an integer in [1, {MAX_RUNS}]", "random.n")
+        raise fail(
+            f"[random] n = {show_value(n)}: must be an integer in [1, {MAX_RUNS}]", "random.n"
+        )
     if "sample_seed" in table:
         sample_seed = table["sample_seed"]
         if isinstance(sample_seed, bool) or not isinstance(sample_seed, int) or sample_seed < 0:
             raise fail(
-                f"[random] sample_seed = {_show(sample_seed)}: must be an integer >= 0",
+                f"[random] sample_seed = {show_value(sample_seed)}: must be an integer >= 0",
                 "random.sample_seed",
             )
     else:
@@ -415,17 +454,13 @@ def _value(key: str, low: Any, high: Any, draw: Any) -> Any:
     spec = key_spec(key)
     if spec.bounds.choices is not None:
         return _choices_in(spec, low, high)[int(draw)]
-    if spec.kind is int:
-        return int(draw)
+    return sample_value(key, low, high, draw)
+
+
+def sample_value(key: str, low: Any, high: Any, value: Any) -> Any:
+    """A sampled number of ``key`` (not a choice) as the scenario value: an int for an integer
+    key, else rounded to 7 significant digits and kept inside ``[low, high]``."""
+    if key_spec(key).kind is int:
+        return int(value)
     # 7 significant digits keep the CSV readable; the run uses exactly the written value.
-    return min(max(float(f"{float(draw):.7g}"), low), high)
-
-
-def _show(value: Any) -> str:
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "(a table)"
-    return repr(value)
+    return min(max(float(f"{float(value):.7g}"), low), high)
