@@ -86,6 +86,26 @@ def ego_paths(
     )
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class Scene:
+    """What candidate paths are checked against: the predicted traffic, the ego now, the lane
+    the candidates drive to and the planner's parameters (:func:`min_clearance`'s)."""
+
+    traffic: Traffic
+    ego: EgoState
+    to_lane: int
+    params: PlannerParams
+
+    def clearance(
+        self, lon: FloatArray, lat: FloatArray, T: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.int_], NDArray[np.int_], EgoPath]:
+        """:func:`min_clearance` of the candidate rows (displacements from the ego's position
+        now, :func:`ego_paths`): ``(sep, who, when, path)``."""
+        path = ego_paths(lon, lat, T, self.ego.x, self.ego.y, self.params.check_dt)
+        sep, who, when = min_clearance(path, self.traffic, self.ego, self.to_lane, self.params)
+        return sep, who, when, path
+
+
 def _closed_form_batch(
     params: PlannerParams, vi: float, vt: FloatArray, T: FloatArray, a6: FloatArray, w: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -177,8 +197,8 @@ def choose_change(
             elif not end_ok[0]:
                 basis = fallback(Eq9Failure.END_GAP, f"T = {t9:.2f} s {end_note}")
             else:
-                path = ego_paths(lon, lat, np.array([t9]), ego.x, ego.y, params.check_dt)
-                sep, who, when = min_clearance(path, traffic, ego, to_lane, params)
+                scene = Scene(traffic, ego, to_lane, params)
+                sep, who, when, path = scene.clearance(lon, lat, np.array([t9]))
                 if sep[0] > params.clearance_buffer:
                     d = traj.lon(t9)
                     sextic = params.lon_order == 6
@@ -231,6 +251,7 @@ def _search(
     gap_blocked = False  # some end speed was refused on its end gaps alone
     binding = ""
     lead, lag = leader(obs, to_lane, params), follower(obs, to_lane, params)
+    scene = Scene(traffic, ego, to_lane, params)
     n = T.size
     # the coefficients of every end speed in one batch (cheap), and each candidate's distance
     # d = x(T): the end gaps are checked first, so that the costly sampling of the limits is
@@ -270,14 +291,14 @@ def _search(
         if optimal:
             ok = ok[np.argsort(_cost(lon[ok], lat[ok], T[ok], params), kind="stable")]
         # otherwise ok is in grid order: the shortest T first
-        i, sep, blocker = first_clear(ok, lon, lat, T, traffic, ego, to_lane, params)
+        i, sep, blocker = first_clear(ok, lon, lat, T, scene)
         chosen = free.fields(i) if free is not None and i is not None else {}
         if i is None and free is not None and params.lon_order != 4:
-            i, sep, lon, d, u = _clearest(free, ok, lon, lat, T, traffic, ego, to_lane, params)
+            i, sep, lon, d, u = _clearest(free, ok, lon, lat, T, scene)
             chosen = free.fields(i, u) if i is not None else {}
         elif i is not None and free is not None and params.mode == "min_time":
-            k, f, lon, lat, T, d = _shorter(free, i, vt, lon, lat, T, d, traffic, ego,
-                                            to_lane, params, w, lead, lag, limits)  # fmt: skip
+            k, f, lon, lat, T, d = _shorter(free, i, vt, lon, lat, T, d, scene, w, lead, lag,
+                                            limits)  # fmt: skip
             if k != i:
                 i, chosen = k, f.fields(0)
         if i is None:
@@ -458,13 +479,33 @@ def _end_gap_bounds(
     """[m] the distances d (k,) at which :func:`end_gaps` holds: lo <= d <= hi."""
     hi = np.full(T.shape, np.inf)
     lo = np.full(T.shape, -np.inf)
-    if lead is not None:
-        need, _ = end_lead_gap(v_end, lead.speed, params)
-        hi = lead.rear + lead.speed * T - ego.x - need
-    if lag is not None:
-        need, _ = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
-        lo = lag.x + lag.speed * T - ego.rear + need
+    ahead, behind = _at_the_end(lead, lag, v_end, T, params)
+    if ahead is not None:
+        hi = ahead[0] - ego.x - ahead[1]
+    if behind is not None:
+        lo = behind[0] - ego.rear + behind[1]
     return lo, hi
+
+
+def _at_the_end(
+    lead: VehicleState | None,
+    lag: VehicleState | None,
+    v_end: float,
+    T: FloatArray,
+    params: PlannerParams,
+) -> tuple[tuple[FloatArray, float, str] | None, tuple[FloatArray, float, str] | None]:
+    """The destination lane's lead and lag when each candidate ends, predicted at constant
+    speed: ``(lead's rear [m] (k,), the gap it needs [m], the rule)`` (the gap from
+    :func:`~lcplanner.safety.end_lead_gap`), and the same with the lag's front (the gap from
+    :func:`~lcplanner.safety.required_gap` at the end speeds); ``None`` where there is none."""
+    ahead = behind = None
+    if lead is not None:
+        need, rule = end_lead_gap(v_end, lead.speed, params)
+        ahead = (lead.rear + lead.speed * T, need, rule)
+    if lag is not None:
+        need, rule = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
+        behind = (lag.x + lag.speed * T, need, rule)
+    return ahead, behind
 
 
 def _cost_argmin(
@@ -490,10 +531,7 @@ def _clearest(
     lon: FloatArray,
     lat: FloatArray,
     T: FloatArray,
-    traffic: Traffic,
-    ego: EgoState,
-    to_lane: int,
-    params: PlannerParams,
+    scene: Scene,
 ) -> tuple[int | None, float, FloatArray, FloatArray, float]:
     """Obstacle avoidance with the free parameter: when every feasible candidate at its chosen
     value collides, the value of largest clearance within each candidate's interval (the
@@ -506,11 +544,12 @@ def _clearest(
         return None, -math.inf, lon, free.d, math.nan
     s = np.linspace(0.0, 1.0, _CLEAR_SAMPLES)
     u = free.lo[ids, None] + s[None, :] * (free.hi[ids] - free.lo[ids])[:, None]  # (n, S)
-    best_u, best_sep = _best_clearance(free, ids, u, lat, T, traffic, ego, to_lane, params)
+    params = scene.params
+    best_u, best_sep = _best_clearance(free, ids, u, lat, T, scene)
     step = (free.hi[ids] - free.lo[ids]) / (_CLEAR_SAMPLES - 1)
     u2 = best_u[:, None] + np.array([-0.5, 0.5])[None, :] * step[:, None]
     u2 = np.clip(u2, free.lo[ids, None], free.hi[ids, None])
-    u3, sep3 = _best_clearance(free, ids, u2, lat, T, traffic, ego, to_lane, params)
+    u3, sep3 = _best_clearance(free, ids, u2, lat, T, scene)
     better = sep3 > best_sep
     best_u, best_sep = np.where(better, u3, best_u), np.where(better, sep3, best_sep)
     good = np.flatnonzero(best_sep > params.clearance_buffer)
@@ -534,16 +573,12 @@ def _best_clearance(
     u: FloatArray,
     lat: FloatArray,
     T: FloatArray,
-    traffic: Traffic,
-    ego: EgoState,
-    to_lane: int,
-    params: PlannerParams,
+    scene: Scene,
 ) -> tuple[FloatArray, FloatArray]:
     n, k = u.shape
     rows = np.repeat(ids, k)
     lon = free.x4[rows] + u.reshape(-1)[:, None] * free.b[rows]
-    path = ego_paths(lon, lat[rows], T[rows], ego.x, ego.y, params.check_dt)
-    sep = min_clearance(path, traffic, ego, to_lane, params)[0].reshape(n, k)
+    sep = scene.clearance(lon, lat[rows], T[rows])[0].reshape(n, k)
     j = sep.argmax(axis=1)
     return u[np.arange(n), j], sep[np.arange(n), j]
 
@@ -556,10 +591,7 @@ def _shorter(
     lat: FloatArray,
     T: FloatArray,
     d: FloatArray,
-    traffic: Traffic,
-    ego: EgoState,
-    to_lane: int,
-    params: PlannerParams,
+    scene: Scene,
     w: float,
     lead: VehicleState | None,
     lag: VehicleState | None,
@@ -569,6 +601,7 @@ def _shorter(
     on feasibility (every limit with the free parameter re-chosen at each T, the end gaps, the
     clearance). Returns ``(i, free, lon, lat, T, d)``: unchanged, or the shorter candidate as a
     new last row and its own :class:`_FreeChoice` (index 0)."""
+    ego, params = scene.ego, scene.params
     t_hi = float(T[i])
     t_lo = t_hi - params.t_step
     if t_lo < params.t_min - EPS:
@@ -580,8 +613,7 @@ def _shorter(
         ok = bool(f.lo[0] <= f.hi[0]) and bool(end_gaps(ego, lead, lag, vt, t, f.d, params)[0][0])
         if ok:
             row_lat = _closed_form_batch(params, ego.speed, np.array([vt]), t, t * 0.0, w)[1]
-            path = ego_paths(f.lon, row_lat, t, ego.x, ego.y, params.check_dt)
-            ok = min_clearance(path, traffic, ego, to_lane, params)[0][0] > params.clearance_buffer
+            ok = scene.clearance(f.lon, row_lat, t)[0][0] > params.clearance_buffer
             if ok:
                 best = (f, row_lat)
         if ok:
@@ -649,15 +681,16 @@ def end_gaps(
     """
     ok = np.ones(T.shape, bool)
     note = ""
-    if lead is not None:
-        need, rule = end_lead_gap(v_end, lead.speed, params)
-        gap = lead.rear + lead.speed * T - (ego.x + d)
+    ahead, behind = _at_the_end(lead, lag, v_end, T, params)
+    if lead is not None and ahead is not None:
+        rear, need, rule = ahead
+        gap = rear - (ego.x + d)
         ok &= gap >= need
         if not ok.any():
             note = f"ends {gap.max():.1f} m behind {lead.id!r}, {need:.1f} m required ({rule})"
-    if lag is not None:
-        need, rule = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
-        gap = ego.rear + d - (lag.x + lag.speed * T)
+    if lag is not None and behind is not None:
+        front, need, rule = behind
+        gap = ego.rear + d - front
         lag_ok = gap >= need
         if not (ok & lag_ok).any() and not note:
             note = f"ends {gap.max():.1f} m ahead of {lag.id!r}, {need:.1f} m required ({rule})"
@@ -682,10 +715,7 @@ def first_clear(
     lon: FloatArray,
     lat: FloatArray,
     T: FloatArray,
-    traffic: Traffic,
-    ego: EgoState,
-    to_lane: int,
-    params: PlannerParams,
+    scene: Scene,
     chunk: int = 8,
 ) -> tuple[int | None, float, str]:
     """The first candidate in ``order`` that enters no safety-critical area (chunks of 8).
@@ -697,8 +727,8 @@ def first_clear(
     lon, lat, T
         The candidates' coefficient rows (displacements from the ego's position now) and
         durations [s].
-    traffic, ego, to_lane, params
-        As for :func:`~lcplanner.clearance.min_clearance`.
+    scene
+        What the paths are checked against.
     chunk
         Candidates sampled at a time.
 
@@ -711,13 +741,12 @@ def first_clear(
     blocker = ""
     for start in range(0, order.size, chunk):
         ids = order[start : start + chunk]
-        path = ego_paths(lon[ids], lat[ids], T[ids], ego.x, ego.y, params.check_dt)
-        sep, who, when = min_clearance(path, traffic, ego, to_lane, params)
-        good = np.flatnonzero(sep > params.clearance_buffer)
+        sep, who, when, path = scene.clearance(lon[ids], lat[ids], T[ids])
+        good = np.flatnonzero(sep > scene.params.clearance_buffer)
         if good.size:
             return int(ids[good[0]]), float(sep[good[0]]), ""
         if not blocker:
-            blocker = reach_text(traffic, int(who[0]), float(path.tau[when[0]]))
+            blocker = reach_text(scene.traffic, int(who[0]), float(path.tau[when[0]]))
     return None, -math.inf, blocker
 
 

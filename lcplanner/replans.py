@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from .candidates import (
     MIN_SPEED,
     Choice,
+    Scene,
     binding_text,
     ego_paths,
     end_gaps,
@@ -126,7 +127,7 @@ def slow_end(
     kept = ok[margin[ok] >= 0.0]
     order = kept if kept.size else ok[np.argsort(-margin[ok], kind="stable")]
     traffic = Traffic.of(obs, params)
-    i, sep, _ = first_clear(order, lon, lat, grid, traffic, ego, man.to_lane, params)
+    i, sep, _ = first_clear(order, lon, lat, grid, Scene(traffic, ego, man.to_lane, params))
     if i is None:
         return Choice(None, why)
     T = float(grid[i])
