@@ -96,21 +96,9 @@ def speed_factor_params(speed_mean: float, speed_dev: float) -> tuple[float, flo
 
 
 def background_speed_factor(speed_mean: float, speed_dev: float) -> str:
-    """SUMO distribution text of the background's speedFactor.
-
-    Parameters
-    ----------
-    speed_mean
-        [m/s] mean desired speed of the background traffic.
-    speed_dev
-        [-] standard deviation of the desired speed relative to ``speed_mean``.
-
-    Returns
-    -------
-    str
-        ``normc(mean, dev, lo, hi)`` of the factor on the lane limit, clipped at two standard
-        deviations (:func:`speed_factor_params`).
-    """
+    """SUMO distribution text of the background's speedFactor: ``normc(mean, dev, lo, hi)`` of
+    the factor on the lane limit, clipped at two standard deviations, from
+    :func:`speed_factor_params` (which says what ``speed_mean`` and ``speed_dev`` are)."""
     return "normc({},{},{},{})".format(*map(_num, speed_factor_params(speed_mean, speed_dev)))
 
 
