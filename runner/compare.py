@@ -208,18 +208,30 @@ def chart(rows: list[dict[str, Any]], title: str):
     axes = grid.ravel()
     rng = np.random.default_rng(0)  # jitter only, fixed: the chart is reproducible
     for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
+        # one line of dots per kind of driver and one of median bars per panel (NaN-separated
+        # segments): a few artists instead of two per driver
+        dots: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+        bars: tuple[list[float], list[float]] = ([], [])
         for lab, sub in groups.items():
             v = _numbers(sub, col)
             y = ypos[lab] + rng.uniform(-0.18, 0.18, v.size)
-            ax.plot(v, y, "o", ms=3.5, alpha=0.65, color=colour[sub[0]["kind"]], mec="none")
+            xs, ys = dots.setdefault(sub[0]["kind"], ([], []))
+            xs.append(v)
+            ys.append(y)
             if np.isfinite(v).any():
                 med = float(np.nanmedian(v))
-                ax.plot([med, med], [ypos[lab] - 0.32, ypos[lab] + 0.32], color="k", lw=1.6)
+                bars[0].extend((med, med, np.nan))
+                bars[1].extend((ypos[lab] - 0.32, ypos[lab] + 0.32, np.nan))
             missing = int((~np.isfinite(v)).sum())
             if missing:
                 ax.annotate(f"{missing}×–", (1.0, ypos[lab]), xycoords=("axes fraction", "data"),
                             xytext=(-2, 0), textcoords="offset points", ha="right", va="center",
                             fontsize=6.5, color="#777777")  # fmt: skip
+        for kind, (xs, ys) in dots.items():
+            ax.plot(np.concatenate(xs), np.concatenate(ys), "o", ms=3.5, alpha=0.65,
+                    color=colour[kind], mec="none")  # fmt: skip
+        if bars[0]:
+            ax.plot(*bars, color="k", lw=1.6)
         ax.set_title(f"{name} [{unit}]", fontsize=8.5)
         if col == "a6":
             ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
