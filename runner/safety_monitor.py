@@ -205,8 +205,14 @@ class SafetyMonitor:
         for a, b in sumo_collisions:
             if self.ego_id in (a, b):
                 other = b if a == self.ego_id else a
-                # SUMO's collisions are within one lane: the collider is the follower
-                kind = "ego_front" if a == self.ego_id else "ego_rear"
+                state = next((n for n in neighbours if n.id == other), None)
+                if state is not None:
+                    # the kind comes from the geometry, as for the own check's contacts: SUMO
+                    # places the moveToXY ego in one lane and checks along it only, so its
+                    # collider and victim say nothing of a contact through the side
+                    kind = self._kind(ego, state)
+                else:  # not seen: SUMO's collisions are within one lane, the collider follows
+                    kind = "ego_front" if a == self.ego_id else "ego_rear"
                 self._hit(time, other, 0.0, sumo=True, kind=kind)
         self._before_ego, self._before_list = ego, neighbours
 

@@ -61,8 +61,31 @@ def test_corner_contact_is_named_by_the_face_crossed_last():
 
 
 @pytest.mark.parametrize("collider, kind", [("ego", "ego_front"), ("o", "ego_rear")])
-def test_sumo_report_alone_names_the_kind_from_collider_and_victim(collider, kind):
+def test_sumo_report_of_an_unseen_vehicle_names_the_kind_from_collider_and_victim(
+    collider, kind
+):
+    # the other vehicle is not among the neighbours: SUMO's collider (the follower) is all
     mon = SafetyMonitor("ego")
     victim = "o" if collider == "ego" else "ego"
-    mon.update(0.0, car("ego", 100.0, -1.8), [car("o", 150.0, -1.8)], [(collider, victim)])
+    mon.update(0.0, car("ego", 100.0, -1.8), [car("x", 300.0, -1.8)], [(collider, victim)])
     assert mon.first.kind == kind and mon.first.other == "o"
+
+
+@pytest.mark.parametrize("collider", ["ego", "o"])
+def test_sumo_report_alone_takes_the_kind_from_the_geometry(collider):
+    # the ego (centre at the lane line, drifting right) is beside a car of the next lane, 1 cm
+    # apart sideways, its front 2 m ahead of the car's: SUMO, which checks along one lane, calls
+    # one of them the collider; the bodies meet through their sides
+    victim = "o" if collider == "ego" else "ego"
+    ego_before, ego_now = car("ego", 100.0, 0.03), car("ego", 101.5, 0.01)
+    o_before, o_now = car("o", 98.0, -1.8), car("o", 99.5, -1.8)
+    mon = SafetyMonitor("ego")
+    mon.update(0.0, ego_before, [o_before])
+    mon.update(0.05, ego_now, [o_now], [(collider, victim)])
+    assert not mon.first.by_geometry  # the own check found no overlap
+    assert mon.first.kind == "side"
+    # ahead in the same lane, the same report is the ego's front
+    mon = SafetyMonitor("ego")
+    mon.update(0.0, car("ego", 100.0, -1.8), [car("o", 106.0, -1.8)])
+    mon.update(0.05, car("ego", 101.5, -1.8), [car("o", 106.2, -1.8)], [(collider, victim)])
+    assert mon.first.kind == "ego_front"
