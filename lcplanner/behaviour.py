@@ -300,7 +300,7 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     cur = f"{who} (clearance {clear:.1f} m{_contact_text(contact)})"
     back_to = man.from_lane
     alt = abort_candidate(obs, man, back_to, traffic, params)
-    pick, kinds = respond(obs, man, alt.manoeuvre, traffic, params)
+    pick, kinds = respond(obs, man, alt.manoeuvre, traffic, params, alt.others)
     others = "; ".join(o.describe() for o in kinds if o is not pick)
     if pick.manoeuvre is None:
         why = alt.reason if alt.manoeuvre is None else others or "no alternative"

@@ -52,7 +52,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .clearance import EPS, EgoPath, Profile, Traffic, first_contact, min_clearance
+from .clearance import EPS, EgoPath, Profile, Traffic, body_gap, first_contact, min_clearance
 from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
@@ -83,6 +83,7 @@ class Option:
     braking: float  # [m/s^2] >= 0, the hardest deceleration it commands (its tail included)
     rear_contact: float = math.inf  # [s] ... with a vehicle behind now (it drives into the ego)
     end_gap_ok: bool = True  # it ends at least the required gap behind the destination's lead
+    brake_gap: float = math.inf  # [m] least body separation from the braking vehicles ahead
 
     @property
     def key(self) -> tuple[float, float, float]:
@@ -226,10 +227,13 @@ def _group(
     params: PlannerParams,
     a_lim: float,
     emergency: bool,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
+) -> tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, BoolArray, FloatArray
+]:
     """Candidates of one lateral profile: the planned speed (if given) and the slow-downs that
     meet the limits. Returns lon rows, front contact [s], clearance [m], braking [m/s^2], rear
-    contact [s], slowed, end gap kept."""
+    contact [s], slowed, end gap kept, least body separation from the braking vehicles
+    ahead [m]."""
     ego = obs.ego
     now_vx, now_ax = ego.speed, ego.acc
     lon = _slow_lon(now_vx, now_ax, T, a_lim)
@@ -256,7 +260,7 @@ def _group(
         slowed = np.concatenate(([False], slowed))
     if lon.shape[0] == 0:
         empty = np.zeros(0)
-        return lon, empty, empty, empty, empty, slowed, np.zeros(0, bool)
+        return lon, empty, empty, empty, empty, slowed, np.zeros(0, bool), empty
     v_floor = _floor_speed(obs, traffic, dest, params)
     path, a_end = _paths(lon, np.broadcast_to(lat, lon.shape), T, x0, 0.0, params.check_dt, v_floor)
     # vehicles ahead are checked over the whole horizon; those behind only while the manoeuvre
@@ -264,29 +268,50 @@ def _group(
     ahead = traffic.x > ego.x
     front, behind = _subset(traffic, ahead), _subset(traffic, ~ahead)
     during = dataclasses.replace(path, valid=np.broadcast_to(path.tau <= T + EPS, path.x.shape))
-    sep = np.minimum(
-        min_clearance(path, front, ego, dest, params)[0],
-        min_clearance(during, behind, ego, dest, params)[0],
+    sep_front = min_clearance(path, front, ego, dest, params)[0]
+    sep = np.minimum(sep_front, min_clearance(during, behind, ego, dest, params)[0])
+    # braking harder than the follower's comfortable deceleration (not a background car's
+    # dawdling)
+    braking_ahead = ahead & (traffic.a < -params.follow_decel)
+    gap_brake = (
+        body_gap(path, _subset(traffic, braking_ahead), ego, dest, params)
+        if braking_ahead.any()
+        else np.full(lon.shape[0], np.inf)
     )
     contact = first_contact(path, front, ego, dest, params)
     rear = first_contact(during, behind, ego, dest, params)
     braking = np.maximum(np.maximum(-min_acc, -a_end), 0.0)
-    return lon, contact, sep, braking, rear, slowed, _end_gap_ok(obs, lon, T, dest, traffic, params)
+    if emergency:
+        # an emergency braking hands over while still braking: its end gap counts where its
+        # tail (the braking held on to the floor speed) has done the braking
+        gap_ok = _end_gap_ok(
+            obs, float(path.tau[-1]), path.x[:, -1], path.vx[:, -1], dest, traffic, params
+        )
+    else:
+        pT = T ** np.arange(WIDTH, dtype=float)
+        x_end, v_end = obs.ego.x + lon @ pT, (lon @ _D1.T) @ pT
+        gap_ok = _end_gap_ok(obs, T, x_end, v_end, dest, traffic, params)
+    return lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake
 
 
 def _end_gap_ok(
-    obs: Observation, lon: FloatArray, T: float, dest: int, traffic: Traffic, params: PlannerParams
+    obs: Observation,
+    t_end: float,
+    x_end: FloatArray,
+    v_end: FloatArray,
+    dest: int,
+    traffic: Traffic,
+    params: PlannerParams,
 ) -> NDArray[np.bool_]:
-    """Whether each candidate ends at least :func:`~lcplanner.safety.required_gap` behind the
-    destination lane's lead (predicted as the re-check predicts it), at the end speeds."""
+    """Whether each candidate, at ``x_end`` [m] with ``v_end`` [m/s] ``t_end`` [s] from now, is
+    at least :func:`~lcplanner.safety.required_gap` behind the destination lane's lead
+    (predicted as the re-check predicts it), at those speeds."""
     lead = leader(obs, dest, params)
-    ok = np.ones(lon.shape[0], bool)
+    ok = np.ones(x_end.shape[0], bool)
     if lead is None or lead.id not in traffic.ids:
         return ok
     i = traffic.ids.index(lead.id)
-    xf, vf = traffic.predict(np.array([T]), params.prediction)
-    pT = T ** np.arange(WIDTH, dtype=float)
-    x_end, v_end = obs.ego.x + lon @ pT, (lon @ _D1.T) @ pT
+    xf, vf = traffic.predict(np.array([t_end]), params.prediction)
     gap = xf[i, 0] - lead.length - x_end
     need = np.array([required_gap(float(v), float(vf[i, 0]), params, lag=False)[0] for v in v_end])
     return gap >= need
@@ -359,6 +384,7 @@ def respond(
     abort: Manoeuvre | None,
     traffic: Traffic,
     params: PlannerParams,
+    other_aborts: tuple[Manoeuvre, ...] = (),
 ) -> tuple[Option, list[Option]]:
     """The best alternative to the manoeuvre being driven, and the best option of each kind.
 
@@ -375,6 +401,9 @@ def respond(
         The neighbours with their prediction.
     params
         The ``[planner]`` table.
+    other_aborts
+        More lateral profiles back to the lane being left (the quickest abort,
+        ``Choice.others`` of :func:`~lcplanner.replans.abort_candidate`), weighed like ``abort``.
 
     Returns
     -------
@@ -386,10 +415,10 @@ def respond(
     s = obs.time - man.t0
     t_rem = man.t_end - obs.time
     groups = [(man, False, man.to_lane, _lon_rest(man, s), _lat_rest(man, s), t_rem)]
-    if abort is not None:
+    for a in (abort, *other_aborts) if abort is not None else ():
         groups.append(
-            (abort, True, abort.to_lane, _pad(abort.trajectory.lon.coeffs),
-             _lat_rest(abort, 0.0), abort.trajectory.duration)
+            (a, True, a.to_lane, _pad(a.trajectory.lon.coeffs),
+             _lat_rest(a, 0.0), a.trajectory.duration)
         )  # fmt: skip
 
     def build(a_lim: float, emergency: bool) -> list[Option]:
@@ -397,7 +426,7 @@ def respond(
         for base, is_abort, dest, lon_p, lat, T in groups:
             if T <= EPS:
                 continue
-            lon, contact, sep, braking, rear, slowed, gap_ok = _group(
+            lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake = _group(
                 obs, None if emergency else lon_p, lat, T, obs.ego.x, dest, traffic, params,
                 a_lim, emergency,
             )  # fmt: skip
@@ -428,21 +457,37 @@ def respond(
                     )
                 out.append(
                     Option(m, is_abort, bool(slowed[i]), emergency, float(contact[i]),
-                           float(sep[i]), float(braking[i]), float(rear[i]), bool(gap_ok[i]))
+                           float(sep[i]), float(braking[i]), float(rear[i]), bool(gap_ok[i]),
+                           float(gap_brake[i]))
                 )  # fmt: skip
         return out
 
     options = build(params.a_min, False)
     best = _best(options)
     shown = _best_of_kinds(options)
-    if best is not None and math.isinf(best.contact):
+    if best is not None and (best.safe or _clear_ahead(best, params)):
         return best, shown
+    # the best within a_min runs into a vehicle ahead, or passes one that brakes (harder than
+    # follow_decel) closer than lateral_margin, body to body: its predicted motion leaves no
+    # margin there (the ego passed a B braking to a stop by millimetres). Emergency braking
+    # where that is safe, else where it is better by Option.key
     emergency = build(params.a_emergency, True)
     shown += _best_of_kinds(emergency)
+    safe = [o for o in emergency if o.safe]
+    if safe:
+        return _best(safe) or best, shown  # type: ignore[return-value]
+    if best is not None and math.isinf(best.contact):
+        return best, shown
     pick = _best(options + emergency) if emergency else best
     if pick is None:  # nothing at all can be driven: keep the plan
         pick = Option(None, False, False, False, -math.inf, -math.inf, 0.0)
     return pick, shown
+
+
+def _clear_ahead(o: Option, params: PlannerParams) -> bool:
+    """No body contact with the vehicles ahead, and at least ``lateral_margin`` between the
+    bodies of those that brake and the ego's."""
+    return math.isinf(o.contact) and o.brake_gap > params.lateral_margin
 
 
 def _best(options: list[Option]) -> Option | None:

@@ -51,6 +51,8 @@ class Choice:
     infeasible: bool = False  # no candidate met the limits (as opposed to: none was safe)
     clearance: float = math.inf  # [m] to the safety-critical areas
     contact: float = math.inf  # [s] first predicted body contact
+    # other manoeuvres worth weighing beside it (an abort: the quickest one back)
+    others: tuple[Manoeuvre, ...] = ()
 
 
 _D1 = derivative_matrix(WIDTH, 1)

@@ -143,6 +143,21 @@ def first_contact(
     return np.where(hit.any(axis=1), path.tau[hit.argmax(axis=1)], np.inf)
 
 
+def body_gap(
+    path: EgoPath, traffic: Traffic, ego: EgoState, dest_lane: int, params: PlannerParams
+) -> FloatArray:
+    """[m] for each candidate, the smallest signed separation of its body from the neighbours'
+    bodies (not grown; <= 0: contact; inf: nobody can come near).
+
+    Parameters as for :func:`min_clearance`.
+    """
+    k, _ = path.x.shape
+    out = _separations(path, traffic, ego, dest_lane, params, bare=True)
+    if out is None:
+        return np.full(k, np.inf)
+    return out[0].min(axis=(1, 2))
+
+
 def danger(
     path: EgoPath, traffic: Traffic, ego: EgoState, dest_lane: int, params: PlannerParams
 ) -> tuple[FloatArray, FloatArray]:

@@ -180,8 +180,11 @@ def abort_candidate(
     vx = state[0]
     y = ego.y
     y_target = obs.road.center(lane)
-    if vx < MIN_SPEED or abs(y_target - y) < 1e-3:
+    if vx < MIN_SPEED:
         return Choice(None, "no abort possible from this state")
+    # at the lane centre still (a change cancelled on its first steps) the abort is a y(t)
+    # that only brings the lateral speed back to 0: the slow-downs of lcplanner.braking can
+    # then brake in the lane
     vt = vx
     grid = params.t_grid(min(params.abort_t_min, params.t_max))
     lon, lat = _from_state(state, y_target - y, vt, grid, params.lat_order)
@@ -212,23 +215,34 @@ def abort_candidate(
     # lexsort: last key first; best = latest body contact, then the smallest excursion, then
     # comfort limits met, then the largest clearance, then the shortest T
     i = int(np.lexsort((np.arange(order.size), -sep, relaxed_rank, excursion_bin, -contact))[0])
-    j = int(order[i])
-    T = float(grid[j])
-    traj = _trajectory(lon[j], lat[j], T, params.lat_order)
-    decision = Decision(
-        DecisionKind.ABORT,
-        relaxed=frozenset() if batch.feasible[j] else COMFORT_LIMITS,
-        a6=0.0 if params.lon_order == 6 else None,
-        d=float(values_at(lon[j : j + 1], grid[j : j + 1])[0]),
-        end_speed=vt,
-        detail=(
-            f"T = {T:.2f} s, "
-            f"{max(float(excursion[i]), 0.0):.2f} m farther towards lane {man.to_lane}"
-        ),
-    )
+    # the quickest way back (smallest excursion, comfort, then the shortest T), whatever its
+    # contact at the planned speed: with a slow-down (lcplanner.braking) it may be the one
+    # that stays behind a braking vehicle ahead, where the latest contact at the planned speed
+    # is often a long abort that runs on alongside it
+    q = int(np.lexsort((grid[order], relaxed_rank, excursion_bin))[0])
+
+    def manoeuvre(i: int) -> Manoeuvre:
+        j = int(order[i])
+        T = float(grid[j])
+        traj = _trajectory(lon[j], lat[j], T, params.lat_order)
+        decision = Decision(
+            DecisionKind.ABORT,
+            relaxed=frozenset() if batch.feasible[j] else COMFORT_LIMITS,
+            a6=0.0 if params.lon_order == 6 else None,
+            d=float(values_at(lon[j : j + 1], grid[j : j + 1])[0]),
+            end_speed=vt,
+            detail=(
+                f"T = {T:.2f} s, "
+                f"{max(float(excursion[i]), 0.0):.2f} m farther towards lane {man.to_lane}"
+            ),
+        )
+        return Manoeuvre(traj, obs.time, ego.x, y, man.to_lane, lane, decision)
+
+    best = manoeuvre(i)
     return Choice(
-        Manoeuvre(traj, obs.time, ego.x, y, man.to_lane, lane, decision),
-        decision.text(),
+        best,
+        best.decision.text(),
         clearance=float(sep[i]),
         contact=float(contact[i]),
+        others=() if q == i else (manoeuvre(q),),
     )
