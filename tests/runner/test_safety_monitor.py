@@ -61,9 +61,7 @@ def test_corner_contact_is_named_by_the_face_crossed_last():
 
 
 @pytest.mark.parametrize("collider, kind", [("ego", "ego_front"), ("o", "ego_rear")])
-def test_sumo_report_of_an_unseen_vehicle_names_the_kind_from_collider_and_victim(
-    collider, kind
-):
+def test_sumo_report_of_an_unseen_vehicle_names_the_kind_from_collider_and_victim(collider, kind):
     # the other vehicle is not among the neighbours: SUMO's collider (the follower) is all
     mon = SafetyMonitor("ego")
     victim = "o" if collider == "ego" else "ego"
