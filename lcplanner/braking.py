@@ -5,10 +5,13 @@ neighbour's safety-critical area, :func:`respond` weighs the alternatives:
 
 - **continue** the manoeuvre's lateral profile, with its planned speed profile or with a
   slow-down;
-- **abort** to the lane being left (:func:`lcplanner.replans.abort_candidate`), at its planned
-  (current) speed or with a slow-down;
-- only where none of those avoids body contact: **emergency braking**, the same two lateral
-  profiles with slow-downs down to ``a_emergency``.
+- **abort** to the lane being left (:func:`lcplanner.replans.abort_candidate`: the abort with
+  the latest contact at the planned speed and, if another, the quickest one back), at its
+  planned (current) speed or with a slow-down;
+- only where none of those avoids body contact, or the best of them passes a vehicle ahead
+  that brakes harder than ``follow_decel`` with less than ``lateral_margin`` between the bodies
+  (its predicted braking leaves no margin for error there): **emergency braking**, the same
+  lateral profiles with slow-downs down to ``a_emergency``.
 
 A *slow-down* keeps the lateral polynomial (for ``continue``: the rest of the manoeuvre's own,
 which, a quintic or septic with the same boundary conditions over the same remaining time, is the
@@ -34,9 +37,14 @@ none is safe, the latest first body contact, then the largest clearance (the cur
 ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
 behind (predicted at constant speed, as if it never braked for the ego, and only while the
 manoeuvre lasts: afterwards the ego is in a lane, where the follower's car following sees it);
-running into one ahead ranks worst. Only if that best candidate still runs into a vehicle
-ahead are the emergency candidates built; an emergency one is taken if it is better by the
-same rule.
+running into one ahead ranks worst. Unless the best candidate is safe, or keeps clear of the
+vehicles ahead (no contact, and ``lateral_margin`` from the bodies of those braking harder than
+``follow_decel``), the emergency candidates are built: the mildest safe one is taken; if none
+is safe, one is taken only where the best within a_min runs into a vehicle ahead and it is
+better by the same rule. An emergency candidate's end gap is checked where its tail has done
+its braking (it hands over while still braking). Without this, a B braking to a stop beside a
+closing lag left no safe option within a_min; the best unsafe one passed B by millimetres
+(bench_adversarial seed 9, draws 182 and 288).
 
 The manoeuvre of a slow-down or of an emergency carries the limits it was planned to meet
 (``Decision.limits``) and its kind (``DecisionKind.SLOW_DOWN`` or ``EMERGENCY``); the planner's

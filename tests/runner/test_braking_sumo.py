@@ -76,17 +76,30 @@ def test_target_lane_lead_braking_one_second_into_the_change_makes_the_ego_brake
     assert (s["emergency_brakes"] > 0) == (lon.min() < sc.planner.a_min - 0.05)
 
 
-def test_a_lag_striking_the_ego_from_behind_is_ego_rear():
-    # a blind scripted change 20 m ahead of a lag 12 m/s faster: when the ego's centre crosses
-    # the lane line (1.5 s into the 3 s change) the lag is 2 m behind and cannot stop in time
+@pytest.mark.parametrize(
+    "lag_gap, kind",
+    [
+        # the lag's front reaches the ego's left flank, just ahead of its rear corner, while the
+        # ego's centre is still in its own lane (the lag does not see it): the lateral gap closes
+        # last, a side contact. SUMO alone reports it (as a rear-end along the lag's lane), 6 cm
+        # apart sideways; with 21 and 22 m the own overlap check finds the same side contact
+        (20.0, "side"),
+        # the ego's centre has crossed into the lag's lane, the lag brakes too late and strikes
+        # its rear face
+        (25.0, "ego_rear"),
+    ],
+)
+def test_a_lag_reaching_a_blind_change_is_named_by_the_geometry(lag_gap, kind):
+    # a blind scripted change ahead of a lag 12 m/s faster: the ego's centre crosses the lane
+    # line 1.5 s into the 3 s change, the lag 2 m (20 m gap) or 7 m (25 m) behind then
     sc = load_scenario(
         None,
-        ["traffic.flow=0", "scenario.duration=6", "ego.speed=20.0", "target.lag_gap=20.0",
+        ["traffic.flow=0", "scenario.duration=6", "ego.speed=20.0", f"target.lag_gap={lag_gap}",
          "target.lag_speed=32.0", "lead.gap=200"],
     )  # fmt: skip
     s = run_scenario(sc, planner=change_now(3.0)).summary
     assert s["status"] == "collision"
-    assert (s["collision_with"], s["collision_kind"]) == ("target_lag", "ego_rear")
+    assert (s["collision_with"], s["collision_kind"]) == ("target_lag", kind)
     assert s["start_unavoidable"] is False
 
 
