@@ -73,6 +73,8 @@ LEAD_ID = "lead"
 TARGET_LEAD_ID = "target_lead"
 TARGET_LAG_ID = "target_lag"
 ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
+_ACTOR_SET = frozenset(ACTOR_IDS)
+_NO_XY = (math.nan, math.nan)
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
 # (and CLEAR_AHEAD, from runner.start, beyond B's front and the target-lane pair's)
 ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego is cleared
@@ -346,6 +348,7 @@ class _Loop:
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
         self.actor_ids: tuple[str, ...] = ()  # the named vehicles placed (ego first)
         self.prune_at = math.inf  # [s] next removal of the background out of reach
+        self._trace: tuple[int, dict[str, np.ndarray | list]] | None = None  # (rows, columns)
 
     # -- set-up -----------------------------------------------------------------------------
     def place_actors(self, x0: float) -> None:
@@ -572,9 +575,14 @@ class _Loop:
         self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
         if self.seen is not None:
             self.seen.append((t_run, st, neighbours))
-        seen = {v.id: (v.x, v.y) for v in neighbours if v.id in ACTOR_IDS}
-        self.actor_rows.append(sum((seen.get(a, (math.nan, math.nan)) for a in ACTOR_IDS), ()))
-        if math.isnan(self.passed_at) and LEAD_ID in seen and st.x - st.length > seen[LEAD_ID][0]:
+        seen = {v.id: v for v in neighbours if v.id in _ACTOR_SET}
+        row: list[float] = []
+        for a in ACTOR_IDS:
+            v = seen.get(a)
+            row += (v.x, v.y) if v is not None else _NO_XY
+        self.actor_rows.append(tuple(row))
+        b = seen.get(LEAD_ID)
+        if b is not None and math.isnan(self.passed_at) and st.x - st.length > b.x:
             self.passed_at = t_run
         self.monitor.update(t_run, st, neighbours, sim.collisions())
         lane = st.lane
@@ -598,6 +606,13 @@ class _Loop:
         return {vid: a[:, 2 * i : 2 * i + 2] for i, vid in enumerate(ACTOR_IDS)}
 
     def trace(self) -> dict[str, np.ndarray | list]:
+        if self._trace is not None and self._trace[0] == len(self.rows):
+            return self._trace[1]
+        out = self._columns()
+        self._trace = (len(self.rows), out)
+        return out
+
+    def _columns(self) -> dict[str, np.ndarray | list]:
         cols = list(zip(*self.rows, strict=True)) if self.rows else [()] * len(TRACE_COLUMNS)
         out: dict[str, np.ndarray | list] = {}
         for name, values in zip(TRACE_COLUMNS, cols, strict=True):

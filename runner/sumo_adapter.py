@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import operator
 import os
 import subprocess
 import tempfile
@@ -449,7 +450,8 @@ class SumoAdapter:
             self._context[ego_id] = radius
         results = s.vehicle.getContextSubscriptionResults(ego_id) or {}
         states = [_state_from(vid, vals) for vid, vals in results.items() if vid != ego_id]
-        return sorted(states, key=lambda st: st.x)
+        states.sort(key=_X)
+        return states
 
     def lat_offset(self, veh_id: str) -> float:
         """[m] the front bumper centre's offset from the centre of its lane, + = left."""
@@ -665,3 +667,4 @@ def _state_from(veh_id: str, values: dict[int, Any]) -> VehicleState:
 _POS, _SPEED, _ACC, _ANGLE = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE
 _LANE, _LENGTH, _WIDTH = tc.VAR_LANE_INDEX, tc.VAR_LENGTH, tc.VAR_WIDTH
 _DEG = math.pi / 180.0
+_X = operator.attrgetter("x")
