@@ -8,7 +8,9 @@ Measured side by side in one invocation, interleaved, each run in a fresh proces
 core; the best of the repeats is compared (the figure least disturbed by other load):
 (1) the default scenario with the ego driven by the planner (observe, plan, apply, record every
 step), (2) the same scenario, seed and traffic with the ego driven by SUMO alone and no Python in
-the loop but ``simulationStep``, and (3) the default run through traci instead of libsumo.
+the loop but ``simulationStep`` (and, once a second, the removal of the background out of the
+ego's reach, which both runs do: ``runner.start.prune_bounds``), and (3) the default run through
+traci instead of libsumo.
 
 Per run, the wall time is split into the start (route file, pre-filled background, SUMO's start
 and the settling before the actors are placed), the actors' placement, and the controlled steps

@@ -15,7 +15,8 @@ slow a sweep down; the load average is printed with them.
    target: the peak after the first 50 runs grows less than 10 % above the peak of the first 50.
 4. ``lcsim sweep`` itself, as a user runs it (issue 13): ``--cli-runs`` default runs (one seed
    each) with ``--workers 2``; the median ``wall_s`` of a run in the CSV (target <= 0.25 s) and
-   runs per hour from the command's whole wall time, start-up included (target >= 25,000).
+   runs per hour from the command's whole wall time, start-up included (target >= 25,000),
+   and the CPU time of the command and its workers together.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import argparse
 import csv
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -78,24 +80,28 @@ def _spawn_cost(folder: Path) -> float:
     return wall - own
 
 
-def _cli_sweep(n: int, folder: Path) -> tuple[float, float]:
-    """``lcsim sweep`` of ``n`` default runs with 2 workers: its wall time [s] and the median
-    of the runs' own ``wall_s``."""
+def _cli_sweep(n: int, folder: Path) -> tuple[float, float, float]:
+    """``lcsim sweep`` of ``n`` default runs with 2 workers: its wall time [s], the median
+    of the runs' own ``wall_s`` and the CPU time [s] of the command and its workers together
+    (user + system; on a loaded machine the one figure that other load does not inflate much)."""
     spec = folder / "cli-sweep.toml"
     spec.write_text(f"seeds = {list(range(1, n + 1))}\n")
     out = folder / "cli-sweep.csv"
     cmd = [sys.executable, "-m", "runner.cli", "sweep", str(spec), "--out", str(out),
            "--workers", "2", "--overwrite", "--no-progress"]  # fmt: skip
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode != 0:
         sys.exit(f"bench: lcsim sweep failed ({proc.returncode}): {proc.stderr.strip()}")
     with out.open() as f:
         rows = list(csv.DictReader(f))
     if len(rows) != n or any(r["status"] == "error" for r in rows):
         sys.exit(f"bench: lcsim sweep gave {len(rows)} rows or errors; see {out}")
-    return wall, statistics.median(float(r["wall_s"]) for r in rows)
+    return wall, statistics.median(float(r["wall_s"]) for r in rows), cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -174,15 +180,20 @@ def main(argv: list[str] | None = None) -> int:
                   f"{growth:+.1f} % (target < 10 %)")  # fmt: skip
 
         if args.cli_runs > 0:
-            wall, median = _cli_sweep(args.cli_runs, folder)
+            wall, median, cpu = _cli_sweep(args.cli_runs, folder)
             per_hour = args.cli_runs / wall * 3600.0
             results.update(cli_runs=args.cli_runs, cli_wall_s=wall, cli_median_wall_s=median,
-                           cli_runs_per_hour=per_hour,
+                           cli_runs_per_hour=per_hour, cli_cpu_s=cpu,
                            cli_load_average=os.getloadavg())  # fmt: skip
             print(f"lcsim sweep --workers 2, {args.cli_runs} default runs: median wall_s "
                   f"{median:.3f} s (target <= 0.25 s), {per_hour:,.0f} runs per hour from "
                   f"{wall:.1f} s wall, start-up included (target >= 25,000); load average "
                   f"{os.getloadavg()[0]:.2f}")  # fmt: skip
+            # two cores busy all the time would take cpu / 2 of wall time: the most runs per
+            # hour the same work can give on this 2-core machine
+            print(f"  CPU time of the command and its workers {cpu:.1f} s, "
+                  f"{cpu / args.cli_runs:.3f} s per run; on 2 otherwise idle cores at most "
+                  f"{args.cli_runs / (cpu / 2.0) * 3600.0:,.0f} runs per hour")  # fmt: skip
 
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
