@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import os
 import sys
 import typing
@@ -25,6 +26,17 @@ SUBCOMMANDS = (
     "runner.plots",
     "runner.animate",
 )
+#: The command each of them registers: ``lcsim COMMAND ...`` imports that command's module only
+#: (the others bring matplotlib, 0.4 s of CPU time before a sweep's first run could start).
+COMMAND_OF = {
+    "runner.run_command": "run",
+    "runner.sweep": "sweep",
+    "runner.search": "search",
+    "runner.figures": "figures",
+    "runner.compare": "compare",
+    "runner.plots": "plot",
+    "runner.animate": "animate",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,8 +48,9 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full parser, every subcommand registered."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The full parser, every subcommand registered; with ``command``, that one only (the
+    others' modules are only checked to be there)."""
     parser = _Parser(
         prog="lcsim",
         description=(
@@ -52,14 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
     for name in SUBCOMMANDS:
         # No command is skipped: a module missing from the package is an error, not a command
         # silently dropped from --help.
+        if command is not None and COMMAND_OF.get(name) != command:
+            if importlib.util.find_spec(name) is None:
+                raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+            continue
         importlib.import_module(name).add_parser(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lcsim`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = words[0] if words and words[0] in COMMAND_OF.values() else None
+    parser = build_parser(command)
+    args = parser.parse_args(words)
     try:
         return int(args.func(args) or 0)
     except ConfigError as e:
