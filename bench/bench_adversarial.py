@@ -253,10 +253,10 @@ def harsh_draws(seed: int, n: int, k: int) -> list[dict]:
 def run_harsh_compare(seed: int, n: int, k: int, folder: Path, workers: int) -> Path:
     """Write the harsh draws as TOMLs in ``folder`` and run them, seed as drawn, with the
     planner (default orders x6 y5) and SUMO's LC2013 and SL2015 through ``lcsim compare``'s own
-    run function (:func:`runner.compare.run_one`, one process per run); ``folder/compare.csv``."""
+    run function (:func:`runner.compare.drive`, one process per run); ``folder/compare.csv``."""
     import concurrent.futures as cf
 
-    from runner.compare import COLUMNS, run_one
+    from runner.compare import COLUMNS, drive
     from runner.config import load_scenario
     from runner.results import write_rows
 
@@ -270,7 +270,11 @@ def run_harsh_compare(seed: int, n: int, k: int, folder: Path, workers: int) -> 
             jobs.append((label, kind, path.stem, sc))
     ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
-        rows = list(pool.map(run_one, jobs))
+        results = list(pool.map(drive, [(kind, sc) for _, kind, _, sc in jobs]))
+    rows = [
+        {"driver": label, "kind": kind, "scenario": name, **summary}
+        for (label, kind, name, _), summary in zip(jobs, results, strict=True)
+    ]
     return write_rows(folder / "compare.csv", COLUMNS, rows)
 
 
