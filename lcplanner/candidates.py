@@ -420,7 +420,8 @@ def _free_choice(
     x4, b, y = freedom.family(6 if order == 4 else order, vi, vt, T, w, params.lat_order)
     if order == 4:
         b = np.zeros_like(b)
-    lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, T, limits, params.check_dt)
+    feasible = freedom.feasible_interval(x4, b, y, T, limits, params.check_dt)
+    (lo0, hi0), (lo, hi) = feasible, feasible.between()
     d10 = T * (vi + vt) / 2
     if order == 5:  # the end gaps bound d: lead.rear + v T - (x + d) >= need, and the lag's
         g_lo, g_hi = _end_gap_bounds(ego, lead, lag, vt, T, params)
@@ -442,9 +443,9 @@ def _free_choice(
         how = Freedom.MINIMAX_FA
         if first.size and order != 4:
             i = first
-            lo_o, hi_o = freedom.feasible_interval(x4[i], b[i], y[i], T[i], limits,
-                                                   params.check_dt, fa=False,
-                                                   between=True)  # fmt: skip
+            lo_o, hi_o = freedom.feasible_interval(
+                x4[i], b[i], y[i], T[i], limits, params.check_dt, fa=False
+            ).between()
             u_mm, _ = freedom.minimax_fa(x4[i], b[i], y[i], T[i], np.maximum(lo_o, lo[i]),
                                          np.minimum(hi_o, hi[i]), params.check_dt)  # fmt: skip
             pref = pref.copy()
@@ -639,7 +640,8 @@ def _paper_a6(
     if params.lon_order != 6:
         return params.a6, None, None
     x4, b, y = freedom.family(6, vi, vt, np.array([T]), w, params.lat_order)
-    lo0, hi0, lo, hi = freedom.feasible_intervals(x4, b, y, np.array([T]), limits, params.check_dt)
+    at_t = freedom.feasible_interval(x4, b, y, np.array([T]), limits, params.check_dt)
+    (lo0, hi0), (lo, hi) = at_t, at_t.between()
     if not lo[0] <= hi[0]:
         return params.a6, Freedom.AS_GIVEN, None
     feasible = (float(lo[0]), float(hi[0]))

@@ -29,6 +29,7 @@ its slope, finished exactly at the intersection or vertex of the active parabola
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from functools import lru_cache
 
 import numpy as np
@@ -151,8 +152,7 @@ def feasible_interval(
     limits: Limits,
     dt: float = 0.05,
     fa: bool = True,
-    between: bool = False,
-) -> tuple[FloatArray, FloatArray]:
+) -> FeasibleSet:
     """The interval [lo, hi] of the free parameter u meeting every limit, per candidate.
 
     Parameters
@@ -171,114 +171,99 @@ def feasible_interval(
 
     Returns
     -------
-    (lo, hi)
-        Arrays (k,); ``lo > hi`` (inf, -inf) where no u meets every limit. Exact for the samples:
-        every u inside passes the check (within its slack of 1e-9), every u outside fails it
-        (``between`` False). With ``between``, each bound on x', x'', x''' and f_a^2 is first
-        tightened by dt^2 / 8 times a bound on the quantity's second derivative over the
-        sample-exact interval (a function sampled every dt exceeds its largest sample by at most
-        that): a value at an end then meets the limits at any finer step too. The planner uses
-        this, since its choices sit at an end of the interval (the a6 nearest the given one).
+    FeasibleSet
+        Unpacks as ``lo, hi``, arrays (k,); ``lo > hi`` (inf, -inf) where no u meets every
+        limit. Exact for the samples: every u inside passes the check (within its slack of
+        1e-9), every u outside fails it. :meth:`FeasibleSet.between` gives the interval kept
+        between the samples too, from the same samples.
     """
     T_ = np.atleast_1d(np.asarray(T, float))
-    smp = _Samples(T_, dt)
-    lo, hi = _interval(smp, x4, b, y, T_, limits, fa, None)
-    if not between:
-        return lo, hi
-    return _between(smp, x4, b, y, T_, limits, fa, dt, lo, hi)
+    return FeasibleSet(_Samples(T_, dt), x4, b, y, T_, limits, fa, dt)
 
 
-def feasible_intervals(
-    x4: FloatArray,
-    b: FloatArray,
-    y: FloatArray,
-    T: ArrayLike,
-    limits: Limits,
-    dt: float = 0.05,
-    fa: bool = True,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Both intervals of :func:`feasible_interval`: ``(lo, hi)`` exact for the samples and
-    ``(lo_b, hi_b)`` kept between the samples too (inside the first)."""
-    T_ = np.atleast_1d(np.asarray(T, float))
-    smp = _Samples(T_, dt)
-    lo, hi = _interval(smp, x4, b, y, T_, limits, fa, None)
-    return (lo, hi, *_between(smp, x4, b, y, T_, limits, fa, dt, lo, hi))
+class FeasibleSet:
+    """The values of the free parameter meeting every limit (:func:`feasible_interval`): the
+    sample-exact interval ``lo, hi`` (what the object unpacks as) and :meth:`between`."""
 
+    def __init__(
+        self,
+        smp: _Samples,
+        x4: FloatArray,
+        b: FloatArray,
+        y: FloatArray,
+        T: FloatArray,
+        limits: Limits,
+        fa: bool,
+        dt: float,
+    ) -> None:
+        self._smp, self._x4, self._b, self._y, self._T = smp, x4, b, y, T
+        self._limits, self._fa, self._dt = limits, fa, dt
+        self.lo, self.hi = self._interval(None)
 
-def _between(
-    smp: _Samples,
-    x4: FloatArray,
-    b: FloatArray,
-    y: FloatArray,
-    T_: FloatArray,
-    limits: Limits,
-    fa: bool,
-    dt: float,
-    lo: FloatArray,
-    hi: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    U = np.where(lo <= hi, np.maximum(np.abs(lo), np.abs(hi)), 0.0)
-    U = np.where(np.isfinite(U), U, 0.0)  # an unbounded interval: b = 0 (the quartic)
-    v = smp.valid
+    def __iter__(self) -> Iterator[FloatArray]:
+        return iter((self.lo, self.hi))
 
-    def peak(c: FloatArray, k: int) -> FloatArray:
-        return np.where(v, np.abs(smp.rows(c, k)), 0.0).max(axis=1)
+    def between(self) -> tuple[FloatArray, FloatArray]:
+        """The interval (inside the sample-exact one) whose values meet the limits between the
+        samples too: each bound on x', x'', x''' and f_a^2 is first tightened by dt^2 / 8 times a
+        bound on the quantity's second derivative over the sample-exact interval (a function
+        sampled every dt exceeds its largest sample by at most that), so that a value at an end
+        meets the limits at any finer step too. The planner uses it, since its choices sit at an
+        end of the interval (the a6 nearest the given one)."""
+        smp, x4, b, y, dt = self._smp, self._x4, self._b, self._y, self._dt
+        lo, hi = self.lo, self.hi
+        U = np.where(lo <= hi, np.maximum(np.abs(lo), np.abs(hi)), 0.0)
+        U = np.where(np.isfinite(U), U, 0.0)  # an unbounded interval: b = 0 (the quartic)
+        v = smp.valid
 
-    def bound(
-        k: int,
-    ) -> FloatArray:  # max |x^(k)| over the interval, from the samples, with a quarter to spare
-        return 1.25 * (peak(x4, k) + U * peak(b, k))
+        def peak(c: FloatArray, k: int) -> FloatArray:
+            return np.where(v, np.abs(smp.rows(c, k)), 0.0).max(axis=1)
 
-    x2, x3, x4_, x5 = bound(2), bound(3), bound(4), bound(5)
-    y2, y3, y4 = (1.25 * peak(y, k) for k in (2, 3, 4))
-    c = dt * dt / 8
-    margins = (c * x3, c * x4_, c * x5, c * 2 * (x3 * x3 + x2 * x4_ + y3 * y3 + y2 * y4))
-    return _interval(smp, x4, b, y, T_, limits, fa, margins)
+        def bound(k: int) -> FloatArray:
+            # max |x^(k)| over the interval, from the samples, with a quarter to spare
+            return 1.25 * (peak(x4, k) + U * peak(b, k))
 
+        x2, x3, x4_, x5 = bound(2), bound(3), bound(4), bound(5)
+        y2, y3, y4 = (1.25 * peak(y, k) for k in (2, 3, 4))
+        c = dt * dt / 8
+        margins = (c * x3, c * x4_, c * x5, c * 2 * (x3 * x3 + x2 * x4_ + y3 * y3 + y2 * y4))
+        return self._interval(margins)
 
-def _interval(
-    smp: _Samples,
-    x4: FloatArray,
-    b: FloatArray,
-    y: FloatArray,
-    T_: FloatArray,
-    limits: Limits,
-    fa: bool,
-    margins: tuple[FloatArray, ...] | None,
-) -> tuple[FloatArray, FloatArray]:
-    """The sample-exact interval, each bound tightened by ``margins`` (per candidate: on x',
-    x'', x''' and f_a^2) where given."""
-    k = T_.size
-    zero = np.zeros((k, 1))
-    m1, m2, m3, mh = (zero,) * 4 if margins is None else (m[:, None] for m in margins)
-    v = smp.valid
-    inf = np.inf
-    ax0, axb = smp.rows(x4, 2), smp.rows(b, 2)
-    ay = smp.rows(y, 2)
-    lo_x2 = limits.a_min + m2 + 0.0 * ax0
-    hi_x2 = np.full_like(ax0, inf)
-    lat_bad = np.zeros(T_.size, bool)
-    if fa:
-        r2 = limits.a_max**2 - mh - ay**2
-        lat_bad |= (v & (r2 < -2 * limits.a_max * _TOL)).any(axis=1)
-        r = np.sqrt(np.maximum(r2, 0.0))
-        lo_x2, hi_x2 = np.maximum(lo_x2, -r), r
-    lo, hi = _affine_interval(ax0, axb, lo_x2, hi_x2, v)
-    vx0, vxb = smp.rows(x4, 1), smp.rows(b, 1)
-    lo1, hi1 = _affine_interval(vx0, vxb, limits.min_speed + _FORWARD_EPS + m1, inf, v)
-    lo, hi = np.maximum(lo, lo1), np.minimum(hi, hi1)
-    if limits.lon_jerk_max is not None:
-        j = limits.lon_jerk_max - m3
-        lo3, hi3 = _affine_interval(smp.rows(x4, 3), smp.rows(b, 3), -j, j, v)
-        lo, hi = np.maximum(lo, lo3), np.minimum(hi, hi3)
-    # the lateral limits do not depend on u: they hold for every u or for none
-    if limits.lat_acc_max is not None:
-        lat_bad |= (v & (np.abs(ay) > limits.lat_acc_max + _TOL)).any(axis=1)
-    if limits.lat_jerk_max is not None:
-        jy = smp.rows(y, 3)
-        lat_bad |= (v & (np.abs(jy) > limits.lat_jerk_max + _TOL)).any(axis=1)
-    empty = lat_bad | (lo > hi)
-    return np.where(empty, inf, lo), np.where(empty, -inf, hi)
+    def _interval(self, margins: tuple[FloatArray, ...] | None) -> tuple[FloatArray, FloatArray]:
+        """The sample-exact interval, each bound tightened by ``margins`` (per candidate: on x',
+        x'', x''' and f_a^2) where given."""
+        smp, x4, b, y, T_, limits = self._smp, self._x4, self._b, self._y, self._T, self._limits
+        k = T_.size
+        zero = np.zeros((k, 1))
+        m1, m2, m3, mh = (zero,) * 4 if margins is None else (m[:, None] for m in margins)
+        v = smp.valid
+        inf = np.inf
+        ax0, axb = smp.rows(x4, 2), smp.rows(b, 2)
+        ay = smp.rows(y, 2)
+        lo_x2 = limits.a_min + m2 + 0.0 * ax0
+        hi_x2 = np.full_like(ax0, inf)
+        lat_bad = np.zeros(T_.size, bool)
+        if self._fa:
+            r2 = limits.a_max**2 - mh - ay**2
+            lat_bad |= (v & (r2 < -2 * limits.a_max * _TOL)).any(axis=1)
+            r = np.sqrt(np.maximum(r2, 0.0))
+            lo_x2, hi_x2 = np.maximum(lo_x2, -r), r
+        lo, hi = _affine_interval(ax0, axb, lo_x2, hi_x2, v)
+        vx0, vxb = smp.rows(x4, 1), smp.rows(b, 1)
+        lo1, hi1 = _affine_interval(vx0, vxb, limits.min_speed + _FORWARD_EPS + m1, inf, v)
+        lo, hi = np.maximum(lo, lo1), np.minimum(hi, hi1)
+        if limits.lon_jerk_max is not None:
+            j = limits.lon_jerk_max - m3
+            lo3, hi3 = _affine_interval(smp.rows(x4, 3), smp.rows(b, 3), -j, j, v)
+            lo, hi = np.maximum(lo, lo3), np.minimum(hi, hi3)
+        # the lateral limits do not depend on u: they hold for every u or for none
+        if limits.lat_acc_max is not None:
+            lat_bad |= (v & (np.abs(ay) > limits.lat_acc_max + _TOL)).any(axis=1)
+        if limits.lat_jerk_max is not None:
+            jy = smp.rows(y, 3)
+            lat_bad |= (v & (np.abs(jy) > limits.lat_jerk_max + _TOL)).any(axis=1)
+        empty = lat_bad | (lo > hi)
+        return np.where(empty, inf, lo), np.where(empty, -inf, hi)
 
 
 def nearest(u: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> FloatArray:
@@ -483,8 +468,8 @@ __all__ = [
     "basis_coeffs",
     "best_parameter",
     "family",
+    "FeasibleSet",
     "feasible_interval",
-    "feasible_intervals",
     "minimax_fa",
     "nearest",
     "peak_fa",
