@@ -398,9 +398,19 @@ def shortest_duration(
     The grid t_lo, t_lo + t_step, ... finds the first feasible T; bisection between it and the
     grid point before narrows it to ``tol``.
     """
+
+    def rows(T: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        # the family at durations T; the quartic is the sextic's member with b = 0
+        x4, b, y = family(6 if order == 4 else order, vi, vt, T, w, lat_order)
+        return (x4, np.zeros_like(b), y) if order == 4 else (x4, b, y)
+
+    def feasible_at(T: FloatArray) -> NDArray[np.bool_]:
+        lo, hi = feasible_interval(*rows(T), T, limits, dt)
+        return lo <= hi
+
     grid = np.arange(t_lo, t_hi + 0.5 * t_step, t_step)
     grid = grid[grid <= t_hi + 1e-9]
-    ok = _feasible_at(order, vi, vt, w, lat_order, limits, grid, dt)
+    ok = feasible_at(grid)
     if not ok.any():
         return math.nan, math.nan
     i = int(np.argmax(ok))
@@ -408,65 +418,25 @@ def shortest_duration(
         a, c = float(grid[i - 1]), float(grid[i])
         while c - a > tol:
             m = 0.5 * (a + c)
-            if _feasible_at(order, vi, vt, w, lat_order, limits, np.array([m]), dt)[0]:
+            if feasible_at(np.array([m]))[0]:
                 c = m
             else:
                 a = m
         t_best = c
     else:
         t_best = float(grid[0])
-    return t_best, best_parameter(order, vi, vt, w, lat_order, limits, t_best, dt)
-
-
-def _feasible_at(
-    order: int,
-    vi: float,
-    vt: float,
-    w: float,
-    lat_order: int,
-    limits: Limits,
-    T: FloatArray,
-    dt: float,
-) -> NDArray[np.bool_]:
     if order == 4:
-        x4, b, y = family(6, vi, vt, T, w, lat_order)
-        b = np.zeros_like(b)
-    else:
-        x4, b, y = family(order, vi, vt, T, w, lat_order)
-    lo, hi = feasible_interval(x4, b, y, T, limits, dt)
-    return lo <= hi
-
-
-def best_parameter(
-    order: int,
-    vi: float,
-    vt: float,
-    w: float,
-    lat_order: int,
-    limits: Limits,
-    T: float,
-    dt: float = 0.05,
-) -> float:
-    """The f_a minimax value of the free parameter within the feasible interval at T (NaN for
-    order 4 or where the interval is empty): a6 for the sextic, d [m] for the quintic.
-
-    ``vi``, ``vt`` [m/s], ``w`` [m], ``T`` and ``dt`` [s] as for the closed forms; ``limits``
-    the limits the interval keeps."""
-    if order == 4:
-        return math.nan
-    x4, b, y = family(order, vi, vt, np.array([T]), w, lat_order)
-    lo, hi = feasible_interval(x4, b, y, np.array([T]), limits, dt)
-    if not lo[0] <= hi[0]:
-        return math.nan
-    lo_o, hi_o = feasible_interval(x4, b, y, np.array([T]), limits, dt, fa=False)
-    u, _ = minimax_fa(x4, b, y, np.array([T]), lo_o, hi_o, dt)
-    u0 = float(u[0])
-    return u0 if order == 6 else u0 + T * (vi + vt) / 2
+        return t_best, math.nan
+    T = np.array([t_best])
+    x4, b, y = rows(T)
+    # the f_a minimax within the interval of the other limits: a6, or d - d10 for the quintic
+    lo_o, hi_o = feasible_interval(x4, b, y, T, limits, dt, fa=False)
+    u = float(minimax_fa(x4, b, y, T, lo_o, hi_o, dt)[0][0])
+    return t_best, u if order == 6 else u + t_best * (vi + vt) / 2
 
 
 __all__ = [
     "basis_coeffs",
-    "best_parameter",
     "family",
     "FeasibleSet",
     "feasible_interval",
