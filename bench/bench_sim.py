@@ -18,6 +18,7 @@ of the run itself. Per controlled step, the time inside SUMO's ``simulationStep`
 apart from the rest of the loop (the controller: observe, plan, apply, record), so that the
 controller's own cost per step stands side by side with SUMO's stepping of the same steps, in
 the same run and in the SUMO-alone run. Targets: the whole run (1) / (2) <= 1.30 (issue 3).
+The same figures by CPU time (``time.process_time``) follow, for a machine that other load slows.
 """
 
 from __future__ import annotations
@@ -35,25 +36,36 @@ def _one(kind: str, overrides: list[str], queue) -> None:
     from runner.config import load_scenario
     from runner.sumo_adapter import SumoAdapter
 
-    acc = {"in_loop": False, "sumo_s": 0.0, "steps": 0, "loop_s": 0.0, "place_s": 0.0}
+    acc = {
+        "in_loop": False,
+        "sumo_s": 0.0,
+        "steps": 0,
+        "loop_s": 0.0,
+        "place_s": 0.0,
+        "sumo_cpu": 0.0,
+        "loop_cpu": 0.0,
+        "place_cpu": 0.0,
+    }
     step = SumoAdapter.step
 
     def timed_step(self):
         if not acc["in_loop"]:
             return step(self)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         step(self)
         acc["sumo_s"] += time.perf_counter() - t0
+        acc["sumo_cpu"] += time.process_time() - c0
         acc["steps"] += 1
 
     def timed(method, key, in_loop):
         def wrapper(self, *args, **kwargs):
             acc["in_loop"] = in_loop
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 return method(self, *args, **kwargs)
             finally:
                 acc[key] += time.perf_counter() - t0
+                acc[key.replace("_s", "_cpu")] += time.process_time() - c0
                 acc["in_loop"] = False
 
         return wrapper
@@ -64,7 +76,7 @@ def _one(kind: str, overrides: list[str], queue) -> None:
     simulation._Loop.place_actors = timed(simulation._Loop.place_actors, "place_s", False)
 
     sc = load_scenario(None, overrides)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if kind == "planner":
         r = simulation.run_scenario(sc)
     elif kind == "traci":
@@ -72,6 +84,7 @@ def _one(kind: str, overrides: list[str], queue) -> None:
     else:
         r = simulation.run_scenario(sc, driver="lc2013", measure=False)
     wall = time.perf_counter() - t0
+    acc["cpu"] = time.process_time() - c0
     queue.put((kind, wall, r.summary["status"], dict(acc)))
 
 
@@ -137,6 +150,23 @@ def main() -> None:
           f"{1e3 * s['sumo_s'] / max(s['steps'], 1):7.4f}")  # fmt: skip
     print(f"    controller / SUMO's step (planner run): {ctrl / (p['sumo_s'] / n):.2f}x; "
           f"per run: controller {ctrl * n:.3f} s, SUMO's steps {p['sumo_s']:.3f} s")  # fmt: skip
+    # the same by CPU time (time.process_time), which other load on the machine inflates far
+    # less than wall time; best of the repeats by CPU time
+    cbest = {k: min(v, key=lambda r: r[1]["cpu"])[1] for k, v in runs.items()}
+    cpu_ratio = cbest["planner"]["cpu"] / cbest["sumo"]["cpu"]
+    print(f"  by CPU time (best runs): SUMO alone {cbest['sumo']['cpu']:.3f} s, planner in the "
+          f"loop {cbest['planner']['cpu']:.3f} s: {cpu_ratio:.3f}x (target <= 1.30x): "
+          f"{'PASS' if cpu_ratio <= 1.30 else 'FAIL'}")  # fmt: skip
+    for k, label in rows[:2]:
+        a = cbest[k]
+        start = a["cpu"] - a["loop_cpu"] - a["place_cpu"]
+        print(f"    {label:46s} {start:7.3f} / {a['place_cpu']:6.3f} / {a['loop_cpu']:7.3f}")
+    p, s = cbest["planner"], cbest["sumo"]
+    n = max(p["steps"], 1)
+    ctrl = (p["loop_cpu"] - p["sumo_cpu"]) / n
+    own, alone = p["sumo_cpu"] / n, s["sumo_cpu"] / max(s["steps"], 1)
+    print(f"    per controlled step [ms]: controller {1e3 * ctrl:.4f}, SUMO's step "
+          f"{1e3 * own:.4f} (planner run), {1e3 * alone:.4f} (SUMO-alone run)")  # fmt: skip
 
 
 if __name__ == "__main__":
