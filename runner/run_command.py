@@ -102,7 +102,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--fcd",
         action="store_true",
-        help="also write SUMO's floating car data of every vehicle to DIR/fcd.xml",
+        help="also write SUMO's floating car data of every vehicle on the road to DIR/fcd.xml "
+        "(background out of the ego's reach is removed during the run)",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=main)
