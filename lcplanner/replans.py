@@ -25,7 +25,12 @@ from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import COMFORT_LIMITS, PlannerParams
 from .polynomial import Polynomial, pad_coeffs, solve_boundary_values, values_at
 from .safety import CLOSING_TOL, end_lead_gap
-from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
+from .trajectory import (
+    WIDTH,
+    LaneChangeTrajectory,
+    evaluate_candidates,
+    excess_between_samples,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -187,16 +192,25 @@ def abort_candidate(
     lon, lat = _from_state(state, y_target - y, vt, grid, params.lat_order)
     # one batch; comfort-feasible candidates first (shortest T first), then those meeting only
     # the dynamic limits (a_min, f_a, forward motion): an abort may need to be brisker
+    # the comfort limits are kept between the check's samples too: an abort is chosen at their
+    # edge (the shortest T meeting them), where a peak between two samples can break them (seed
+    # 168 at flow 1500: |y''| 0.0005 m/s^2 above lat_acc_max between two samples 0.1 s apart).
+    # The dynamic limits stay sample-exact: an abort starts from the state being driven, whose
+    # f_a or x'' may sit at the limit at t = 0, where the bound between samples cannot tell a
+    # peak from the start
     batch = evaluate_candidates(lon, lat, grid, params.limits, dt=params.check_dt)
-    dynamic = np.all(batch.excess[:, :3] <= EPS, axis=1)
-    comfort = np.flatnonzero(batch.feasible)
-    brisk = np.flatnonzero(dynamic & ~batch.feasible)
+    excess = batch.excess.copy()
+    excess[:, 3:] = excess_between_samples(batch, lon, lat, params.limits, params.check_dt)[:, 3:]
+    feasible = np.all(excess <= EPS, axis=1)
+    dynamic = np.all(excess[:, :3] <= EPS, axis=1)
+    comfort = np.flatnonzero(feasible)
+    brisk = np.flatnonzero(dynamic & ~feasible)
     order = np.concatenate((comfort, brisk))
     if order.size == 0:
         return Choice(
             None,
             f"no abort trajectory meets the limits "
-            f"({binding_text(batch.excess, grid, np.arange(grid.size))})",
+            f"({binding_text(excess, grid, np.arange(grid.size))})",
         )
     path = ego_paths(lon[order], lat[order], grid[order], ego.x, y, params.check_dt)
     contact, sep = danger(path, traffic, ego, lane, params)
@@ -208,7 +222,7 @@ def abort_candidate(
     towards = math.copysign(1.0, obs.road.center(man.to_lane) - y_target)
     excursion = np.where(path.valid, towards * (path.y - y), 0.0).max(axis=1)
     excursion_bin = np.floor(np.maximum(excursion, 0.0) / _EXCURSION_TOL)
-    relaxed_rank = ~batch.feasible[order]
+    relaxed_rank = ~feasible[order]
     # lexsort: last key first; best = latest body contact, then the smallest excursion, then
     # comfort limits met, then the largest clearance, then the shortest T
     i = int(np.lexsort((np.arange(order.size), -sep, relaxed_rank, excursion_bin, -contact))[0])
@@ -217,7 +231,7 @@ def abort_candidate(
     traj = _trajectory(lon[j], lat[j], T, params.lat_order)
     decision = Decision(
         DecisionKind.ABORT,
-        relaxed=frozenset() if batch.feasible[j] else COMFORT_LIMITS,
+        relaxed=frozenset() if feasible[j] else COMFORT_LIMITS,
         a6=0.0 if params.lon_order == 6 else None,
         d=float(values_at(lon[j : j + 1], grid[j : j + 1])[0]),
         end_speed=vt,

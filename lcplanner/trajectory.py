@@ -33,6 +33,7 @@ from .closed_forms import (
 from .params import Limits
 from .polynomial import (
     Polynomial,
+    derivative_matrix,
     derivative_stack,
     pad_coeffs,
     solve_boundary_value,
@@ -672,6 +673,66 @@ def evaluate_candidates(
     return CandidateBatch(**fields)
 
 
+def excess_between_samples(
+    batch: CandidateBatch,
+    lon: ArrayLike,
+    lat: ArrayLike,
+    limits: Limits,
+    dt: float = 0.05,
+) -> FloatArray:
+    """``batch.excess`` (k, 6) made to hold between the samples too, not at them alone.
+
+    A function g sampled every dt (and at T) exceeds its largest sample by at most
+    dt^2 / 8 max |g''| (the error of linear interpolation), so each constrained quantity's
+    excess is raised by dt^2 / 8 times a bound on its second derivative: the third derivative
+    of x for x', the fourth and fifth of x and y for x'', y'', x''' and y''', and for f_a that of
+    f_a^2, 2 (x'''^2 + x'' x'''' + y'''^2 + y'' y''''). Each bound is the largest sampled value
+    with a quarter to spare (as :func:`lcplanner.freedom.feasible_interval` does). A candidate
+    whose row is <= 0 everywhere meets the limits at any finer step, such as the simulation's.
+
+    Parameters
+    ----------
+    batch
+        :func:`evaluate_candidates` of ``lon``, ``lat`` (with its T) at step ``dt``.
+    lon, lat
+        The same coefficient rows.
+    limits
+        The limits ``batch`` was checked against.
+    dt
+        [s] the step ``batch`` was sampled at.
+    """
+    lon_c = pad_coeffs(np.atleast_2d(np.asarray(lon, float)), WIDTH)
+    lat_c = pad_coeffs(np.atleast_2d(np.asarray(lat, float)), WIDTH)
+    T = batch.T
+    n = max(int(math.floor(float(T.max()) / dt + 1e-9)) + 1, 1)
+    tau = np.arange(n) * dt
+    valid = np.concatenate((tau[None, :] < T[:, None] - 1e-9, np.ones((T.size, 1), bool)), axis=1)
+    grid = vandermonde(tau, WIDTH)  # (n, W)
+    end = vandermonde(T, WIDTH)  # (k, W)
+
+    def peak(c: FloatArray, k: int) -> FloatArray:
+        ck = c @ derivative_matrix(WIDTH, k).T  # (k, W)
+        vals = np.concatenate((ck @ grid.T, (ck * end).sum(axis=1)[:, None]), axis=1)
+        return 1.25 * np.where(valid, np.abs(vals), 0.0).max(axis=1)
+
+    x2, x3, x4, x5 = (peak(lon_c, k) for k in (2, 3, 4, 5))
+    y2, y3, y4, y5 = (peak(lat_c, k) for k in (2, 3, 4, 5))
+    c = dt * dt / 8.0
+    excess = batch.excess.copy()
+    excess[:, 0] += c * x4  # a_min <= x''
+    a = limits.a_max
+    m_fa2 = c * 2.0 * (x3 * x3 + x2 * x4 + y3 * y3 + y2 * y4)
+    excess[:, 1] += a - np.sqrt(np.maximum(a * a - m_fa2, 0.0))  # f_a^2 <= a_max^2 - margin
+    v_min = batch.min_speed - c * x3
+    excess[:, 2] = np.where(
+        v_min <= limits.min_speed, limits.min_speed - v_min + 2 * _TOL, excess[:, 2]
+    )
+    excess[:, 3] += c * y4
+    excess[:, 4] += c * y5
+    excess[:, 5] += c * x5
+    return excess
+
+
 @lru_cache(maxsize=16)
 def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
     """(4, n_steps, WIDTH): value and first three derivatives' rows of the Vandermonde matrix."""
@@ -752,6 +813,7 @@ __all__ = [
     "TrajectorySamples",
     "Violation",
     "evaluate_candidates",
+    "excess_between_samples",
     "plan_lane_change",
     "replan",
     "sample_times",

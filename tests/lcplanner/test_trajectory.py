@@ -479,3 +479,29 @@ def test_report_names_what_it_breaks_before_and_after_the_details_are_read():
     assert all(v.excess > 0 for v in report.violations)
     met = plan_lane_change(27.778, 36.111, 8.0, lon_order=4).check(limits)
     assert met.ok and met.broken == () and met.violations == ()
+
+
+def test_excess_between_samples_keeps_the_limits_at_any_finer_step():
+    """Replans from random mid-manoeuvre states (the abort's family) on a fine grid of T: some
+    meet the limits at the 0.1 s samples yet break them between (|y''| peaking between two
+    samples: seed 168 at flow 1500), and every candidate the bound accepts meets them at 1 ms."""
+    from lcplanner.replans import _from_state
+    from lcplanner.trajectory import evaluate_candidates, excess_between_samples
+
+    limits = PlannerParams().limits
+    rng = np.random.default_rng(1)
+    grid = np.arange(2.0, 6.0, 0.01)
+    between_only, accepted, wrong = 0, 0, 0
+    for _ in range(25):
+        vx = rng.uniform(20.0, 35.0)
+        state = (vx, rng.uniform(-1, 1), rng.uniform(-1.5, 1.5), rng.uniform(-0.8, 0.8), 0.0)
+        lon, lat = _from_state(state, rng.uniform(-3.6, 3.6), vx, grid, 5)
+        coarse = evaluate_candidates(lon, lat, grid, limits, dt=0.1)
+        fine = evaluate_candidates(lon, lat, grid, limits, dt=0.002)
+        ok = np.all(excess_between_samples(coarse, lon, lat, limits, 0.1) <= 1e-9, axis=1)
+        assert not (ok & ~coarse.feasible).any()  # the bound only ever adds
+        between_only += int((coarse.feasible & ~fine.feasible).sum())
+        accepted += int(ok.sum())
+        wrong += int((ok & ~fine.feasible).sum())
+    assert between_only > 0  # the case exists in this family
+    assert accepted > 500 and wrong == 0
