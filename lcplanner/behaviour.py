@@ -23,7 +23,13 @@ from .clearance import (
     profile,
     remaining_clearance,
 )
-from .longitudinal import LonCommand, LonMode, longitudinal_command
+from .longitudinal import (
+    PULL_OUT_GAP,
+    LonCommand,
+    LonMode,
+    in_path_leaders,
+    longitudinal_command,
+)
 from .neighbours import leader
 from .observation import (
     DecisionKind,
@@ -41,6 +47,15 @@ from .safety import check_lane, required_gap
 
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
 _ACC_ZERO = 1e-6  # [m/s^2] x'' this close to 0 lets a change (x''(0) = 0) start without a jump
+#: [m/s] a change out may start from this speed (rule 9: below MIN_SPEED only after a pull-away
+#: from a stand): from 0.5 m/s it needs about 6 m behind a standing vehicle with every order and
+#: mode, from 1 m/s about 8 m
+PULL_OUT_SPEED = 0.5
+#: [m/s^2] the gentle x'' of that pull-away: PULL_OUT_SPEED within about 1 s and 0.3 m, and x''
+#: back at 0 within 0.1 s at the jerk limit
+PULL_AWAY_ACC = 0.5
+#: [m] the least room ahead for a pull-away
+PULL_OUT_ROOM = 7.0
 
 
 def plan(observation: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -84,7 +99,9 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
         out.state.phase in _ACTING and out.state.manoeuvre is not None
     ):
         return out
-    cmd = longitudinal_command(obs, params, obs.target_speed, a_emergency=params.a_emergency)
+    cmd = longitudinal_command(
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP
+    )
     return _lon_plan(out, cmd)
 
 
@@ -102,9 +119,12 @@ def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str
     """
     if abs(obs.ego.acc) <= _ACC_ZERO:
         return None
+    # the room kept behind a standing vehicle is the pulling-out ego's to use (rule 9)
+    standing = None if obs.ego.speed < MIN_SPEED else PULL_OUT_GAP
     cmd = longitudinal_command(
-        obs, params, obs.target_speed, a_emergency=params.a_emergency, ease=True
-    )
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, ease=True,
+        standing_gap=standing,
+    )  # fmt: skip
     what = "easing x'' to 0 before the change" if cmd.mode is LonMode.EASE else "braking first"
     return _lon_plan(Plan(state, f"{why}; {what} ({cmd.text()})"), cmd)
 
@@ -186,8 +206,8 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
     gaps = check_lane(obs, target, params)
     if not gaps.ok:
         return _refuse(state, f"keep lane: {why}; {gaps.describe()}")
-    if ego.speed < MIN_SPEED:
-        return _refuse(state, f"keep lane: ego speed {ego.speed:.2f} m/s too low to plan")
+    if ego.speed < PULL_OUT_SPEED:
+        return _pull_away(obs, state, params, f"keep lane: {why}; {gaps.describe()}")
     easing = _ease(obs, state, params, f"keep lane: {why}; {gaps.describe()}")
     if easing is not None:
         return easing
@@ -209,6 +229,25 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
         infeasible=False,
     )
     return Plan(new, f"change to lane {target}: {why}; {gaps.describe()}; {choice.reason}")
+
+
+def _pull_away(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan:
+    """Rule 9: from (nearly) a stand a change is not planned (the polynomials need x' > 0); the
+    ego first pulls away gently in its lane, towards the vehicle ahead (IDM with its plain
+    standstill gap, x'' at most PULL_AWAY_ACC), into the room it kept behind a standing vehicle
+    (longitudinal.PULL_OUT_GAP), and the change is searched once it has PULL_OUT_SPEED."""
+    speed = f"ego speed {obs.ego.speed:.2f} m/s < {PULL_OUT_SPEED:g} m/s"
+    ahead = [v.rear - obs.ego.x for v in in_path_leaders(obs, params)]
+    if ahead and min(ahead) < PULL_OUT_ROOM:
+        return _refuse(
+            state, f"{why}; {speed}, and less than {PULL_OUT_ROOM:g} m ahead to pull out"
+        )
+    cmd = longitudinal_command(
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, a_cap=PULL_AWAY_ACC
+    )
+    if cmd.a_wanted <= 0.0 or cmd.emergency:
+        return _refuse(state, f"{why}; {speed}, and no room ahead to pull away ({cmd.text()})")
+    return _lon_plan(Plan(state, f"{why}; {speed}: pulling away first ({cmd.text()})"), cmd)
 
 
 def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -266,8 +305,9 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         prof = profile(man, params.check_dt)
         state = dataclasses.replace(state, profile=prof)
     label = state.phase.value
-    # where the plan would hand over a state that needs harder braking than follow_decel for a
-    # braking vehicle ahead, its rest is unsafe although it stays clear until its end
+    # where the plan would hand over a state from which braking within a_min cannot avoid a
+    # braking vehicle ahead (predicted braking to a stop), its rest is unsafe although it stays
+    # clear until its end
     handover = handover_need(obs, man, prof, params)
     braking_ahead = handover is not None
     if state.phase is not Phase.ABORT and obs.time >= state.hold_until and not braking_ahead:
@@ -282,7 +322,7 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
             return Plan(new, adj.reason)
         if adj is not None:  # no better end from here: not again before retry_interval
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
-    hands_over_badly = handover is not None and handover[0] > params.follow_decel
+    hands_over_badly = handover is not None and not handover[2]
     if not hands_over_badly and nobody_near(obs, man, prof, params):  # the common case
         return Plan(state, f"{label}: remaining plan clear (nobody near)")
     traffic = Traffic.of(obs, params)
@@ -292,7 +332,7 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     if clear > 0.0 and handover is not None:
         who = (
             f"it would end needing {handover[0]:.1f} m/s^2 of braking for {handover[1]!r} "
-            f"(braking ahead), more than follow_decel = {params.follow_decel:g} m/s^2"
+            f"(braking ahead), beyond braking within a_min = {params.a_min:g} m/s^2"
         )
     # the plan has become unsafe: continue or abort, each at the planned speed or slowed down,
     # and emergency braking only where none of those avoids contact (lcplanner.braking)

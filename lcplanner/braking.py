@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .clearance import EPS, EgoPath, Profile, Traffic, first_contact, min_clearance
+from .longitudinal import brakes_in_time
 from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
@@ -326,18 +327,25 @@ def _lon_rest(man: Manoeuvre, s: float) -> FloatArray:
 
 def handover_need(
     obs: Observation, man: Manoeuvre, prof: Profile, params: PlannerParams
-) -> tuple[float, str] | None:
+) -> tuple[float, str, bool] | None:
     """The braking [m/s^2] the ego would need when ``man`` ends to stay ``safety_distance``
-    behind a *braking* vehicle ahead in its destination lane, and that vehicle's id; ``None``
-    when no vehicle ahead there brakes (plain floats, every step).
+    behind a *braking* vehicle ahead in its destination lane, that vehicle's id, and whether
+    braking within a_min at the jerk limit from the plan's end (what the longitudinal controller
+    does at most outside an emergency) stays clear of every such vehicle; ``None`` when no
+    vehicle ahead there brakes (plain floats, every step).
 
     The vehicle is predicted at its constant deceleration until it stops, the ego at the plan's
-    end state; the need is :func:`~lcplanner.safety.braking_to_avoid` from then on.
+    end state; the need is :func:`~lcplanner.safety.braking_to_avoid` from then on. A need above
+    ``follow_decel`` alone does not make the end unsafe: a background car's momentary
+    deceleration (SUMO's Krauss dawdling), predicted as held to a stop, often asks 2 to 3
+    m/s^2 of an ego ending faster than it, which the controller brakes within a_min.
     """
     ego = obs.ego
     rem = max(man.t_end - obs.time, 0.0)
     x_end, v_end = float(prof.x[-1]), float(prof.vx[-1])
+    a_end = float(man.trajectory.lon(man.trajectory.duration, 2))
     worst: tuple[float, str] | None = None
+    in_time = True
     for v in obs.neighbours:
         if v.acc >= 0.0 or v.x <= ego.x or v.lane != man.to_lane:
             continue
@@ -347,10 +355,12 @@ def handover_need(
         x_lead = v.rear + v.speed * t_e + 0.5 * v.acc * t_e * t_e
         v_lead = max(v.speed + v.acc * t_e, 0.0)
         gap = x_lead - x_end - params.safety_distance
-        need = braking_to_avoid(gap, v_end, v_lead, v.acc if v_lead > 0.0 else 0.0)
+        a_lead = v.acc if v_lead > 0.0 else 0.0
+        need = braking_to_avoid(gap, v_end, v_lead, a_lead)
+        in_time = in_time and brakes_in_time(gap, v_end, min(a_end, 0.0), v_lead, a_lead, params)
         if worst is None or need > worst[0]:
             worst = (need, v.id)
-    return worst
+    return None if worst is None else (worst[0], worst[1], in_time)
 
 
 def respond(

@@ -55,6 +55,10 @@ EMERGENCY_JERK = 40.0
 #: [m/s^2] the most braking given up to bring x'' to 0 before a lane change (0.2 s at 5 m/s^3);
 #: more than this and the change waits until the braking need has passed
 EASE_MAX = 1.0
+#: [m] the standstill gap the behaviour planner keeps behind a standing vehicle: room to pull out
+#: around it from a stand (a change from MIN_SPEED, about 1 m/s, needs about 8 m to clear its
+#: safety-critical area with every order and mode; the pull-away itself covers about 1 m)
+PULL_OUT_GAP = 12.0
 _DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
 _STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
 
@@ -180,6 +184,8 @@ def longitudinal_command(
     *,
     a_emergency: float,
     ease: bool = False,
+    standing_gap: float | None = None,
+    a_cap: float | None = None,
 ) -> LonCommand:
     """The ego's longitudinal command for the next step (the module's rules 1 to 5).
 
@@ -197,6 +203,11 @@ def longitudinal_command(
     ease
         Bring x'' to 0 (a lane change is wanted): the target is 0 unless that gives up more than
         :data:`EASE_MAX` of the braking wanted, and unless an emergency brake is needed.
+    standing_gap
+        [m] IDM's standstill gap behind a *standing* vehicle (default ``safety_distance``): the
+        behaviour planner keeps :data:`PULL_OUT_GAP`, room to pull out around it later.
+    a_cap
+        [m/s^2] an upper bound on the desired x'' (a gentle pull-away from a stand).
     """
     ego = obs.ego
     v, a0 = max(ego.speed, 0.0), ego.acc
@@ -205,10 +216,23 @@ def longitudinal_command(
     wanted = idm_acceleration(v, v_des, math.inf, 0.0, 0.0, params)
     mode, binding = LonMode.CRUISE, ""
     for lead in leaders:
-        acc = idm_acceleration(v, v_des, lead.rear - ego.x, lead.speed, lead.acc, params)
+        standing = lead.speed < _STOPPED
+        gap = lead.rear - ego.x
+        acc = math.inf
+        if standing and standing_gap is not None:
+            gap = _standing_room(gap, standing_gap, params.safety_distance)
+            # IDM brakes late where stopping there needs more than b and stops short of the
+            # point (by 4.5 m from 20 m/s 90 m behind): the kinematic deceleration then binds
+            room = gap - params.safety_distance
+            b_kin = v * v / (2.0 * room) if room > 0.0 else math.inf
+            if b_kin > params.follow_decel:
+                acc = -b_kin
+        acc = min(acc, idm_acceleration(v, v_des, gap, lead.speed, lead.acc, params))
         if acc < wanted:
             wanted, binding = acc, lead.id
-            mode = LonMode.STOP if lead.speed < _STOPPED else LonMode.FOLLOW
+            mode = LonMode.STOP if standing else LonMode.FOLLOW
+    if a_cap is not None and wanted > a_cap:
+        wanted = a_cap
     target = min(max(wanted, params.a_min), params.a_max)
     hit = _contact_within_a_min(obs, leaders, params)
     if hit is not None:
@@ -220,6 +244,18 @@ def longitudinal_command(
     return LonCommand(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
 
 
+def _standing_room(gap: float, standing_gap: float, s0: float) -> float:
+    """[m] the gap IDM is given behind a standing vehicle so that it stops ``standing_gap``
+    behind it instead of ``s0``: the vehicle's rear moved back by the difference (IDM's approach
+    to a stand is then its own, tested one), and scaled down within that room (continuous at
+    ``gap = standing_gap``, where both give ``s0``)."""
+    if standing_gap <= s0:
+        return gap
+    if gap >= standing_gap:
+        return gap - (standing_gap - s0)
+    return gap * s0 / standing_gap
+
+
 def braking_profile(
     v0: float, a0: float, a_min: float, jerk: float, tau: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -227,6 +263,23 @@ def braking_profile(
     x'' moves to ``a_min`` at ``jerk`` and is held until the ego stops (then it stands)."""
     s, v, _ = _ramp_hold(v0, a0, a_min, jerk, tau)
     return s, v
+
+
+def brakes_in_time(
+    gap: float, v0: float, a0: float, v_lead: float, a_lead: float, params: PlannerParams
+) -> bool:
+    """Does braking within a_min from ``(v0, a0)`` avoid a leader ``gap`` [m] ahead?
+
+    The ego's x'' moves to ``a_min`` at ``lon_jerk_max`` and is held until it stands (what this
+    controller does at most outside an emergency); the leader at ``v_lead`` [m/s] keeps
+    ``min(a_lead, 0)`` [m/s^2] until it stops. Exact (:func:`_touches`); ``gap <= 0`` is False.
+    """
+    if gap <= 0.0:
+        return False
+    v0 = max(v0, 0.0)
+    j = params.lon_jerk_max
+    t_stop = _stop_time(v0, a0, params.a_min, j)
+    return not _touches(gap, v0, a0, params.a_min, j, v_lead, a_lead, t_stop)
 
 
 def _contact_within_a_min(
@@ -402,9 +455,11 @@ def _free(v: float, v_des: float, a: float, b: float) -> float:
 
 __all__ = [
     "EASE_MAX",
+    "PULL_OUT_GAP",
     "EMERGENCY_JERK",
     "LonCommand",
     "LonMode",
+    "brakes_in_time",
     "braking_profile",
     "idm_acceleration",
     "in_path_leaders",

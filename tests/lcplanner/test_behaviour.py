@@ -15,7 +15,14 @@ import time
 import numpy as np
 import pytest
 
-from lcplanner.behaviour import manoeuvre_limits, plan, run_message, run_status
+from lcplanner.behaviour import (
+    PULL_OUT_ROOM,
+    PULL_OUT_SPEED,
+    manoeuvre_limits,
+    plan,
+    run_message,
+    run_status,
+)
 from lcplanner.geometry import rectangles_overlap, vehicle_center
 from lcplanner.observation import (
     Decision,
@@ -770,3 +777,97 @@ def test_rss_gap_model_is_stricter_and_named():
     rss = plan(obs_at(0.0, e, cars), PlannerState(), dataclasses.replace(P, gap_model="rss"))
     assert ttc.state.phase is Phase.CHANGE
     assert rss.state.phase is Phase.KEEP_LANE and "(RSS)" in rss.reason
+
+
+# --- the hand-over to the longitudinal controller (issue 9, third round) --------------------
+
+
+def _mid_change_with_a_braking_car_ahead(acc):
+    """The started change 1.5 s in, with a car ahead in the target lane decelerating at ``acc``
+    (predicted braking to a stop), 80 m ahead of the ego's front at 33 m/s."""
+    from lcplanner.braking import handover_need
+    from lcplanner.clearance import profile
+
+    state, b, lag = _started_change()
+    man = state.manoeuvre
+    t = 1.5
+    e = manoeuvre_ego(man, t)
+    ahead = car("C", e.x + 80.0 + 5.0, 1, 33.0, acc=acc)
+    b_now = dataclasses.replace(b, x=b.x + b.speed * t)
+    obs = obs_at(t, e, [b_now, ahead])
+    need = handover_need(obs, man, profile(man, P.check_dt), P)
+    return state, man, obs, need
+
+
+def test_a_car_ahead_decelerating_that_braking_within_a_min_avoids_does_not_stop_the_change():
+    # SUMO's Krauss cars dawdle and brake for their leaders; one decelerating at 1.5 m/s^2 ahead
+    # of the change's end, held to a stop, asks more than follow_decel of an ego ending at v_t,
+    # but the longitudinal controller brakes that within a_min: the change goes on as planned
+    # (before, such needs aborted or slowed 17 changes in the first 25 seeds at flow 1500)
+    state, man, obs, need = _mid_change_with_a_braking_car_ahead(-1.5)
+    assert need is not None and need[0] > P.follow_decel and need[2]
+    p = plan(obs, state, P)
+    assert p.state.phase is Phase.CHANGE and p.state.manoeuvre is man, p.reason
+
+
+def test_a_car_ahead_braking_beyond_what_a_min_avoids_makes_the_re_check_answer():
+    # the same car braking at 5 m/s^2: from the plan's end no braking within a_min avoids it
+    # (predicted to a stop), so the rest of the plan is unsafe and the re-check replaces it
+    state, man, obs, need = _mid_change_with_a_braking_car_ahead(-5.0)
+    assert need is not None and not need[2]
+    p = plan(obs, state, P)
+    assert p.state.manoeuvre is not man and "'C'" in p.reason, p.reason
+
+
+# --- from a stand (rule 9) --------------------------------------------------------------------
+
+
+def drive_commands(params, cars, duration, ego_v=0.0):
+    """Like :func:`drive`, but outside a manoeuvre the ego executes the plan's longitudinal
+    command (standing cars only: they do not move)."""
+    x, y, v, a, s = 0.0, ROAD.center(0), ego_v, 0.0, None
+    state = PlannerState()
+    plans, track = [], []
+    for k in range(int(round(duration / DT))):
+        t = k * DT
+        e = ego_at(x, y, v, s) if s is not None else dataclasses.replace(ego_at(x, y, v), acc=a)
+        p = plan(obs_at(t, e, cars), state, params)
+        plans.append(p)
+        track.append((t, e, tuple(cars)))
+        state = p.state
+        man = state.manoeuvre
+        if man is not None:  # to its end, then on at its end speed (x'' = 0 there)
+            s = man.at(min(t + DT, man.t_end))
+            x, y, v, a = float(s.x[0]), float(s.y[0]), float(s.vx[0]), float(s.ax[0])
+            if t + DT > man.t_end + 1e-9:
+                x, s = x + v * (t + DT - man.t_end), None
+        else:
+            s = None
+            x, v, a = p.longitudinal.state_at(t + DT)
+    return plans, track
+
+
+@pytest.mark.parametrize(("lon_order", "mode"), [(6, "paper"), (4, "min_time"), (5, "optimal")])
+def test_a_stopped_ego_behind_a_standing_b_pulls_away_changes_and_passes_it(lon_order, mode):
+    # the ego stands 9 m behind a standing B, the passing lane is free: it pulls away gently,
+    # changes lane from 0.5 m/s within every limit and drives past B without touching it
+    params = dataclasses.replace(P, lon_order=lon_order, mode=mode)
+    b = car("B", 9.0 + 5.0, 0, 0.0)
+    plans, track = drive_commands(params, [b], 25.0)
+    assert bodies_never_overlap(track)
+    assert any("pulling away" in p.reason for p in plans[:5])
+    first = next(p for p in plans if p.state.phase is Phase.CHANGE)
+    m = first.state.manoeuvre
+    assert PULL_OUT_SPEED <= m.trajectory.lon(0.0, 1) < 1.0
+    assert m.trajectory.check(manoeuvre_limits(m, params)).ok
+    assert any(p.state.phase is Phase.PASS for p in plans)
+    assert track[-1][1].rear > b.x  # past B
+    assert min(e_.speed for _, e_, _ in track) >= 0.0
+
+
+def test_a_stopped_ego_too_close_behind_a_standing_b_waits_and_says_why():
+    b = car("B", 5.0 + 5.0, 0, 0.0)
+    plans, track = drive_commands(P, [b], 3.0)
+    assert all(p.state.phase is Phase.KEEP_LANE for p in plans)
+    assert f"less than {PULL_OUT_ROOM:g} m ahead to pull out" in plans[-1].reason
+    assert track[-1][1].x == pytest.approx(0.0)

@@ -305,3 +305,65 @@ def test_emergency_decision_is_the_exact_test_the_bound_only_saves_time(gap, v0,
     exact = _touches(gap, v0, a0, P.a_min, P.lon_jerk_max, v_l, a_l, t_se)
     found = _contact_within_a_min(Observation(0.0, ego, (lead,)), [lead], P)
     assert (found is not None) == exact
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(0.1, 80.0),  # gap
+    st.floats(0.0, 40.0),  # ego speed
+    st.floats(-3.0, 0.0),  # ego x'' (a plan's end: within a_min)
+    st.floats(0.0, 40.0),  # leader speed
+    st.floats(-9.0, 0.0),  # leader x''
+)
+def test_brakes_in_time_is_braking_within_a_min_at_the_jerk_limit_sampled(gap, v0, a0, v_l, a_l):
+    """The hand-over test of the re-check: braking within a_min (x'' ramping to a_min at the jerk
+    limit, held until standing) against the leader braking to a stop, sampled every
+    millisecond."""
+    from lcplanner.longitudinal import _stop_time, brakes_in_time
+
+    t_se = _stop_time(v0, a0, P.a_min, P.lon_jerk_max)
+    tau = np.append(np.arange(0.0, t_se, 1e-3), t_se)
+    s_e, _ = braking_profile(v0, a0, P.a_min, P.lon_jerk_max, tau)
+    te = np.minimum(tau, v_l / -a_l if a_l < 0 else np.inf)
+    g = gap + v_l * te + 0.5 * a_l * te * te - s_e
+    ok = brakes_in_time(gap, v0, a0, v_l, a_l, P)
+    if g.min() < -1e-4:
+        assert not ok
+    if not ok:
+        assert g.min() < 1e-4
+
+
+def test_brakes_in_time_accepts_a_need_above_follow_decel_within_a_min():
+    # a plan ending at 33 m/s 40 m behind a car at 28 m/s that decelerates at 2.2 m/s^2 (a
+    # Krauss car's momentary braking, predicted held to a stop): 2.5 m/s^2 of constant braking
+    # is needed, above follow_decel (2) but within a_min (3) with the jerk ramp
+    from lcplanner.longitudinal import brakes_in_time
+    from lcplanner.safety import braking_to_avoid
+
+    gap = 40.0 - P.safety_distance
+    need = braking_to_avoid(gap, 33.0, 28.0, -2.2)
+    assert P.follow_decel < need < -P.a_min
+    assert brakes_in_time(gap, 33.0, 0.0, 28.0, -2.2, P)
+    # the same car braking at 4 m/s^2 cannot be avoided within a_min
+    assert braking_to_avoid(gap, 33.0, 28.0, -4.0) > -P.a_min
+    assert not brakes_in_time(gap, 33.0, 0.0, 28.0, -4.0, P)
+
+
+def test_a_standing_car_is_followed_to_a_stand_with_room_to_pull_out():
+    # the behaviour planner's standstill gap behind a standing vehicle (PULL_OUT_GAP): seen 60 m
+    # ahead at 10 m/s, the ego stops with that room, and a leader that moves is followed at s0
+    from lcplanner.longitudinal import PULL_OUT_GAP
+
+    x, v, a = 0.0, 10.0, 0.0
+    for k in range(int(30.0 / DT)):
+        t = k * DT
+        ego = EgoState(x, Y, v, a, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+        lead = VehicleState("B", 60.0 + LENGTH, Y, 0.0, 0.0, LENGTH, 1.8, 0)
+        cmd = longitudinal_command(
+            Observation(t, ego, (lead,)), P, 36.0, a_emergency=A_EMERGENCY,
+            standing_gap=PULL_OUT_GAP,
+        )  # fmt: skip
+        x, v, a = cmd.state_at(t + DT)
+    assert v == 0.0 and a == 0.0
+    assert 60.0 - x == pytest.approx(PULL_OUT_GAP, abs=0.3)
+    assert cmd.mode is LonMode.STOP

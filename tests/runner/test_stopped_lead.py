@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
 import pytest
 from png_support import assert_png
 
@@ -32,3 +33,38 @@ def test_figures_with_a_stopped_lead(tmp_path):
     rc = main(["figures", "--out", str(tmp_path), "--set", "lead.speed=0"])
     assert rc == 0
     assert_png(tmp_path / figures.SUMO_FILE)
+
+
+def _run(*keys):
+    from runner.config import load_scenario
+    from runner.simulation import run_scenario
+
+    sc = load_scenario(None, ["lead.speed=0", "traffic.flow=0", "scenario.duration=40", *keys])
+    return run_scenario(sc)
+
+
+def test_a_nearly_stopped_ego_behind_a_stopped_b_pulls_out_and_passes_it():
+    # the ego rolls at 0.1 m/s 10 m behind a standing B, the passing lane free: it pulls away,
+    # changes lane from a crawl, passes B and returns (before: "ego speed too low to plan")
+    r = _run("ego.speed=0.1", "lead.gap=10")
+    s = r.summary
+    assert s["status"] == "completed", s["message"]
+    assert s["collisions"] == 0 and s["min_gap_m"] > 1.0
+    assert s["time_to_pass_s"] > 0.0
+    first = next(m for ph, m in r.manoeuvres if ph == "change")
+    assert first.trajectory.lon(0.0, 1) < 1.0  # the change started from below 1 m/s
+
+
+def test_an_ego_that_stops_behind_a_stopped_b_restarts_the_overtake_when_the_lane_frees():
+    # a target-lane car at 8 m/s blocks the passing lane: the ego brakes to a stand with room to
+    # pull out behind B, and once the car has gone by it pulls out and passes B
+    r = _run("ego.speed=20", "lead.gap=90", "target.lag_gap=5", "target.lag_speed=8")
+    s = r.summary
+    speed = np.asarray(r.trace["speed"], float)
+    gap = np.asarray(r.trace["gap_lead"], float)
+    stand = np.flatnonzero(speed < 0.01)
+    assert stand.size  # it stood still
+    assert gap[stand[0]] > 7.0  # with room to pull out (longitudinal.PULL_OUT_GAP, 12 m)
+    assert s["status"] == "completed", s["message"]
+    assert s["collisions"] == 0 and s["emergency_brakes"] == 0
+    assert s["lc_start_s"] > float(r.trace["time"][stand[0]])  # the change came after the stop
