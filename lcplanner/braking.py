@@ -28,8 +28,10 @@ until it stops; :meth:`lcplanner.clearance.Traffic.predict`).
 The choice: a candidate is *safe* when its predicted body never touches a neighbour's, it
 stays out of every safety-critical area (clearance > 0) and it ends at least the required gap
 (:func:`~lcplanner.safety.required_gap` at the end speeds) behind the destination lane's lead.
-Among the safe ones the mildest braking wins (in steps of ``BRAKING_STEP``; ties: continue
-before abort, the planned speed before a slow-down, then the larger clearance); if
+Among the safe ones the mildest braking wins (in steps of ``BRAKING_STEP``, every braking
+within ``follow_decel`` in one: a change going on with a gentle slow-down is not given up for an
+abort that needs none; ties: continue before abort, the planned speed before a slow-down, then
+the larger clearance); if
 none is safe, the latest first body contact, then the largest clearance (the current plan wins
 ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
 behind (predicted at constant speed, as if it never braked for the ego, and only while the
@@ -443,32 +445,34 @@ def respond(
         return out
 
     options = build(params.a_min, False)
-    best = _best(options)
+    best = _best(options, params.follow_decel)
     shown = _best_of_kinds(options)
     if best is not None and math.isinf(best.contact):
         return best, shown
     emergency = build(params.a_emergency, True)
     shown += _best_of_kinds(emergency)
-    pick = _best(options + emergency) if emergency else best
+    pick = _best(options + emergency, params.follow_decel) if emergency else best
     if pick is None:  # nothing at all can be driven: keep the plan
         pick = Option(None, False, False, False, -math.inf, -math.inf, 0.0)
     return pick, shown
 
 
-def _best(options: list[Option]) -> Option | None:
+def _best(options: list[Option], comfortable: float) -> Option | None:
+    """The option to drive: among the safe ones the mildest braking, where every braking up to
+    ``comfortable`` [m/s^2] (follow_decel) ties (so a safe change that goes on with a gentle
+    slow-down is not given up for an abort that needs none), then continue before abort, the
+    planned speed before a slow-down, the larger clearance."""
     if not options:
         return None
     safe = [o for o in options if o.safe]
     if safe:
-        return min(
-            safe,
-            key=lambda o: (
-                math.floor(o.braking / BRAKING_STEP + 1e-9),
-                o.abort,
-                o.slowed,
-                -o.clearance,
-            ),
-        )
+
+        def level(o: Option) -> int:
+            if o.braking <= comfortable + 1e-9:
+                return 0
+            return math.floor(o.braking / BRAKING_STEP + 1e-9)
+
+        return min(safe, key=lambda o: (level(o), o.abort, o.slowed, -o.clearance))
     # none safe: by Option.key; the current plan (listed first) wins ties
     return max(options, key=lambda o: o.key)
 

@@ -95,20 +95,24 @@ def test_stopped_b_seen_in_time_the_ego_passes_it_or_stops_behind_it():
         assert r.trace["speed"][-1] == pytest.approx(0.0, abs=1e-6)
 
 
-def test_stopped_b_with_the_target_lane_held_the_ego_stops_behind_it():
-    # a lag alongside at the ego's speed holds the target lane while the ego brakes: it stops
-    # s0 behind B, with x'' back at 0 (the brake released at the jerk limit)
+def test_stopped_b_with_the_target_lane_held_the_ego_stops_behind_it_then_passes_it():
+    # a lag alongside at the ego's speed holds the target lane while the ego brakes: it comes
+    # almost to a stand PULL_OUT_GAP behind B (room to pull out) rather than s0; once the lag
+    # has gone the lane is free, and it changes lane from a crawl and passes B (before, it stood
+    # s0 behind B to the end: the planner refused below 1 m/s)
+    from lcplanner.longitudinal import PULL_OUT_GAP
+
     sc, r = run(
         "traffic.flow=0", "scenario.duration=30", "lead.speed=0", "lead.gap=140",
         "ego.speed=25", "target.lag_gap=1", "target.lag_speed=25",
     )  # fmt: skip
     s = r.summary
     assert s["collisions"] == 0, s["message"]
-    assert s["status"] == "no_change", s["message"]
     tr = r.trace
-    assert tr["speed"][-1] == pytest.approx(0.0, abs=1e-6)
-    assert tr["lon_acc"][-1] == pytest.approx(0.0, abs=1e-6)
-    gap = tr["gap_lead"][-1]
-    assert gap == pytest.approx(sc.planner.safety_distance, abs=0.5)
+    t, speed = np.asarray(tr["time"], float), np.asarray(tr["speed"], float)
+    k = int(np.argmin(np.where(t < s["lc_start_s"], speed, np.inf)))  # slowest before the change
+    assert np.all(np.asarray(tr["lane"])[: k + 1] == sc.ego.lane)
+    assert speed[k] < 1.0
+    assert tr["gap_lead"][k] == pytest.approx(PULL_OUT_GAP, abs=0.5)
+    assert s["status"] == "completed", s["message"]
     assert jerk_jumps(sc, r) == []
-    assert np.all(np.asarray(tr["lane"]) == sc.ego.lane)
