@@ -705,7 +705,7 @@ def excess_between_samples(
     lat_c = pad_coeffs(np.atleast_2d(np.asarray(lat, float)), WIDTH)
     T = batch.T
     n = max(int(math.floor(float(T.max()) / dt + 1e-9)) + 1, 1)
-    tau = np.arange(n) * dt
+    tau = np.arange(n, dtype=np.float64) * dt
     valid = np.concatenate((tau[None, :] < T[:, None] - 1e-9, np.ones((T.size, 1), bool)), axis=1)
     grid = vandermonde(tau, WIDTH)  # (n, W)
     end = vandermonde(T, WIDTH)  # (k, W)
