@@ -31,8 +31,10 @@ until it stops; :meth:`lcplanner.clearance.Traffic.predict`).
 The choice: a candidate is *safe* when its predicted body never touches a neighbour's, it
 stays out of every safety-critical area (clearance > 0) and it ends at least the required gap
 (:func:`~lcplanner.safety.required_gap` at the end speeds) behind the destination lane's lead.
-Among the safe ones the mildest braking wins (in steps of ``BRAKING_STEP``; ties: continue
-before abort, the planned speed before a slow-down, then the larger clearance); if
+Among the safe ones the mildest braking wins (in steps of ``BRAKING_STEP``, every braking
+within ``follow_decel`` in one: a change going on with a gentle slow-down is not given up for an
+abort that needs none; ties: continue before abort, the planned speed before a slow-down, then
+the larger clearance); if
 none is safe, the latest first body contact, then the largest clearance (the current plan wins
 ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
 behind (predicted at constant speed, as if it never braked for the ego, and only while the
@@ -61,6 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .clearance import EPS, EgoPath, Profile, Traffic, body_gap, first_contact, min_clearance
+from .longitudinal import brakes_in_time
 from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
@@ -359,18 +362,25 @@ def _lon_rest(man: Manoeuvre, s: float) -> FloatArray:
 
 def handover_need(
     obs: Observation, man: Manoeuvre, prof: Profile, params: PlannerParams
-) -> tuple[float, str] | None:
+) -> tuple[float, str, bool] | None:
     """The braking [m/s^2] the ego would need when ``man`` ends to stay ``safety_distance``
-    behind a *braking* vehicle ahead in its destination lane, and that vehicle's id; ``None``
-    when no vehicle ahead there brakes (plain floats, every step).
+    behind a *braking* vehicle ahead in its destination lane, that vehicle's id, and whether
+    braking within a_min at the jerk limit from the plan's end (what the longitudinal controller
+    does at most outside an emergency) stays clear of every such vehicle; ``None`` when no
+    vehicle ahead there brakes (plain floats, every step).
 
     The vehicle is predicted at its constant deceleration until it stops, the ego at the plan's
-    end state; the need is :func:`~lcplanner.safety.braking_to_avoid` from then on.
+    end state; the need is :func:`~lcplanner.safety.braking_to_avoid` from then on. A need above
+    ``follow_decel`` alone does not make the end unsafe: a background car's momentary
+    deceleration (SUMO's Krauss dawdling), predicted as held to a stop, often asks 2 to 3
+    m/s^2 of an ego ending faster than it, which the controller brakes within a_min.
     """
     ego = obs.ego
     rem = max(man.t_end - obs.time, 0.0)
     x_end, v_end = float(prof.x[-1]), float(prof.vx[-1])
+    a_end = float(man.trajectory.lon(man.trajectory.duration, 2))
     worst: tuple[float, str] | None = None
+    in_time = True
     for v in obs.neighbours:
         if v.acc >= 0.0 or v.x <= ego.x or v.lane != man.to_lane:
             continue
@@ -380,10 +390,12 @@ def handover_need(
         x_lead = v.rear + v.speed * t_e + 0.5 * v.acc * t_e * t_e
         v_lead = max(v.speed + v.acc * t_e, 0.0)
         gap = x_lead - x_end - params.safety_distance
-        need = braking_to_avoid(gap, v_end, v_lead, v.acc if v_lead > 0.0 else 0.0)
+        a_lead = v.acc if v_lead > 0.0 else 0.0
+        need = braking_to_avoid(gap, v_end, v_lead, a_lead)
+        in_time = in_time and brakes_in_time(gap, v_end, min(a_end, 0.0), v_lead, a_lead, params)
         if worst is None or need > worst[0]:
             worst = (need, v.id)
-    return worst
+    return None if worst is None else (worst[0], worst[1], in_time)
 
 
 def respond(
@@ -471,7 +483,7 @@ def respond(
         return out
 
     options = build(params.a_min, False)
-    best = _best(options)
+    best = _best(options, params.follow_decel)
     shown = _best_of_kinds(options)
     if best is not None and (best.safe or _clear_ahead(best, params)):
         return best, shown
@@ -483,10 +495,10 @@ def respond(
     shown += _best_of_kinds(emergency)
     safe = [o for o in emergency if o.safe]
     if safe:
-        return _best(safe) or best, shown  # type: ignore[return-value]
+        return _best(safe, params.follow_decel) or best, shown  # type: ignore[return-value]
     if best is not None and math.isinf(best.contact):
         return best, shown
-    pick = _best(options + emergency) if emergency else best
+    pick = _best(options + emergency, params.follow_decel) if emergency else best
     if pick is None:  # nothing at all can be driven: keep the plan
         pick = Option(None, False, False, False, -math.inf, -math.inf, 0.0)
     return pick, shown
@@ -498,20 +510,22 @@ def _clear_ahead(o: Option, params: PlannerParams) -> bool:
     return math.isinf(o.contact) and o.brake_gap > params.lateral_margin
 
 
-def _best(options: list[Option]) -> Option | None:
+def _best(options: list[Option], comfortable: float) -> Option | None:
+    """The option to drive: among the safe ones the mildest braking, where every braking up to
+    ``comfortable`` [m/s^2] (follow_decel) ties (so a safe change that goes on with a gentle
+    slow-down is not given up for an abort that needs none), then continue before abort, the
+    planned speed before a slow-down, the larger clearance."""
     if not options:
         return None
     safe = [o for o in options if o.safe]
     if safe:
-        return min(
-            safe,
-            key=lambda o: (
-                math.floor(o.braking / BRAKING_STEP + 1e-9),
-                o.abort,
-                o.slowed,
-                -o.clearance,
-            ),
-        )
+
+        def level(o: Option) -> int:
+            if o.braking <= comfortable + 1e-9:
+                return 0
+            return math.floor(o.braking / BRAKING_STEP + 1e-9)
+
+        return min(safe, key=lambda o: (level(o), o.abort, o.slowed, -o.clearance))
     # none safe: by Option.key; the current plan (listed first) wins ties
     return max(options, key=lambda o: o.key)
 
