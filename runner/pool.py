@@ -46,14 +46,17 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import Any, Protocol, TextIO
+from typing import Any, NamedTuple, Protocol, TextIO, TypedDict
 
 from .config import ConfigError, Scenario
 from .results import STATUSES
 
 __all__ = [
+    "BatchOptions",
+    "BatchSetup",
     "add_batch_options",
     "batch_options",
+    "batch_setup",
     "standalone",
     "WORKER_DIED",
     "Progress",
@@ -627,17 +630,59 @@ def add_batch_options(
     )
 
 
-def batch_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The keyword arguments of ``run_sweep`` and ``run_search`` given by
-    :func:`add_batch_options` and ``--run-function``."""
-    return {
-        "workers": args.workers,
-        "scheduler": args.scheduler,
-        "resume": args.resume,
-        "overwrite": args.overwrite,
-        "run_fn": args.run_function,
-        "progress": args.progress,
-    }
+class BatchOptions(TypedDict, total=False):
+    """How a batch (``run_sweep``, ``run_search``) runs: their keyword arguments, all optional.
+
+    - ``workers``: local worker processes (or workers of ``--scheduler local``); default: the
+      CPUs available;
+    - ``scheduler``: ``None`` for the local pool, ``"local"`` for a Dask LocalCluster, else the
+      address of a Dask scheduler;
+    - ``resume``: keep the rows already in the results file and run only the others;
+    - ``overwrite``: start again although the file exists (otherwise an error, to protect
+      finished results);
+    - ``run_fn``: ``Scenario -> summary row``, picklable by reference; default :func:`simulate`;
+    - ``progress``: force the progress bar on or off; default: a bar when ``stream`` is a
+      terminal;
+    - ``stream``: where progress goes; default ``sys.stderr``.
+    """
+
+    workers: int | None
+    scheduler: str | None
+    resume: bool
+    overwrite: bool
+    run_fn: RunFunction
+    progress: bool | None
+    stream: TextIO | None
+
+
+class BatchSetup(NamedTuple):
+    """The options a batch needs resolved before it starts (:func:`batch_setup`)."""
+
+    workers: int
+    scheduler: str | None
+    stream: TextIO
+
+
+def batch_setup(options: BatchOptions, timeout: float | None = None) -> BatchSetup:
+    """The worker count (default: the CPUs), the scheduler and the progress stream (default
+    ``sys.stderr``) of ``options``, checked with ``timeout`` (:func:`check_options`)."""
+    stream = options.get("stream")
+    workers = options.get("workers") or cpu_count()
+    scheduler = options.get("scheduler")
+    check_options(workers, scheduler, timeout)
+    return BatchSetup(workers, scheduler, sys.stderr if stream is None else stream)
+
+
+def batch_options(args: argparse.Namespace) -> BatchOptions:
+    """The :class:`BatchOptions` given by :func:`add_batch_options` and ``--run-function``."""
+    return BatchOptions(
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        run_fn=args.run_function,
+        progress=args.progress,
+    )
 
 
 def standalone(

@@ -30,16 +30,15 @@ import sys
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any
 
 from .config import ConfigError, Scenario, key_spec, load_scenario, read_toml, show_value
 from .pool import (
+    BatchOptions,
     Progress,
-    RunFunction,
     add_batch_options,
     batch_options,
-    check_options,
-    cpu_count,
+    batch_setup,
     positive_int,
     run_all,
     run_function,
@@ -51,6 +50,9 @@ from .results import cell as _cell
 from .results_file import BatchReport, ResultsFile
 from .sweep import run_reported
 from .sweep_file import Run, errors_of, parse_sweep, sample_value, unknown_top
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 __all__ = [
     "ALGORITHMS",
@@ -552,30 +554,17 @@ class SearchReport(BatchReport):
 
 
 def run_search(
-    search: SearchFile,
-    out: Path,
-    *,
-    budget: int | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
-    overwrite: bool = False,
-    run_fn: RunFunction = simulate,
-    progress: bool | None = None,
-    stream: TextIO | None = None,
+    search: SearchFile, out: Path, *, budget: int | None = None, **options: Unpack[BatchOptions]
 ) -> SearchReport:
     """Search the logical scenario of ``search`` for critical runs; write the CSV and the top files.
 
     ``search`` is the validated search file (:func:`load_search`); ``out`` the search CSV, with
     the most critical scenarios next to it (:func:`critical_paths`); ``budget`` the points to
-    propose in all (each runs once per seed; default ``[search] budget``, then ``[random] n``);
-    ``resume`` re-tells the rows already in ``out`` to the optimiser and runs only what is
-    missing. ``workers``, ``scheduler``, ``overwrite``, ``run_fn``, ``progress`` and ``stream``
-    are those of :func:`runner.sweep.run_sweep`.
+    propose in all (each runs once per seed; default ``[search] budget``, then ``[random] n``).
+    ``options`` are those of a sweep (:class:`runner.pool.BatchOptions`); ``resume`` re-tells
+    the rows already in ``out`` to the optimiser and runs only what is missing.
     """
-    stream = sys.stderr if stream is None else stream
-    workers = workers or cpu_count()
-    check_options(workers, scheduler, None)
+    workers, scheduler, stream = batch_setup(options)
     budget = budget if budget is not None else search.settings.budget
     if budget is None:
         raise ConfigError(
@@ -593,12 +582,12 @@ def run_search(
         Path(out),
         search.columns,
         fingerprint=search.fingerprint(batch),
-        resume=resume,
-        overwrite=overwrite,
+        resume=options.get("resume", False),
+        overwrite=options.get("overwrite", False),
     )
     at = {c: i for i, c in enumerate(search.columns)}
     total = budget * search.runs_per_point
-    bar = Progress(total, results.status_counts(), stream, progress)
+    bar = Progress(total, results.status_counts(), stream, options.get("progress"))
     score = search.settings.criticality.score
     runs: dict[int, Run] = {}
     ran = 0
@@ -628,8 +617,8 @@ def run_search(
                 elif run.run_id not in results.rows:
                     on_result(run, {"status": "error", "message": invalid[run.run_id]})
             todo = [r for r in batch_runs if r.run_id not in results.rows]
-            run_all(todo, run_fn, workers=workers, on_result=on_result, scheduler=scheduler,
-                    stream=stream)  # fmt: skip
+            run_all(todo, options.get("run_fn", simulate), workers=workers, on_result=on_result,
+                    scheduler=scheduler, stream=stream)  # fmt: skip
             ran += len(todo)
             n = search.runs_per_point
             for i, trial in enumerate(trials):

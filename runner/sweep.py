@@ -20,17 +20,18 @@ import statistics
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any
 
 from .config import ConfigError
 from .pool import (
     WORKER_DIED,
+    BatchOptions,
     Progress,
     RunFunction,
     add_batch_options,
     batch_options,
+    batch_setup,
     check_options,
-    cpu_count,
     execute,
     one_line,
     positive_seconds,
@@ -43,6 +44,9 @@ from .results import STATUSES, SUMMARY_COLUMNS, check_out_file, out_path
 from .results import cell as _cell
 from .results_file import BatchReport, ResultsFile
 from .sweep_file import MAX_RUNS, Run, Sweep, load_sweep, parse_sweep
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 __all__ = [
     "MAIN_METRICS",
@@ -95,59 +99,30 @@ class SweepReport(BatchReport):
 
 
 def run_sweep(
-    sweep: Sweep,
-    out: Path,
-    *,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
-    overwrite: bool = False,
-    run_fn: RunFunction = simulate,
-    timeout: float | None = None,
-    progress: bool | None = None,
-    stream: TextIO | None = None,
+    sweep: Sweep, out: Path, *, timeout: float | None = None, **options: Unpack[BatchOptions]
 ) -> SweepReport:
-    """Run every run of ``sweep`` not yet in ``out`` and write the summary CSV.
+    """Run every run of ``sweep`` (:func:`load_sweep`) not yet in the summary CSV ``out``, and
+    write it.
 
-    Parameters
-    ----------
-    sweep
-        The validated sweep (:func:`load_sweep`).
-    out
-        The summary CSV.
-    workers
-        Local worker processes (or workers of ``--scheduler local``); default: the CPUs available.
-    scheduler
-        ``None`` for the local pool, ``"local"`` for a Dask LocalCluster, else a Dask address.
-    resume
-        Keep the rows already in ``out`` and run only the others.
-    overwrite
-        Start again although ``out`` exists (otherwise an error, to protect finished results).
-    run_fn
-        ``Scenario -> summary row``, picklable by reference; default :func:`simulate` (SUMO).
-    timeout
-        [s] wall time after which a run's worker is killed and the run is an error (local pool).
-    progress
-        Force the progress bar on or off; default: a bar when ``stream`` is a terminal.
-    stream
-        Where progress goes; default ``sys.stderr``.
+    ``timeout`` [s] is the wall time after which a run's worker is killed and the run is an error
+    (local pool); ``options`` are the pool's, the results file's and the progress bar's
+    (:class:`runner.pool.BatchOptions`: ``workers``, ``scheduler``, ``resume``, ``overwrite``,
+    ``run_fn``, ``progress``, ``stream``).
     """
-    stream = sys.stderr if stream is None else stream
-    workers = workers or cpu_count()
-    check_options(workers, scheduler, timeout)
+    workers, scheduler, stream = batch_setup(options, timeout)
     runs = sweep.runs
     results = ResultsFile(
         Path(out),
         sweep.columns,
         fingerprint=sweep.fingerprint(),
         identity=lambda i: runs[i].identity() if i < len(runs) else None,
-        resume=resume,
-        overwrite=overwrite,
+        resume=options.get("resume", False),
+        overwrite=options.get("overwrite", False),
     )
     status_at = sweep.columns.index("status")
     done_status = results.status_counts()
     todo = [run for run in runs if run.run_id not in results.rows]
-    bar = Progress(len(runs), done_status, stream, progress)
+    bar = Progress(len(runs), done_status, stream, options.get("progress"))
 
     def on_result(run: Run, row: Mapping[str, Any]) -> None:
         cells = run.identity() + [_cell(row.get(c)) for c in SUMMARY_COLUMNS]
@@ -159,7 +134,7 @@ def run_sweep(
     try:
         run_all(
             todo,
-            run_fn,
+            options.get("run_fn", simulate),
             workers=workers,
             scheduler=scheduler,
             timeout=timeout,
