@@ -725,23 +725,30 @@ def start_unavoidable(
     """Whether at t = 0 braking cannot avoid a vehicle ahead in the ego's lane, even at
     ``params.a_emergency`` (the summary's ``start_unavoidable``).
 
-    Kinematics: the vehicle ahead keeps its speed (B is held at its scripted speed; scripted
-    accelerations begin later); the ego brakes at once, its x'' falling from 0 at
-    :data:`lcplanner.longitudinal.EMERGENCY_JERK` to ``a_emergency`` (the planner's emergency
-    braking cannot jump either), then held. Unavoidable where the bodies touch during the
-    ramp, or the braking needed from its end on (:func:`lcplanner.safety.braking_to_avoid`)
-    exceeds ``-a_emergency``. No reaction time: a lower bound of what any braking needs. A lane
-    change might still avoid it.
+    Kinematics: each vehicle ahead in the ego's lane keeps its speed (B is held at its
+    scripted speed; scripted accelerations begin later), and the ego must stay behind the
+    bodies of the vehicles between it and that one (B cannot drive through its own leader, so a
+    slower car just ahead of B counts with B's length taken off its gap). The ego brakes at
+    once, its x'' falling from 0 at :data:`lcplanner.longitudinal.EMERGENCY_JERK` to
+    ``a_emergency`` (the planner's emergency braking cannot jump either), then held.
+    Unavoidable where the bodies touch during the ramp, or the braking needed from its end on
+    (:func:`lcplanner.safety.braking_to_avoid`) exceeds ``-a_emergency``. No reaction time: a
+    lower bound of what any braking needs. A lane change might still avoid it.
     """
     from lcplanner.longitudinal import EMERGENCY_JERK
 
     b = -params.a_emergency
     t_r = b / EMERGENCY_JERK
     v = ego.speed
-    for n in neighbours:
-        if n.lane != ego.lane or n.x - n.length < ego.x:
-            continue
-        gap = n.x - n.length - ego.x
+    ahead = sorted(
+        (n for n in neighbours if n.lane == ego.lane and n.x - n.length >= ego.x),
+        key=lambda n: n.x,
+    )
+    between = 0.0  # [m] the bodies of the vehicles ahead of the ego and behind n
+    for n in ahead:
+        # the ego cannot come nearer n than the bodies between them: B cannot pass its leader
+        gap = n.x - n.length - ego.x - between
+        between += n.length
         # the ramp: the ego's speed falls by b t_r / 2 and it travels v t_r - J t_r^3 / 6
         v1 = max(v - 0.5 * b * t_r, 0.0)
         gap1 = gap - (v * t_r - EMERGENCY_JERK * t_r**3 / 6.0 - n.speed * t_r)

@@ -12,12 +12,13 @@ import math
 import numpy as np
 import pytest
 
-from lcplanner.observation import Manoeuvre, Phase, Plan, PlannerState
+from lcplanner.observation import Manoeuvre, Phase, Plan, PlannerState, VehicleState
+from lcplanner.params import PlannerParams
 from lcplanner.trajectory import plan_lane_change
 from runner.config import load_scenario
 from runner.network import lane_center_y
 from runner.safety_monitor import SafetyMonitor
-from runner.simulation import EGO_ID, run_scenario
+from runner.simulation import EGO_ID, run_scenario, start_unavoidable
 from runner.sumo_adapter import SumoAdapter
 from runner.traffic import write_routes
 from sumo_net import NET_FILE
@@ -212,6 +213,23 @@ def test_start_unavoidable_from_the_initial_gap_and_speeds():
     soft = hard.with_values({"planner.a_emergency": -13.0})
     assert run_scenario(soft, planner=keep_lane).summary["start_unavoidable"] is False
     assert run_scenario(scenario("scenario.duration=1")).summary["start_unavoidable"] is False
+
+
+def test_start_unavoidable_keeps_the_bodies_between_the_ego_and_a_stopped_car_ahead():
+    # The ego at 30 m/s; a stopped car C with its rear 62 m ahead of the ego's front. Braking at
+    # -8 m/s^2 after the 0.2 s ramp (x'' from 0 at 40 m/s^3): the ego travels 5.95 m and is at
+    # 29.2 m/s, then needs 29.2^2 / (2 x 56.05) = 7.6 m/s^2: avoidable. With B (5 m long, at
+    # the ego's speed, 10 m ahead) between them the ego must stop behind B's body, 5 m sooner:
+    # 29.2^2 / (2 x 51.05) = 8.35 m/s^2, beyond a_emergency.
+    def car(name: str, rear: float, speed: float) -> VehicleState:
+        return VehicleState(name, rear + 5.0, 0.0, speed, 0.0, 5.0, 1.8, 0)
+
+    ego = car("ego", -5.0, 30.0)
+    stopped = car("C", 62.0, 0.0)
+    params = PlannerParams()
+    assert params.a_emergency == -8.0
+    assert start_unavoidable(ego, (stopped,), params) is False
+    assert start_unavoidable(ego, (stopped, car("B", 10.0, 30.0)), params) is True
 
 
 def test_blind_change_into_a_lag_alongside_is_attributed_as_a_side_contact():
