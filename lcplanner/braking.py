@@ -227,6 +227,19 @@ def _slow_lon(vx: float, ax: float, T: float, a_lim: float) -> FloatArray:
     return np.array(rows)
 
 
+def _braking_limits(params: PlannerParams, a_lim: float, emergency: bool) -> Limits:
+    """The limits a slow-down (or, ``emergency``, an emergency braking) down to ``a_lim`` is
+    planned to meet: the dynamic ones with x'' >= a_lim, the jerk limit except in an emergency,
+    no comfort limits on the lateral profile it keeps."""
+    return Limits(
+        a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
+        a_min=a_lim,
+        lat_acc_max=None,
+        lat_jerk_max=None,
+        lon_jerk_max=None if emergency else params.lon_jerk_max,
+    )
+
+
 def _group(
     obs: Observation,
     lon_planned: FloatArray | None,
@@ -249,13 +262,7 @@ def _group(
     now_vx, now_ax = ego.speed, ego.acc
     lon = _slow_lon(now_vx, now_ax, T, a_lim)
     lat_rows = np.broadcast_to(lat, lon.shape)
-    limits = Limits(
-        a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
-        a_min=a_lim,
-        lat_acc_max=None,
-        lat_jerk_max=None,
-        lon_jerk_max=None if emergency else params.lon_jerk_max,
-    )
+    limits = _braking_limits(params, a_lim, emergency)
     batch = evaluate_candidates(lon, lat_rows, np.full(lon.shape[0], T), limits, params.check_dt)
     lon = lon[batch.feasible]
     min_acc = batch.min_lon_acc[batch.feasible]
@@ -450,17 +457,11 @@ def respond(
                 obs, None if emergency else lon_p, lat, T, obs.ego.x, dest, traffic, params,
                 a_lim, emergency,
             )  # fmt: skip
+            lim = _braking_limits(params, a_lim, emergency)
             for i in range(lon.shape[0]):
                 if not slowed[i]:
                     m = None if base is man else base
                 else:
-                    lim = Limits(
-                        a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
-                        a_min=a_lim,
-                        lat_acc_max=None,
-                        lat_jerk_max=None,
-                        lon_jerk_max=None if emergency else params.lon_jerk_max,
-                    )
                     y_now = float(lat[0])
                     rel = lat.copy()
                     rel[0] = 0.0  # a manoeuvre's y(t) is a displacement from its y0
