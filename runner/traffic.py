@@ -242,10 +242,17 @@ class BackgroundVehicle:
 # Margins of the car following modelled in steady_background over Krauss's exact equilibrium
 # (time gap tau, gap minGap at standstill): a follower exactly at it is "unsafe" to SUMO's
 # insertion check by rounding, and Krauss's imperfect drivers keep somewhat more.
-_TIME_GAP_MARGIN = 1.1  # [-] on BACKGROUND_TAU
-_GAP_MARGIN = 1.0  # [m] on BACKGROUND_MIN_GAP
+_TIME_GAP_MARGIN = 1.0  # [-] on BACKGROUND_TAU
+_GAP_MARGIN = 0.0  # [m] on BACKGROUND_MIN_GAP
 _SAFE_SPEED_MARGIN = 0.97  # [-] on Krauss's safe speed behind the leader
+_SUMO_STEP = 0.05  # [s] the default step length: SUMO tries a delayed insertion every step
 _EXTRA_HISTORY = 60.0  # [s] the flow is emulated this much longer than its slowest car needs
+# Downstream of the entry, a vehicle drives in the left lane with probability
+# LEFT_SHARE_MAX / (1 + exp(-LEFT_SLOPE (z - LEFT_Z0))), z the standard score of its speed factor
+# (_lane_of): fitted to the lanes of the speed factors after the long warm-up
+LEFT_SHARE_MAX = 0.66  # [-]
+LEFT_Z0 = -0.5  # [-]
+LEFT_SLOPE = 3.0  # [-]
 
 
 def steady_background(
@@ -260,21 +267,25 @@ def steady_background(
 
     Each lane's flow is emulated as :func:`write_routes` writes it: Poisson arrivals at the rate
     of the lane's flow and desired speeds drawn from the same ``normc`` speed factor. A vehicle
-    enters at x = 0 (its rear, as ``departPos="base"``) when it arrives, or later, as soon as
-    the entry is clear (as SUMO delays an insertion). It then drives at its desired speed until
-    it catches up with a slower vehicle, and follows that one at Krauss's time gap from then
-    on: Newell's simplified car following, ``x_i(t) = min(free, x_{i-1}(t - tau) - delta)``,
-    solved in closed form at the instant the road is filled. There are no lane changes; last,
-    each follower's speed is lowered where needed to below what Krauss calls safe behind its
-    leader, so that SUMO inserts every vehicle. The few seconds SUMO then drives them before
-    the actors are placed bring the lane changes and the drivers' imperfection (``sigma``) to
-    their own steady state (``docs/traffic-start.md``; ``tests/runner/test_traffic_start.py``
-    compares the result with a road filled by the flows themselves).
+    enters at x = 0 (its rear, as ``departPos="base"``) when it arrives, or later: as SUMO
+    inserts it, only once its desired speed is safe behind its leader (Krauss's safe speed; in
+    dense traffic this caps the flow that enters below the demand). Then it takes the lane it
+    drives in downstream, drawn from its speed factor as LC2013 sorts the lanes (the slower
+    vehicles on the right, most of the faster ones on the left: :func:`_lane_of`). In its lane it
+    drives at its desired speed until it catches up with a slower vehicle, and follows that one
+    at Krauss's time gap from then on: Newell's simplified car following,
+    ``x_i(t) = min(free, x_{i-1}(t - tau) - delta)``, solved in closed form at the instant the
+    road is filled. There are no further lane changes; last, each follower's speed is lowered
+    where needed to below what Krauss calls safe behind its leader, so that SUMO inserts every
+    vehicle. The few seconds SUMO then drives them before the actors are placed bring the lane
+    changes and the drivers' imperfection (``sigma``) to their own steady state
+    (``docs/traffic-start.md``; ``tests/runner/test_traffic_start.py`` compares the result with
+    a road filled by the flows themselves).
 
     Parameters
     ----------
     seed
-        Seeds one Python random generator per lane (``random.Random(f"{seed}:{lane}")``), so
+        Seeds one Python random generator per flow (``random.Random(f"{seed}:{lane}")``), so
         the same seed gives the same vehicles, and a longer ``x_to`` only adds vehicles farther
         down the road.
     flow_per_lane
@@ -296,14 +307,15 @@ def steady_background(
     history = max(x_to, 0.0) / v_floor + _EXTRA_HISTORY  # [s] long enough to reach x_to
     tau = BACKGROUND_TAU * _TIME_GAP_MARGIN
     delta = VEHICLE_LENGTH + BACKGROUND_MIN_GAP + _GAP_MARGIN  # [m] front to front, standing
-    out: list[BackgroundVehicle] = []
+    # (entry time, speed factor, lane drawn) of every vehicle of every lane's flow
+    entered: list[tuple[float, float, int]] = []
     for lane, rate in enumerate(flows):
         if rate <= 0.0:
             continue
         rng = random.Random(f"{seed}:{lane}")
         # arrivals drawn backwards in time from the filling instant t = 0: the vehicles nearest
         # the entry come first, whatever the length filled
-        arrivals, factors = [], []
+        arrivals, factors, draws = [], [], []
         t = 0.0
         while True:
             t -= rng.expovariate(rate / 3600.0)
@@ -312,9 +324,19 @@ def steady_background(
                 break
             arrivals.append(t)
             factors.append(factor)
+            draws.append(rng.random())
         arrivals.reverse()  # earliest (farthest down the road) first
         factors.reverse()
-        out.extend(_newell_snapshot(lane, arrivals, factors, tau, delta, x_to))
+        draws.reverse()
+        departs = _entry_times(arrivals, factors, tau, delta)
+        for depart, factor, u in zip(departs, factors, draws, strict=True):
+            entered.append((depart, factor, _lane_of(lane, u, factor, mean, dev)))
+    entered.sort()
+    out: list[BackgroundVehicle] = []
+    for lane in range(len(flows)):
+        mine = [(d, f) for d, f, k in entered if k == lane]
+        if mine:
+            out.extend(_newell_snapshot(lane, mine, tau, delta, x_to))
     out.sort(key=lambda v: (v.waiting, -v.x, v.lane))
     return out
 
@@ -340,15 +362,63 @@ def _normc(rng: random.Random, mean: float, dev: float, lo: float, hi: float) ->
     return min(max(mean, lo), hi)
 
 
-def _newell_snapshot(
-    lane: int,
-    arrivals: list[float],
-    factors: list[float],
+def _insertion_time(
+    t: float,
+    v: float,
+    speeds: np.ndarray,
+    departs: np.ndarray,
     tau: float,
     delta: float,
-    x_to: float,
-) -> list[BackgroundVehicle]:
-    """Positions and speeds at t = 0 of one lane's vehicles (earliest arrival first)."""
+) -> float:
+    """The first instant from ``t``, on SUMO's step grid, at which SUMO inserts a vehicle at its
+    desired speed ``v`` at the entry behind its leader (the last of ``speeds``/``departs``).
+
+    ``departSpeed="desired"`` inserts a vehicle only where that speed is safe behind the leader
+    (Krauss's safe speed, the test SUMO's insertion makes), so a fast vehicle behind a slow one
+    waits at the entry longer than Newell's car following alone would make it: the entry's
+    capacity, which in dense traffic is below the demand. The leader's front is the lower
+    envelope of Newell's lines, moving at the speed of the line that binds.
+    """
+    m = speeds.size
+    k = np.arange(m - 1, -1, -1)
+    b = BACKGROUND_DECEL * BACKGROUND_TAU
+    for _ in range(20):
+        x = VEHICLE_LENGTH + speeds * (t - k * tau - departs) - k * delta
+        j = int(np.argmin(x))
+        x_lead, v_lead = float(x[j]), float(speeds[j])
+        gap = x_lead - 2.0 * VEHICLE_LENGTH - BACKGROUND_MIN_GAP
+        # safe speed >= v  <=>  gap >= need
+        need = (v * v + 2.0 * b * v - v_lead * v_lead) / (2.0 * BACKGROUND_DECEL)
+        if gap >= need - 1e-9:
+            return t
+        steps = math.ceil((need - gap) / max(v_lead, 0.1) / _SUMO_STEP - 1e-9)
+        t += max(steps, 1) * _SUMO_STEP
+    return t
+
+
+def _lane_of(lane: int, u: float, factor: float, mean: float, dev: float) -> int:
+    """The lane a vehicle that entered on ``lane`` drives in downstream, from its speed factor
+    and its uniform draw ``u``: the left lane with probability
+    ``LEFT_SHARE_MAX / (1 + exp(-LEFT_SLOPE (z - LEFT_Z0)))``, ``z`` the factor's standard score.
+
+    LC2013 moves a vehicle to the left lane where it can drive faster there (speed gain) and back
+    to the right where it can drive its desired speed there (keep right), so downstream of the
+    entry the slower vehicles drive on the right and most of the faster ones on the left; some
+    fast ones stay on the right, held up with no gap to change into. The curve is fitted to the
+    lanes of the speed factors after the long warm-up (docs/traffic-start.md). Without a spread
+    of desired speeds there is nothing to sort: every vehicle keeps the lane it entered on.
+    """
+    if dev <= 0.0 or N_LANES != 2:
+        return lane
+    z = (factor - mean) / dev
+    p_left = LEFT_SHARE_MAX / (1.0 + math.exp(-LEFT_SLOPE * (z - LEFT_Z0)))
+    return 1 if u < p_left else 0
+
+
+def _entry_times(
+    arrivals: list[float], factors: list[float], tau: float, delta: float
+) -> list[float]:
+    """[s] when each of one lane's vehicles (earliest arrival first) enters at x = 0."""
     n = len(arrivals)
     speed = np.minimum(np.asarray(factors) * SPEED_LIMIT, BACKGROUND_MAX_SPEED)
     headway = tau + delta / speed  # [s] behind a vehicle j driving freely, per vehicle between
@@ -358,12 +428,31 @@ def _newell_snapshot(
         # reaches the entry
         k = np.arange(i, 0, -1)
         depart[i] = max(depart[i], float(np.max(depart[:i] + k * headway[:i])))
+        depart[i] = _insertion_time(depart[i], speed[i], speed[:i], depart[:i], tau, delta)
+    return [float(d) for d in depart]
+
+
+def _newell_snapshot(
+    lane: int,
+    vehicles: list[tuple[float, float]],
+    tau: float,
+    delta: float,
+    x_to: float,
+) -> list[BackgroundVehicle]:
+    """Positions and speeds at t = 0 of one lane's vehicles ``(entry time, speed factor)``,
+    earliest entry first."""
+    n = len(vehicles)
+    depart = np.array([d for d, _ in vehicles])
+    factors = [f for _, f in vehicles]
+    speed = np.minimum(np.asarray(factors) * SPEED_LIMIT, BACKGROUND_MAX_SPEED)
     xs, vs = np.empty(n), np.empty(n)
     for i in range(n):
         k = np.arange(i, -1, -1)
         x = VEHICLE_LENGTH + speed[: i + 1] * (-k * tau - depart[: i + 1]) - k * delta
         j = int(np.argmin(x))
-        xs[i], vs[i] = x[j], speed[j]
+        # the lanes are drawn after the entry, so a leader may be faster: no one drives faster
+        # than its own desired speed
+        xs[i], vs[i] = x[j], min(speed[j], speed[i])
     b, g0 = BACKGROUND_DECEL * BACKGROUND_TAU, BACKGROUND_MIN_GAP
     out = []
     for i in range(n):
@@ -371,8 +460,8 @@ def _newell_snapshot(
             gap = max(xs[i - 1] - VEHICLE_LENGTH - xs[i] - g0, 0.0)
             safe = -b + math.sqrt(b * b + vs[i - 1] ** 2 + 2.0 * BACKGROUND_DECEL * gap)
             vs[i] = min(vs[i], _SAFE_SPEED_MARGIN * safe)
-        if depart[i] > 0.0:  # arrived, but the entry is not clear yet
+        if depart[i] > 0.0 or xs[i] < VEHICLE_LENGTH:  # arrived, but the entry is not clear yet
             out.append(BackgroundVehicle(lane, 0.0, float(speed[i]), factors[i], waiting=True))
-        elif VEHICLE_LENGTH <= xs[i] <= x_to:
+        elif xs[i] <= x_to:
             out.append(BackgroundVehicle(lane, float(xs[i]), float(vs[i]), factors[i]))
     return out

@@ -203,6 +203,67 @@ def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
     assert b[:, 1].mean() == pytest.approx(2400.0, rel=0.10)
 
 
+DENSE = ("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24")
+DENSE_SEEDS = range(1, 21)
+LANE_HALF = 400.0  # [m] the per-lane window: +-400 m around the ego's start point
+
+
+def _lanes(sc, start: str, tmp_path) -> list[tuple[int, float, float]]:
+    """Per lane (right, left): vehicles, mean speed [m/s] and share of bumper gaps under 20 m
+    within LANE_HALF of the ego's start point, at the instant the actors are placed."""
+    x0 = ego_start_x(sc, start)
+    sim = start_traffic(sc, tmp_path, start=start)
+    try:
+        s = sim._s.vehicle
+        rows = [(s.getLaneIndex(v), s.getLanePosition(v), s.getSpeed(v)) for v in s.getIDList()]
+    finally:
+        sim.close()
+    out = []
+    for lane in (0, 1):
+        w = sorted((x, v) for k, x, v in rows if k == lane and abs(x - x0) <= LANE_HALF)
+        gaps = np.diff([x for x, _ in w]) - VEHICLE_LENGTH
+        speed = float(np.mean([v for _, v in w])) if w else math.nan
+        out.append((len(w), speed, float(np.mean(gaps < 20.0)) if gaps.size else math.nan))
+    return out
+
+
+@pytest.mark.sumo
+def test_prefilled_start_is_the_same_traffic_per_lane_in_dense_slow_spread_traffic(tmp_path):
+    """Each lane apart, in dense, slow, widely spread traffic (1730 veh/h/lane, mean desired
+    speed 22.17 m/s, deviation 0.24: an adversarial draw's traffic), 20 seeds: vehicles, mean
+    speed and the share of gaps under 20 m in +-400 m around the ego's start point when the
+    actors are placed, ``prefill`` against ``warmup``. Here SUMO's entry carries less than the
+    demand (a vehicle is inserted only where its desired speed is safe) and LC2013 sorts the
+    lanes by speed (the left lane faster); the pre-filled road must do both. About 60 s of CPU
+    (the warm-up of slow traffic is 241 s).
+
+    Tolerances as in the test above: the per-run means within 3 standard errors of their
+    difference, and 3 se itself below 20 % of the warm-up's vehicles, 2 m/s of speed and 0.25
+    of the gap share, so that the test can fail: the model without the entry's limit and the
+    sorting was 8.7 se over in the left lane's vehicles, 7.3 se under in its speed and 8.4 se
+    over in its short gaps (docs/traffic-start.md).
+    """
+    runs = {}
+    for start in ("warmup", "prefill"):
+        rows = []
+        for seed in DENSE_SEEDS:
+            sc = load_scenario(None, [f"scenario.seed={seed}", *DENSE])
+            rows.append([m for lane in _lanes(sc, start, tmp_path) for m in lane])
+        runs[start] = np.array(rows, dtype=float)
+    a, b = runs["warmup"], runs["prefill"]
+    names = ("vehicles", "speed", "short gaps")
+    for col in range(6):
+        lane, name = divmod(col, 3)
+        x, y = a[:, col], b[:, col]
+        x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+        se = math.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
+        what = (f"lane {lane}", names[name], x.mean(), y.mean(), se)
+        assert abs(y.mean() - x.mean()) <= 3.0 * se, what
+        assert 3.0 * se <= (0.2 * x.mean(), 2.0, 0.25)[name], ("too noisy to tell", *what)
+    # the sorting itself: the left lane is the faster one after either start
+    assert b[:, 4].mean() > b[:, 1].mean() + 2.0 and a[:, 4].mean() > a[:, 1].mean() + 2.0
+
+
 def test_prefilled_road_reaches_beyond_what_the_ego_can_reach():
     sc = load_scenario(None)
     x0 = ego_start_x(sc)
