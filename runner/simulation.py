@@ -50,6 +50,7 @@ from .safety_monitor import SafetyMonitor
 from .start import (
     CLEAR_AHEAD,
     PRUNE_INTERVAL,
+    EMULATED_UPSTREAM,
     STARTS,
     ego_start_x,
     prefill_end,
@@ -258,7 +259,7 @@ def start_traffic(
     if start == "prefill" and tr.flow > 0:
         prefill = steady_background(
             sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
-            speed_dev=tr.speed_dev, x_to=prefill_end(sc),
+            speed_dev=tr.speed_dev, x_to=prefill_end(sc), upstream=EMULATED_UPSTREAM,
         )  # fmt: skip
     routes = write_routes(
         folder / "run.rou.xml",

@@ -262,6 +262,7 @@ def steady_background(
     speed_mean: float,
     speed_dev: float,
     x_to: float,
+    upstream: float = 0.0,
 ) -> list[BackgroundVehicle]:
     """The background vehicles on ``[0, x_to]`` after the flows have run for a long time.
 
@@ -294,6 +295,11 @@ def steady_background(
         [m/s], [-] the flows' desired speeds, as for :func:`write_routes`.
     x_to
         [m] the road is filled from x = 0 to here (front bumpers).
+    upstream
+        [m] the flows are emulated from an entry this far before x = 0, so that the traffic at
+        x is as old as SUMO's at ``x + upstream``; vehicles still before x = 0 are left out
+        (SUMO's own flows enter behind them). 0: the entry is x = 0, and the vehicles waiting
+        there are returned as waiting.
 
     Returns
     -------
@@ -304,7 +310,10 @@ def steady_background(
     flows = _flows(flow_per_lane)
     mean, dev, lo, hi = speed_factor_params(speed_mean, speed_dev)
     v_floor = min(lo * SPEED_LIMIT, BACKGROUND_MAX_SPEED)
-    history = max(x_to, 0.0) / v_floor + _EXTRA_HISTORY  # [s] long enough to reach x_to
+    if upstream < 0.0:
+        raise ValueError(f"upstream must be >= 0 m, got {upstream}")
+    # [s] long enough to reach x_to
+    history = (max(x_to, 0.0) + upstream) / v_floor + _EXTRA_HISTORY
     tau = BACKGROUND_TAU * _TIME_GAP_MARGIN
     delta = VEHICLE_LENGTH + BACKGROUND_MIN_GAP + _GAP_MARGIN  # [m] front to front, standing
     # (entry time, speed factor, lane drawn) of every vehicle of every lane's flow
@@ -336,7 +345,7 @@ def steady_background(
     for lane in range(len(flows)):
         mine = [(d, f) for d, f, k in entered if k == lane]
         if mine:
-            out.extend(_newell_snapshot(lane, mine, tau, delta, x_to))
+            out.extend(_newell_snapshot(lane, mine, tau, delta, x_to, upstream))
     out.sort(key=lambda v: (v.waiting, -v.x, v.lane))
     return out
 
@@ -438,6 +447,7 @@ def _newell_snapshot(
     tau: float,
     delta: float,
     x_to: float,
+    upstream: float,
 ) -> list[BackgroundVehicle]:
     """Positions and speeds at t = 0 of one lane's vehicles ``(entry time, speed factor)``,
     earliest entry first."""
@@ -460,8 +470,10 @@ def _newell_snapshot(
             gap = max(xs[i - 1] - VEHICLE_LENGTH - xs[i] - g0, 0.0)
             safe = -b + math.sqrt(b * b + vs[i - 1] ** 2 + 2.0 * BACKGROUND_DECEL * gap)
             vs[i] = min(vs[i], _SAFE_SPEED_MARGIN * safe)
+        x = xs[i] - upstream
         if depart[i] > 0.0 or xs[i] < VEHICLE_LENGTH:  # arrived, but the entry is not clear yet
-            out.append(BackgroundVehicle(lane, 0.0, float(speed[i]), factors[i], waiting=True))
-        elif xs[i] <= x_to:
-            out.append(BackgroundVehicle(lane, float(xs[i]), float(vs[i]), factors[i]))
+            if upstream == 0.0:
+                out.append(BackgroundVehicle(lane, 0.0, float(speed[i]), factors[i], waiting=True))
+        elif VEHICLE_LENGTH <= x <= x_to:
+            out.append(BackgroundVehicle(lane, float(x), float(vs[i]), factors[i]))
     return out
