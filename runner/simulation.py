@@ -49,8 +49,8 @@ from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
 from .safety_monitor import SafetyMonitor
 from .start import (
     CLEAR_AHEAD,
-    PRUNE_INTERVAL,
     EMULATED_UPSTREAM,
+    PRUNE_INTERVAL,
     STARTS,
     ego_start_x,
     prefill_end,

@@ -240,8 +240,9 @@ class BackgroundVehicle:
 
 
 # Margins of the car following modelled in steady_background over Krauss's exact equilibrium
-# (time gap tau, gap minGap at standstill): a follower exactly at it is "unsafe" to SUMO's
-# insertion check by rounding, and Krauss's imperfect drivers keep somewhat more.
+# (time gap tau, gap minGap at standstill). None since the fourth session: with margins of x 1.1
+# and + 1 m the platoons of slow dense traffic were looser than after the warm-up; the speeds,
+# lowered to _SAFE_SPEED_MARGIN of the safe speed, keep every vehicle insertable.
 _TIME_GAP_MARGIN = 1.0  # [-] on BACKGROUND_TAU
 _GAP_MARGIN = 0.0  # [m] on BACKGROUND_MIN_GAP
 _SAFE_SPEED_MARGIN = 0.97  # [-] on Krauss's safe speed behind the leader

@@ -158,7 +158,7 @@ def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
 def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
     """Density, flow, lane shares and speeds in the ego's window (its sensing range, +-150 m
     around its start point) when the actors are placed, over 200 seeds of the default scenario
-    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 10 s) against ``warmup`` (x = 1000 m
+    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 7 s) against ``warmup`` (x = 1000 m
     after 84.45 s). About 30 s of CPU.
 
     Tolerances. Each run gives one window, and the windows of different seeds are independent,
