@@ -345,6 +345,7 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.ego_start: VehicleState | None = None  # the ego at run time 0
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
         self.actor_ids: tuple[str, ...] = ()  # the named vehicles placed (ego first)
         self.prune_at = math.inf  # [s] next removal of the background out of reach
@@ -397,6 +398,7 @@ class _Loop:
         self.ego_now = sim.state(EGO_ID)
         self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
         self.start_unavoidable = start_unavoidable(self.ego_now, self.neighbours, self.params)
+        self.ego_start = self.ego_now
         self.prune_at = self.t_start
 
     def prune(self, now: float) -> None:
@@ -679,7 +681,7 @@ class _Loop:
             "emergency_brakes": self.emergency_brakes,
             "collision_with": first.other if first is not None else "",
             "collision_kind": first.kind if first is not None else "",
-            "start_unavoidable": self.start_unavoidable,
+            "start_unavoidable": self.start_unavoidable or self._lead_unavoidable(tr),
             "fallback": self.fallbacks[0] if self.fallbacks else "",
             "aborts": self.state.aborts,
             "time_to_pass_s": self.passed_at,
@@ -687,6 +689,18 @@ class _Loop:
             "wall_s": math.nan,
         }
         return {k: row[k] for k in ("run_id", "seed", *SUMMARY_COLUMNS)}
+
+    def _lead_unavoidable(self, tr: dict[str, np.ndarray | list]) -> bool:
+        """Whether braking at once from t = 0 could not have avoided B as B actually drove (the
+        second half of ``start_unavoidable``): :func:`unavoidable_behind_path` with B's
+        recorded rear bumper."""
+        b = self.actor_paths().get(LEAD_ID)
+        ego = self.ego_start
+        if b is None or ego is None or not len(b):
+            return False
+        rear = b[:, 0] - VEHICLE_LENGTH  # B's rear bumper (every actor has the same length)
+        t = np.asarray(tr["time"], float)
+        return unavoidable_behind_path(t, rear, ego.x, ego.speed, self.params.a_emergency)
 
     def _planned_lateral_peaks(self) -> tuple[float, float]:
         """Exact peaks of |y''| and |y'''| [m/s^2, m/s^3] over what the planner executed: each
@@ -755,6 +769,50 @@ def start_unavoidable(
         if gap1 <= 0.0 or braking_to_avoid(gap1, v1, n.speed) > b:
             return True
     return False
+
+
+def unavoidable_behind_path(
+    t: np.ndarray, rear: np.ndarray, x0: float, v0: float, a_emergency: float
+) -> bool:
+    """Whether an ego braking at once from run time 0 (front bumper at ``x0`` [m], speed ``v0``
+    [m/s]), its x'' ramped from 0 to ``a_emergency`` at
+    :data:`lcplanner.longitudinal.EMERGENCY_JERK` and then held until it stands, reaches the
+    rear bumper ``rear`` [m] of a vehicle ahead that drove as recorded at the run times ``t``
+    [s] (NaN where it was not seen), and after the last sample keeps its last speed.
+
+    The run-time half of ``start_unavoidable``: :func:`start_unavoidable` holds every vehicle
+    ahead at its initial speed, but a B that its own slower leader forces to brake from t = 0
+    (SUMO's safe speed, up to its type's decel) can need more than ``a_emergency`` from the very
+    start. This asks the question of the definition (can braking at once avoid it?) of the
+    vehicle's real motion. Keeping the last speed after the last sample is the weaker
+    assumption: the vehicle ahead may only have braked harder.
+    """
+    from lcplanner.longitudinal import EMERGENCY_JERK
+
+    seen = ~np.isnan(rear)
+    if not seen.any():
+        return False
+    t, rear = np.asarray(t, float)[seen], np.asarray(rear, float)[seen]
+    b, jerk = -a_emergency, EMERGENCY_JERK
+    if len(t) > 1 and t[-1] > t[-2]:
+        v_last = max((rear[-1] - rear[-2]) / (t[-1] - t[-2]), 0.0)
+    else:
+        v_last = 0.0
+    t_ramp = min(b / jerk, math.sqrt(2.0 * v0 / jerk))  # the ramp, or the stand within it
+    v_ramp = v0 - 0.5 * jerk * t_ramp**2
+    x_ramp = x0 + v0 * t_ramp - jerk * t_ramp**3 / 6.0
+    t_stop = t_ramp + v_ramp / b
+
+    def ego_x(tau: np.ndarray) -> np.ndarray:
+        ramp = x0 + v0 * tau - jerk * tau**3 / 6.0
+        s = np.clip(tau - t_ramp, 0.0, t_stop - t_ramp)
+        held = x_ramp + v_ramp * s - 0.5 * b * s**2
+        return np.where(tau <= t_ramp, ramp, held)
+
+    if np.any(rear - ego_x(t) <= 0.0):
+        return True
+    tail = np.arange(t[-1], max(t_stop, t[-1]) + 0.01, 0.01)  # after the record, to the stand
+    return bool(np.any(rear[-1] + v_last * (tail - t[-1]) - ego_x(tail) <= 0.0))
 
 
 def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:
