@@ -30,7 +30,7 @@ from .longitudinal import (
     in_path_leaders,
     longitudinal_command,
 )
-from .neighbours import leader
+from .neighbours import follower, leader
 from .observation import (
     DecisionKind,
     Manoeuvre,
@@ -47,15 +47,22 @@ from .safety import check_lane, required_gap
 
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
 _ACC_ZERO = 1e-6  # [m/s^2] x'' this close to 0 lets a change (x''(0) = 0) start without a jump
-#: [m/s] a change out may start from this speed (rule 9: below MIN_SPEED only after a pull-away
-#: from a stand): from 0.5 m/s it needs about 6 m behind a standing vehicle with every order and
-#: mode, from 1 m/s about 8 m
-PULL_OUT_SPEED = 0.5
-#: [m/s^2] the gentle x'' of that pull-away: PULL_OUT_SPEED within about 1 s and 0.3 m, and x''
-#: back at 0 within 0.1 s at the jerk limit
-PULL_AWAY_ACC = 0.5
-#: [m] the least room ahead for a pull-away
-PULL_OUT_ROOM = 7.0
+#: [m/s] a change out may start from this speed (rule 9: below it only after a pull-away from
+#: a stand); every change keeps x' above MIN_CHANGE_SPEED (candidates), so it starts above it
+PULL_OUT_SPEED = 3.0
+#: [m/s^2] the x'' of that pull-away: PULL_OUT_SPEED within about 3 s and 4.5 m, and x''
+#: back at 0 within 0.2 s at the jerk limit
+PULL_AWAY_ACC = 1.0
+#: [m] the least room ahead for a pull-away: the pull-away's 4.5 m, and a change at 3 m/s
+#: clears a standing vehicle's body (and D_s) about 8 to 12 m on
+PULL_OUT_ROOM = 20.0
+#: [m/s] a pull-away starts below this speed (from a stand or nearly); between it and
+#: PULL_OUT_SPEED an ego that is not accelerating waits (it is slowing down behind a vehicle)
+PULL_AWAY_BELOW = 1.0
+#: [s] a pull-away waits until the target lane's lag (if it is closing) needs longer than this
+#: to reach the ego: the pull-away (about 3 s) and the change that follows (up to about 7 s),
+#: so that a pull-away is not given up half-way, its room ahead spent
+PULL_OUT_TIME = 10.0
 
 
 def plan(observation: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -237,11 +244,24 @@ def _pull_away(obs: Observation, state: PlannerState, params: PlannerParams, why
     standstill gap, x'' at most PULL_AWAY_ACC), into the room it kept behind a standing vehicle
     (longitudinal.PULL_OUT_GAP), and the change is searched once it has PULL_OUT_SPEED."""
     speed = f"ego speed {obs.ego.speed:.2f} m/s < {PULL_OUT_SPEED:g} m/s"
+    if obs.ego.speed >= PULL_AWAY_BELOW and obs.ego.acc <= 0.0:
+        # slowing down: it comes to its stand (PULL_OUT_GAP behind a standing vehicle) first
+        return _refuse(state, f"{why}; {speed} and not accelerating: no pull-away while slowing")
     ahead = [v.rear - obs.ego.x for v in in_path_leaders(obs, params)]
     if ahead and min(ahead) < PULL_OUT_ROOM:
         return _refuse(
             state, f"{why}; {speed}, and less than {PULL_OUT_ROOM:g} m ahead to pull out"
         )
+    target = passing_lane(obs.road, obs.ego.lane)
+    lag = follower(obs, target, params) if target is not None else None
+    if lag is not None and lag.speed > obs.ego.speed:
+        reach = (obs.ego.rear - lag.x) / (lag.speed - obs.ego.speed)
+        if reach < PULL_OUT_TIME:
+            return _refuse(
+                state,
+                f"{why}; {speed}, and the lag '{lag.id}' would reach the ego in {reach:.1f} s "
+                f"< {PULL_OUT_TIME:g} s: waiting before pulling away",
+            )
     cmd = longitudinal_command(
         obs, params, obs.target_speed, a_emergency=params.a_emergency, a_cap=PULL_AWAY_ACC
     )

@@ -40,6 +40,14 @@ FloatArray = NDArray[np.float64]
 
 
 MIN_SPEED = 1.0  # [m/s] below this the polynomial model (x' > 0 throughout) is not used
+#: [m/s] x' stays above this throughout a lane change. The path's curvature is about
+#: y'' / x'^2 and its heading atan(y' / x'): at 2.5 m/s and |y''| <= lat_acc_max (1 m/s^2) the
+#: curvature stays below 0.16 1/m (a turning radius above 6.25 m; a passenger car turns on
+#: about 5 m) and a 3.6 m change within t_max keeps the heading below about 31 degrees. Slower,
+#: a polynomial change moves the car sideways more than forward, which no car can do: from
+#: 0.5 m/s a change of T = 4.75 s travelled 2.6 m and turned the body by 89 degrees (the third
+#: adversarial set's draws 32 and 355, side contacts that SUMO saw and the footprint could not).
+MIN_CHANGE_SPEED = 2.5
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -146,7 +154,9 @@ def choose_change(
     ego = obs.ego
     vi = ego.speed
     w = obs.road.center(to_lane) - ego.y
-    limits = params.limits
+    # a car moves sideways only by moving forward: x' above MIN_CHANGE_SPEED bounds the path's
+    # curvature and heading (docs/planner.md, rule 9)
+    limits = dataclasses.replace(params.limits, min_speed=MIN_CHANGE_SPEED)
     traffic = Traffic.of(obs, params)
     target_lead = leader(obs, to_lane, params)
     speeds = [min(max(vt_pref, MIN_SPEED), 100.0)]

@@ -56,9 +56,9 @@ EMERGENCY_JERK = 40.0
 #: more than this and the change waits until the braking need has passed
 EASE_MAX = 1.0
 #: [m] the standstill gap the behaviour planner keeps behind a standing vehicle: room to pull out
-#: around it from a stand (a change from MIN_SPEED, about 1 m/s, needs about 8 m to clear its
-#: safety-critical area with every order and mode; the pull-away itself covers about 1 m)
-PULL_OUT_GAP = 12.0
+#: around it from a stand (the pull-away to 3 m/s covers about 4.5 m, and a change at that speed,
+#: x' above candidates.MIN_CHANGE_SPEED, clears the vehicle's body and D_s about 8 to 12 m on)
+PULL_OUT_GAP = 25.0
 _DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
 _STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
 

@@ -389,6 +389,12 @@ class _Loop:
         sim.step()
         self.actor_ids = tuple(a[0] for a in actors)
         sim.check_inserted(self.actor_ids)
+        # a background car that began to change into the ego's lane in this step (it saw the
+        # lane cleared before the actors were inserted) would cut in at t = 0: it goes too
+        cut_ins = sim.moving_into(
+            own, x0 - length - CLEAR_BEHIND, b_front + CLEAR_AHEAD, keep=self.actor_ids
+        )
+        sim.remove(cut_ins)
         for vid, _, _, _, speed, held in actors:
             if held:
                 sim.hold_speed(vid, speed)
@@ -396,7 +402,10 @@ class _Loop:
             sim.release(EGO_ID)
         self.t_start = self.now = sim.time
         self.ego_now = sim.state(EGO_ID)
-        self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        gone = set(cut_ins)  # the step's subscription results still hold them
+        self.neighbours = tuple(
+            n for n in sim.neighbours(EGO_ID, self.params.sensing_range) if n.id not in gone
+        )
         self.start_unavoidable = start_unavoidable(self.ego_now, self.neighbours, self.params)
         self.ego_start = self.ego_now
         self.prune_at = self.t_start

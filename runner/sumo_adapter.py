@@ -391,6 +391,29 @@ class SumoAdapter:
                 removed.append(veh_id)
         return removed
 
+    def moving_into(
+        self, lane: int, x_from: float, x_to: float, *, keep: Iterable[str] = ()
+    ) -> list[str]:
+        """Ids of the vehicles in another lane whose body overlaps ``x_from <= x <= x_to`` [m]
+        and that move sideways towards ``lane`` (SUMO's lateral speed above 0.01 m/s towards
+        it: a lane change under way, ``--lanechange.duration`` or the sublane model)."""
+        v = self._s.vehicle
+        keep_set = set(keep)
+        out = []
+        for veh_id in v.getIDList():
+            if veh_id in keep_set:
+                continue
+            own = v.getLaneIndex(veh_id)
+            if own == lane:
+                continue
+            towards = 1.0 if lane > own else -1.0  # lane indices grow to the left
+            if towards * v.getLateralSpeed(veh_id) <= 0.01:
+                continue
+            x_front = v.getPosition(veh_id)[0]
+            if x_front >= x_from and x_front - v.getLength(veh_id) <= x_to:
+                out.append(veh_id)
+        return out
+
     def remove(self, veh_ids: Iterable[str]) -> None:
         """Remove these vehicles from the road (gone at once)."""
         v = self._s.vehicle

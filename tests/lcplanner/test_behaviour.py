@@ -23,6 +23,7 @@ from lcplanner.behaviour import (
     run_message,
     run_status,
 )
+from lcplanner.candidates import MIN_CHANGE_SPEED
 from lcplanner.geometry import rectangles_overlap, vehicle_center
 from lcplanner.observation import (
     Decision,
@@ -849,17 +850,21 @@ def drive_commands(params, cars, duration, ego_v=0.0):
 
 @pytest.mark.parametrize(("lon_order", "mode"), [(6, "paper"), (4, "min_time"), (5, "optimal")])
 def test_a_stopped_ego_behind_a_standing_b_pulls_away_changes_and_passes_it(lon_order, mode):
-    # the ego stands 9 m behind a standing B, the passing lane is free: it pulls away gently,
-    # changes lane from 0.5 m/s within every limit and drives past B without touching it
+    # the ego stands 25 m behind a standing B, the passing lane is free: it pulls away, changes
+    # lane above MIN_CHANGE_SPEED within every limit, the path's heading below 35 degrees, and
+    # drives past B without touching it
     params = dataclasses.replace(P, lon_order=lon_order, mode=mode)
-    b = car("B", 9.0 + 5.0, 0, 0.0)
-    plans, track = drive_commands(params, [b], 25.0)
+    b = car("B", 25.0 + 5.0, 0, 0.0)
+    plans, track = drive_commands(params, [b], 30.0)
     assert bodies_never_overlap(track)
     assert any("pulling away" in p.reason for p in plans[:5])
     first = next(p for p in plans if p.state.phase is Phase.CHANGE)
     m = first.state.manoeuvre
-    assert PULL_OUT_SPEED <= m.trajectory.lon(0.0, 1) < 1.0
+    assert MIN_CHANGE_SPEED < m.trajectory.lon(0.0, 1) <= PULL_OUT_SPEED + 0.5
     assert m.trajectory.check(manoeuvre_limits(m, params)).ok
+    tau = np.linspace(0.0, m.trajectory.duration, 200)
+    heading = np.arctan2(m.trajectory.lat(tau, 1), m.trajectory.lon(tau, 1))
+    assert np.abs(heading).max() < np.radians(35.0)
     assert any(p.state.phase is Phase.PASS for p in plans)
     assert track[-1][1].rear > b.x  # past B
     assert min(e_.speed for _, e_, _ in track) >= 0.0

@@ -96,11 +96,12 @@ def test_stopped_b_seen_in_time_the_ego_passes_it_or_stops_behind_it():
 
 
 def test_stopped_b_with_the_target_lane_held_the_ego_stops_behind_it_then_passes_it():
-    # a lag alongside at the ego's speed holds the target lane while the ego brakes: it comes
-    # almost to a stand PULL_OUT_GAP behind B (room to pull out) rather than s0; once the lag
-    # has gone the lane is free, and it changes lane from a crawl and passes B (before, it stood
-    # s0 behind B to the end: the planner refused below 1 m/s)
-    from lcplanner.longitudinal import PULL_OUT_GAP
+    # a lag alongside at the ego's speed holds the target lane while the ego brakes: it slows
+    # to a crawl with room to pull out behind B (rather than s0); once the lag has gone the lane
+    # is free, and it changes lane above MIN_CHANGE_SPEED and passes B (before, it stood s0
+    # behind B to the end: the planner refused below 1 m/s)
+    from lcplanner.behaviour import PULL_OUT_ROOM, PULL_OUT_SPEED
+    from lcplanner.candidates import MIN_CHANGE_SPEED
 
     sc, r = run(
         "traffic.flow=0", "scenario.duration=30", "lead.speed=0", "lead.gap=140",
@@ -112,7 +113,9 @@ def test_stopped_b_with_the_target_lane_held_the_ego_stops_behind_it_then_passes
     t, speed = np.asarray(tr["time"], float), np.asarray(tr["speed"], float)
     k = int(np.argmin(np.where(t < s["lc_start_s"], speed, np.inf)))  # slowest before the change
     assert np.all(np.asarray(tr["lane"])[: k + 1] == sc.ego.lane)
-    assert speed[k] < 1.0
-    assert tr["gap_lead"][k] == pytest.approx(PULL_OUT_GAP, abs=0.5)
+    assert speed[k] < PULL_OUT_SPEED
+    assert tr["gap_lead"][k] > PULL_OUT_ROOM
+    first = next(m for ph, m in r.manoeuvres if ph == "change")
+    assert first.trajectory.lon(0.0, 1) > MIN_CHANGE_SPEED
     assert s["status"] == "completed", s["message"]
     assert jerk_jumps(sc, r) == []

@@ -44,27 +44,47 @@ def _run(*keys):
 
 
 def test_a_nearly_stopped_ego_behind_a_stopped_b_pulls_out_and_passes_it():
-    # the ego rolls at 0.1 m/s 10 m behind a standing B, the passing lane free: it pulls away,
-    # changes lane from a crawl, passes B and returns (before: "ego speed too low to plan")
-    r = _run("ego.speed=0.1", "lead.gap=10")
+    # the ego rolls at 0.1 m/s 25 m behind a standing B, the passing lane free: it pulls away,
+    # changes lane once it is above MIN_CHANGE_SPEED, passes B and returns (before: "ego speed
+    # too low to plan"); the car's body never turns more than 35 degrees off the road (from
+    # 0.5 m/s a change had turned it by 89 degrees, moving it sideways)
+    from lcplanner.candidates import MIN_CHANGE_SPEED
+
+    r = _run("ego.speed=0.1", "lead.gap=25")
     s = r.summary
     assert s["status"] == "completed", s["message"]
     assert s["collisions"] == 0 and s["min_gap_m"] > 1.0
     assert s["time_to_pass_s"] > 0.0
     first = next(m for ph, m in r.manoeuvres if ph == "change")
-    assert first.trajectory.lon(0.0, 1) < 1.0  # the change started from below 1 m/s
+    assert first.trajectory.lon(0.0, 1) > MIN_CHANGE_SPEED
+    x, y = np.asarray(r.trace["x"], float), np.asarray(r.trace["y"], float)
+    dx, dy = np.diff(x), np.diff(y)
+    moving = np.hypot(dx, dy) > 1e-3
+    assert np.abs(np.arctan2(dy[moving], dx[moving])).max() < np.radians(35.0)
+
+
+def test_too_close_behind_a_stopped_b_the_ego_waits_rather_than_moving_sideways():
+    # 10 m behind a standing B there is no room to reach MIN_CHANGE_SPEED and clear B: the ego
+    # stays behind it, says why, and touches nothing
+    from lcplanner.behaviour import PULL_OUT_ROOM
+
+    r = _run("ego.speed=0.1", "lead.gap=10")
+    s = r.summary
+    assert s["status"] == "no_change" and s["collisions"] == 0
+    assert f"less than {PULL_OUT_ROOM:g} m ahead to pull out" in s["message"]
+    assert np.all(np.asarray(r.trace["lane"]) == r.trace["lane"][0])
 
 
 def test_an_ego_that_stops_behind_a_stopped_b_restarts_the_overtake_when_the_lane_frees():
     # a target-lane car at 8 m/s blocks the passing lane: the ego brakes to a stand with room to
     # pull out behind B, and once the car has gone by it pulls out and passes B
-    r = _run("ego.speed=20", "lead.gap=90", "target.lag_gap=5", "target.lag_speed=8")
+    r = _run("ego.speed=20", "lead.gap=140", "target.lag_gap=5", "target.lag_speed=8")
     s = r.summary
     speed = np.asarray(r.trace["speed"], float)
     gap = np.asarray(r.trace["gap_lead"], float)
     stand = np.flatnonzero(speed < 0.01)
     assert stand.size  # it stood still
-    assert gap[stand[0]] > 7.0  # with room to pull out (longitudinal.PULL_OUT_GAP, 12 m)
+    assert gap[stand[0]] > 14.0  # with room to pull out (behaviour.PULL_OUT_ROOM)
     assert s["status"] == "completed", s["message"]
     assert s["collisions"] == 0 and s["emergency_brakes"] == 0
     assert s["lc_start_s"] > float(r.trace["time"][stand[0]])  # the change came after the stop
