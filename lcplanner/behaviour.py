@@ -40,6 +40,8 @@ from .observation import (
     PlannerState,
     Road,
     VehicleState,
+    builder,
+    replacer,
 )
 from .params import Limits, PlannerParams
 from .replans import abort_candidate, slow_end
@@ -56,6 +58,8 @@ PULL_OUT_SPEED = 0.5
 PULL_AWAY_ACC = 0.5
 #: [m] the least room ahead for a pull-away
 PULL_OUT_ROOM = 7.0
+# every step builds a plan or two and often a state: the fast constructors (observation.builder)
+_new_plan, _replace_plan, _replace_state = builder(Plan), replacer(Plan), replacer(PlannerState)
 
 
 def plan(observation: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -89,7 +93,7 @@ def plan(observation: Observation, state: PlannerState, params: PlannerParams) -
     elif phase is Phase.PASS:
         out = _passing(observation, state, params)
     else:
-        out = Plan(state, "done: no further manoeuvre")
+        out = _new_plan(state, "done: no further manoeuvre")
     return _with_longitudinal(observation, out, params)
 
 
@@ -108,8 +112,8 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
 def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
     if cmd.emergency:  # named in the reason (the trace) and flagged as data
         reason = f"{out.reason}; emergency brake: {cmd.text()}"
-        return dataclasses.replace(out, reason=reason, emergency=True, longitudinal=cmd)
-    return dataclasses.replace(out, longitudinal=cmd)
+        return _replace_plan(out, reason=reason, emergency=True, longitudinal=cmd)
+    return _replace_plan(out, longitudinal=cmd)
 
 
 def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan | None:
@@ -184,7 +188,7 @@ def passing_lane(road: Road, home: int) -> int | None:
 
 
 def _refuse(state: PlannerState, reason: str, **changes: Any) -> Plan:
-    return Plan(dataclasses.replace(state, last_refusal=reason, **changes), reason)
+    return _new_plan(_replace_state(state, last_refusal=reason, **changes), reason)
 
 
 def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -202,7 +206,7 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
         why = "change mode: one lane change wanted"
     if obs.time < state.hold_until:
         reason = f"keep lane: waiting until t = {state.hold_until:.2f} s ({state.last_refusal})"
-        return Plan(state, reason)
+        return _new_plan(state, reason)
     gaps = check_lane(obs, target, params)
     if not gaps.ok:
         return _refuse(state, f"keep lane: {why}; {gaps.describe()}")
@@ -255,7 +259,7 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
     home = obs.home_lane
     if obs.time < state.hold_until:
         reason = f"pass: waiting until t = {state.hold_until:.2f} s ({state.last_refusal})"
-        return Plan(state, reason)
+        return _new_plan(state, reason)
     b = next((v for v in obs.neighbours if v.id == state.overtaken), None)
     if b is not None and b.lane == home:
         ahead = ego.rear - b.x
@@ -324,7 +328,7 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
     hands_over_badly = handover is not None and not handover[2]
     if not hands_over_badly and nobody_near(obs, man, prof, params):  # the common case
-        return Plan(state, f"{label}: remaining plan clear (nobody near)")
+        return _new_plan(state, f"{label}: remaining plan clear (nobody near)")
     traffic = Traffic.of(obs, params)
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
     if clear > 0.0 and not hands_over_badly:

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from .observation import Observation, VehicleState
+from .observation import Observation, VehicleState, builder
 from .params import PlannerParams
 
 #: [m/s^3] how fast an emergency brake builds up: a_emergency = -8 m/s^2 within 0.2 s (a
@@ -134,6 +134,9 @@ class LonCommand:
         return f"{self.mode.value}{who}: x'' {self.a0:.2f} -> {self.a_target:.2f} m/s^2" + (
             f" (wanted {self.a_wanted:.2f})" if self.a_wanted != self.a_target else ""
         )
+
+
+_new_command = builder(LonCommand)  # one a step (observation.builder)
 
 
 def in_path_leaders(obs: Observation, params: PlannerParams) -> list[VehicleState]:
@@ -236,12 +239,12 @@ def longitudinal_command(
     target = min(max(wanted, params.a_min), params.a_max)
     hit = _contact_within_a_min(obs, leaders, params)
     if hit is not None:
-        return LonCommand(
+        return _new_command(
             obs.time, ego.x, v, a0, a_emergency, EMERGENCY_JERK, LonMode.EMERGENCY, hit.id, wanted
         )
     if ease and target >= -EASE_MAX:
         target, mode = 0.0, LonMode.EASE
-    return LonCommand(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
+    return _new_command(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
 
 
 def _standing_room(gap: float, standing_gap: float, s0: float) -> float:
@@ -294,7 +297,7 @@ def _contact_within_a_min(
     if not leaders:
         return None
     t_stop = _stop_time(v0, a0, params.a_min, j)
-    d_stop = _profile(v0, a0, params.a_min, j, t_stop)[0]
+    d_stop = _profile(v0, a0, params.a_min, j, t_stop, t_stop)[0]
     # a bound first: the ego is never farther than min(v_max t, d_stop), and the leader's
     # distance is concave in t, so it cannot be reached if it is still d_stop ahead at d_stop /
     # v_max (the common case of following a leader that is not braking hard)
@@ -358,10 +361,12 @@ def _touches(
 
 
 def _profile(
-    v0: float, a0: float, a_target: float, jerk: float, t: float
+    v0: float, a0: float, a_target: float, jerk: float, t: float, t_stop: float | None = None
 ) -> tuple[float, float, float]:
-    """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
-    t_stop = _stop_time(v0, a0, a_target, jerk)
+    """:func:`_ramp_hold` at one time, in plain floats (the per-step paths); ``t_stop``, where
+    given, is :func:`_stop_time` of the same profile, computed already."""
+    if t_stop is None:
+        t_stop = _stop_time(v0, a0, a_target, jerk)
     stopped = t >= t_stop
     if stopped:
         t = t_stop

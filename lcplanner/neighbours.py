@@ -20,7 +20,7 @@ import dataclasses
 import math
 from collections.abc import Iterable
 
-from .observation import EgoState, Observation, VehicleState
+from .observation import EgoState, Observation, VehicleState, builder
 from .params import PlannerParams
 
 
@@ -34,6 +34,9 @@ class LaneNeighbours:
     alongside: tuple[VehicleState, ...]  # overlapping the ego along the road
     lead_gap: float = math.inf  # [m] ego's front to the lead's rear; inf without a lead
     lag_gap: float = math.inf  # [m] the lag's front to the ego's rear; inf without a lag
+
+
+_new_lane_neighbours = builder(LaneNeighbours)  # a few every step
 
 
 def lane_neighbours(
@@ -60,9 +63,45 @@ def lane_neighbours(
     LaneNeighbours
         Gaps are bumper to bumper (:func:`along_road`).
     """
-    front = ego.x
-    seen = (v for v in neighbours if v.lane == lane and not abs(v.x - front) > sensing_range)
-    return along_road(front, ego.rear, seen, lane)
+    front, rear = ego.x, ego.rear
+    if type(neighbours) is not tuple:
+        seen = (v for v in neighbours if v.lane == lane and not abs(v.x - front) > sensing_range)
+        return along_road(front, rear, seen, lane)
+    # A tuple is one instant's snapshot: every lane of it is split in one pass and kept until
+    # the next snapshot, since the planner, its gap check and the runner's recorder ask the
+    # same questions of the same step (the tuple itself is held, so its identity stays its own)
+    last = _last
+    if last[0] is neighbours and last[1] == front and last[2] == rear and last[3] == sensing_range:
+        lanes = last[4]
+    else:
+        lanes = _split_lanes(front, rear, neighbours, sensing_range)
+    found = lanes.get(lane)
+    return found if found is not None else LaneNeighbours(lane, None, None, ())
+
+
+#: the last snapshot split by :func:`lane_neighbours`: (neighbours, front, rear, sensing range,
+#: its lanes), one value so that a reader sees one snapshot's key with its own lanes
+_Split = tuple[tuple[VehicleState, ...], float, float, float, dict[int, LaneNeighbours]]
+_last: _Split = ((), math.nan, math.nan, math.nan, {})
+
+
+def _split_lanes(
+    front: float, rear: float, neighbours: tuple[VehicleState, ...], sensing_range: float
+) -> dict[int, LaneNeighbours]:
+    """:func:`along_road` of every lane of ``neighbours`` within range, in one pass (the same
+    rules, ties and order as one call per lane), remembered as the last snapshot."""
+    global _last
+    by_lane: dict[int, list[VehicleState]] = {}
+    for v in neighbours:
+        if not abs(v.x - front) > sensing_range:
+            group = by_lane.get(v.lane)
+            if group is None:
+                by_lane[v.lane] = [v]
+            else:
+                group.append(v)
+    lanes = {lane: along_road(front, rear, group, lane) for lane, group in by_lane.items()}
+    _last = (neighbours, front, rear, sensing_range, lanes)
+    return lanes
 
 
 def along_road(
@@ -75,23 +114,27 @@ def along_road(
     ``lane`` is only recorded in the result; which vehicles count is the caller's choice.
     """
     lead = lag = None
+    lead_rear = math.inf
+    lag_front = -math.inf
     alongside = []
     for v in vehicles:
-        if v.rear >= front:
-            if lead is None or v.rear < lead.rear:
-                lead = v
-        elif v.x <= rear:
-            if lag is None or v.x > lag.x:
-                lag = v
+        x = v.x
+        v_rear = x - v.length
+        if v_rear >= front:
+            if lead is None or v_rear < lead_rear:
+                lead, lead_rear = v, v_rear
+        elif x <= rear:
+            if lag is None or x > lag_front:
+                lag, lag_front = v, x
         else:
             alongside.append(v)
-    return LaneNeighbours(
+    return _new_lane_neighbours(
         lane,
         lead,
         lag,
         tuple(alongside),
-        math.inf if lead is None else lead.rear - front,
-        math.inf if lag is None else rear - lag.x,
+        math.inf if lead is None else lead_rear - front,
+        math.inf if lag is None else rear - lag_front,
     )
 
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -19,6 +20,54 @@ from .trajectory import LaneChangeTrajectory, TrajectorySamples
 if TYPE_CHECKING:  # clearance and longitudinal import this module
     from .clearance import Profile
     from .longitudinal import LonCommand
+
+
+_T = TypeVar("_T")
+
+
+def builder(cls: type[_T]) -> Callable[..., _T]:
+    """A constructor of the frozen slots dataclass ``cls`` for the per-step paths, about three
+    times as fast as ``cls(...)``; the same arguments (defaults, keywords), an equal instance.
+
+    A frozen dataclass's ``__init__`` sets every field through ``object.__setattr__`` (past its
+    own ``__setattr__``, which refuses), a slow call per field. The builder lets a plain slots
+    twin of ``cls``, a mutable dataclass with the same fields, assign them directly, then makes
+    the instance a ``cls`` (CPython allows the ``__class__`` assignment: the twin has the same
+    slots). Not for a class with ``__post_init__`` or ``init=False`` fields.
+    """
+    fields = dataclasses.fields(cls)  # type: ignore[arg-type]
+    names = tuple(f.name for f in fields)
+    if getattr(cls, "__slots__", None) != names or hasattr(cls, "__post_init__"):
+        raise TypeError(f"{cls.__name__}: a frozen slots dataclass without __post_init__ needed")
+    spec = []
+    for f in fields:
+        if not f.init:
+            raise TypeError(f"{cls.__name__}.{f.name}: init=False fields are not supported")
+        kept = dataclasses.field(default=f.default, default_factory=f.default_factory)
+        spec.append((f.name, Any, kept))
+    twin = dataclasses.make_dataclass(f"_{cls.__name__}Init", spec, slots=True, eq=False)
+
+    def build(*args: Any, **kwargs: Any) -> _T:
+        obj = twin(*args, **kwargs)
+        obj.__class__ = cls
+        return obj  # type: ignore[return-value]
+
+    return build
+
+
+def replacer(cls: type[_T]) -> Callable[..., _T]:
+    """``dataclasses.replace`` for instances of ``cls`` (:func:`builder`'s kind of class), about
+    three times as fast: ``replace(obj, **changes)``."""
+    build = builder(cls)
+    names = tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+
+    def replace(obj: _T, /, **changes: Any) -> _T:
+        for name in names:
+            if name not in changes:
+                changes[name] = getattr(obj, name)
+        return build(**changes)
+
+    return replace
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -171,11 +171,20 @@ class SafetyMonitor:
         near: list[VehicleState] = []  # close enough for the separating-axis test
         in_path: list[VehicleState] = []
         r_ego = math.hypot(hl, hw)
+        ego_id = self.ego_id
         for n in neighbours:
-            if n.id == self.ego_id:
+            if n.id == ego_id:
                 continue
-            nx, ny, nl, nw, nh = n.x, n.y, n.length, n.width, n.heading
-            # the separating-axis test only where the circumscribed circles meet
+            nx, ny, nl, nw = n.x, n.y, n.length, n.width
+            half = 0.5 * nw
+            if ny + half > ego_lo and ny - half < ego_hi:
+                in_path.append(n)  # the lateral extents overlap
+            # the separating-axis test only where the circumscribed circles meet; a vehicle
+            # whose front is farther along x than r_ego + nl + nw is beyond them for sure (its
+            # centre is within nl / 2 of its front, its circle's radius below (nl + nw) / 2)
+            if abs(nx - cx) > r_ego + nl + nw:
+                continue
+            nh = n.heading
             if nh == 0.0:
                 ncx, ncy = nx - 0.5 * nl, ny
             else:
@@ -183,8 +192,6 @@ class SafetyMonitor:
             reach = r_ego + 0.5 * math.hypot(nl, nw)
             if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach:
                 near.append(n)
-            if ny + 0.5 * nw > ego_lo and ny - 0.5 * nw < ego_hi:
-                in_path.append(n)  # the lateral extents overlap
         # the planner's split by bumpers (lcplanner.neighbours), over the ego's path; a vehicle
         # alongside or in contact has no gap: the overlap check below handles it
         self.path = path = along_road(ego_front, ego_rear, in_path)

@@ -38,6 +38,7 @@ from lcplanner.observation import (
     PlannerState,
     Road,
     VehicleState,
+    builder,
 )
 from lcplanner.params import PlannerParams
 from lcplanner.safety import braking_to_avoid
@@ -75,6 +76,8 @@ TARGET_LAG_ID = "target_lag"
 ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
 _ACTOR_SET = frozenset(ACTOR_IDS)
 _NO_XY = (math.nan, math.nan)
+_LANE_CENTER = tuple(lane_center_y(lane) for lane in range(N_LANES))  # [m] y of each lane's centre
+_new_ego, _new_observation = builder(EgoState), builder(Observation)  # one of each a step
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
 # (and CLEAR_AHEAD, from runner.start, beyond B's front and the target-lane pair's)
 ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego is cleared
@@ -396,7 +399,7 @@ class _Loop:
             sim.release(EGO_ID)
         self.t_start = self.now = sim.time
         self.ego_now = sim.state(EGO_ID)
-        self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.neighbours = sim.neighbours(EGO_ID, self.params.sensing_range)
         self.start_unavoidable = start_unavoidable(self.ego_now, self.neighbours, self.params)
         self.ego_start = self.ego_now
         self.prune_at = self.t_start
@@ -450,7 +453,7 @@ class _Loop:
         lon = self.lon_commanded
         if self.controlled and lon is not None:
             # driven by the planner's longitudinal command: the state it gave for now
-            ego = EgoState(
+            ego = _new_ego(
                 x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
                 lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
@@ -459,17 +462,17 @@ class _Loop:
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
                 k = m.state_at(now)
-            ego = EgoState(
+            ego = _new_ego(
                 x=st.x, y=st.y, speed=k[2], acc=k[4], lat_speed=k[3], lat_acc=k[5],
                 lat_jerk=k[7], length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
         else:
-            ego = EgoState(
+            ego = _new_ego(
                 x=st.x, y=st.y, speed=st.speed, acc=st.acc, lat_speed=0.0, lat_acc=0.0,
                 lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
         neighbours = self.neighbours
-        return Observation(
+        return _new_observation(
             time=now, ego=ego, neighbours=neighbours, road=self.road,
             target_speed=self.sc.ego.target_speed, home_lane=self.home,
         )  # fmt: skip
@@ -574,7 +577,7 @@ class _Loop:
         self.ego_now = st = sim.state(EGO_ID)
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
-        self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.neighbours = neighbours = sim.neighbours(EGO_ID, self.params.sensing_range)
         if self.seen is not None:
             self.seen.append((t_run, st, neighbours))
         seen = {v.id: v for v in neighbours if v.id in _ACTOR_SET}
@@ -597,7 +600,7 @@ class _Loop:
         gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
-            t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
+            t_run, st.x, st.y, st.speed, lane, st.y - _LANE_CENTER[lane], st.acc, lat_acc,
             self.state.phase.value, planned[0], planned[1], *gaps, self.row_reason,
         ))  # fmt: skip
         self.row_reason = ""

@@ -33,7 +33,7 @@ from typing import Any
 
 import traci.constants as tc
 
-from lcplanner.observation import VehicleState
+from lcplanner.observation import VehicleState, builder
 
 from .network import EDGE_ID, ROUTE_ID, lane_center_y
 
@@ -52,14 +52,14 @@ class GuiUnavailable(SumoStartError):
 # Speed mode 31 (SUMO's default): safe speed, acceleration and deceleration limits, right of way.
 _DEFAULT_SPEED_MODE = 31
 
+#: the variables subscribed to every step; a vehicle's length and width, fixed by its type, are
+#: read once per vehicle instead (SumoAdapter._size): fewer values for SUMO to hand over each step
 _STATE_VARS = (
     tc.VAR_POSITION,
     tc.VAR_SPEED,
     tc.VAR_ACCELERATION,
     tc.VAR_ANGLE,
     tc.VAR_LANE_INDEX,
-    tc.VAR_LENGTH,
-    tc.VAR_WIDTH,
 )
 
 
@@ -103,6 +103,7 @@ class SumoAdapter:
         self._context: dict[str, float] = {}
         self._subscribed: set[str] = set()
         self._driven: set[str] = set()  # vehicles given their speed by drive_to (speed mode 0)
+        self._sizes: dict[str, tuple[float, float]] = {}  # (length, width) [m] by id
 
     # ------------------------------------------------------------------ life cycle
     def start(
@@ -204,6 +205,7 @@ class SumoAdapter:
         self._context = {}
         self._subscribed = set()
         self._driven = set()
+        self._sizes = {}
 
     def close(self) -> None:
         """End the simulation (does nothing if none is running).
@@ -309,6 +311,7 @@ class SumoAdapter:
             :meth:`check_inserted`.
         """
         s = self._s
+        self._sizes.pop(veh_id, None)  # an id may come back with another type
         s.vehicle.add(
             veh_id,
             ROUTE_ID,
@@ -341,6 +344,7 @@ class SumoAdapter:
         gone = [v for v in self.pending() if v.startswith(prefix)]
         for veh_id in gone:
             self._s.vehicle.remove(veh_id, tc.REMOVE_VAPORIZED)
+            self._sizes.pop(veh_id, None)
         return gone
 
     def check_inserted(self, veh_ids: Iterable[str]) -> None:
@@ -388,6 +392,7 @@ class SumoAdapter:
             x_back = x_front - s.vehicle.getLength(veh_id)
             if x_front >= x_from and x_back <= x_to:
                 s.vehicle.remove(veh_id, tc.REMOVE_VAPORIZED)
+                self._sizes.pop(veh_id, None)
                 removed.append(veh_id)
         return removed
 
@@ -396,6 +401,7 @@ class SumoAdapter:
         v = self._s.vehicle
         for veh_id in veh_ids:
             v.remove(veh_id, tc.REMOVE_VAPORIZED)
+            self._sizes.pop(veh_id, None)
 
     def front_xs(self) -> dict[str, float]:
         """[m] x of every vehicle's front bumper after the last step, by id."""
@@ -417,8 +423,8 @@ class SumoAdapter:
         s = self._s
         if veh_id in self._subscribed:
             values = s.vehicle.getSubscriptionResults(veh_id)
-            if values and values[tc.VAR_LANE_INDEX] >= 0:
-                return _state_from(veh_id, values)
+            if values and values[_LANE] >= 0:
+                return _state_from(veh_id, values, self._sizes.get(veh_id) or self._size(veh_id))
         v = s.vehicle
         lane = v.getLaneIndex(veh_id)
         if lane < 0:
@@ -429,14 +435,20 @@ class SumoAdapter:
             tc.VAR_ACCELERATION: v.getAcceleration(veh_id),
             tc.VAR_ANGLE: v.getAngle(veh_id),
             tc.VAR_LANE_INDEX: lane,
-            tc.VAR_LENGTH: v.getLength(veh_id),
-            tc.VAR_WIDTH: v.getWidth(veh_id),
         }
         v.subscribe(veh_id, list(_STATE_VARS))
         self._subscribed.add(veh_id)
-        return _state_from(veh_id, values)
+        return _state_from(veh_id, values, self._size(veh_id))
 
-    def neighbours(self, ego_id: str, radius: float) -> list[VehicleState]:
+    def _size(self, veh_id: str) -> tuple[float, float]:
+        """[m] the vehicle's (length, width), read from SUMO on the first call for its id."""
+        size = self._sizes.get(veh_id)
+        if size is None:
+            v = self._s.vehicle
+            size = self._sizes[veh_id] = (float(v.getLength(veh_id)), float(v.getWidth(veh_id)))
+        return size
+
+    def neighbours(self, ego_id: str, radius: float) -> tuple[VehicleState, ...]:
         """States of all other vehicles whose front bumper is within ``radius`` of the ego's.
 
         Uses a SUMO context subscription (cheap with traci too), created on the first call for
@@ -448,10 +460,23 @@ class SumoAdapter:
                 ego_id, tc.CMD_GET_VEHICLE_VARIABLE, float(radius), list(_STATE_VARS)
             )
             self._context[ego_id] = radius
-        results = s.vehicle.getContextSubscriptionResults(ego_id) or {}
-        states = [_state_from(vid, vals) for vid, vals in results.items() if vid != ego_id]
+        results = s.vehicle.getContextSubscriptionResults(ego_id)
+        if not results:
+            return ()
+        sizes, new = self._sizes, _new_state
+        states = []
+        for vid, vals in results.items():
+            if vid == ego_id:
+                continue
+            length, width = sizes.get(vid) or self._size(vid)
+            x, y = vals[_POS]
+            # as _state_from, inline: some ten a step
+            states.append(new(
+                vid, x, y, vals[_SPEED], vals[_ACC], length, width, vals[_LANE],
+                (90.0 - vals[_ANGLE]) * _DEG,
+            ))  # fmt: skip
         states.sort(key=_X)
-        return states
+        return tuple(states)
 
     def lat_offset(self, veh_id: str) -> float:
         """[m] the front bumper centre's offset from the centre of its lane, + = left."""
@@ -656,15 +681,16 @@ def rear_point(state: VehicleState) -> tuple[float, float]:
     )
 
 
-def _state_from(veh_id: str, values: dict[int, Any]) -> VehicleState:
+def _state_from(veh_id: str, values: dict[int, Any], size: tuple[float, float]) -> VehicleState:
     x, y = values[_POS]
-    return VehicleState(
-        veh_id, x, y, values[_SPEED], values[_ACC], values[_LENGTH], values[_WIDTH],
-        values[_LANE], (90.0 - values[_ANGLE]) * _DEG,
+    return _new_state(
+        veh_id, x, y, values[_SPEED], values[_ACC], size[0], size[1], values[_LANE],
+        (90.0 - values[_ANGLE]) * _DEG,
     )  # fmt: skip
 
 
 _POS, _SPEED, _ACC, _ANGLE = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE
-_LANE, _LENGTH, _WIDTH = tc.VAR_LANE_INDEX, tc.VAR_LENGTH, tc.VAR_WIDTH
+_LANE = tc.VAR_LANE_INDEX
 _DEG = math.pi / 180.0
+_new_state = builder(VehicleState)  # some ten a step: the fast constructor
 _X = operator.attrgetter("x")

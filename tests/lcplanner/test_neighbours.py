@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -54,3 +55,27 @@ def test_planner_and_gap_check_see_the_same_neighbours():
     assert (rep.lead.vehicle, rep.lag.vehicle) == (n.lead.id, n.lag.id)
     assert rep.lead.gap == n.lead_gap and rep.lag.gap == n.lag_gap
     assert rep.alongside == tuple(v.id for v in n.alongside) == ("c",)
+
+
+def test_a_snapshot_tuple_gives_what_a_list_of_the_same_vehicles_gives():
+    # a tuple is split into all its lanes once and kept; every answer must be the per-lane one
+    cars = (
+        car("a", 180.0, 1), car("b", 120.0, 1), car("tie1", 130.0, 0), car("tie2", 130.0, 0),
+        car("c", 97.0, 1), car("d", 40.0, 1), car("e", 60.0, 0), car("far", 300.0, 0),
+        car("nan", math.nan, 1),
+    )  # fmt: skip
+    egos = [EGO, dataclasses.replace(EGO, x=125.0), dataclasses.replace(EGO, length=12.0)]
+    for ego in egos:
+        for lane in (0, 1, 2):
+            for rng in (150.0, 50.0):
+                got = lane_neighbours(ego, cars, lane, rng)
+                want = lane_neighbours(ego, list(cars), lane, rng)
+                assert got == want
+                assert got.lane == lane
+                again = lane_neighbours(ego, cars, lane, rng)
+                assert again == want
+    # the ties keep the first in order, as the per-lane pass does
+    assert lane_neighbours(EGO, cars, 0, 150.0).lead.id == "tie1"
+    # a new snapshot (equal in value or not) is split afresh
+    moved = tuple(dataclasses.replace(v, x=v.x + 20.0) for v in cars)
+    assert lane_neighbours(EGO, moved, 1, 150.0).lead.id == "c"

@@ -276,3 +276,28 @@ def test_adapter_is_the_only_module_importing_sumo_bindings():
         if pattern.search(path.read_text(encoding="utf-8"))
     )
     assert importers == ["runner/sumo_adapter.py"]
+
+
+def test_a_vehicles_size_is_its_own_after_its_id_comes_back_with_another_type(
+    sim, empty_routes, tmp_path
+):
+    # the adapter reads length and width once per vehicle, not every step: an id removed and
+    # added again as a longer type must report the new size
+    routes = tmp_path / "two-sizes.rou.xml"
+    text = Path(empty_routes).read_text()
+    truck = '    <vType id="truck" length="12" width="2.5" vClass="passenger"/>\n'
+    routes.write_text(text.replace("</routes>", truck + "</routes>"))
+    start(sim, routes)
+    sim.add_vehicle("e", "actor", lane=0, pos=500.0, speed=0.0)
+    sim.add_vehicle("x", "actor", lane=1, pos=540.0, speed=0.0)
+    sim.step()
+    first = sim.neighbours("e", 100.0)[0]
+    sim.remove(["x"])
+    sim.step()
+    assert sim.neighbours("e", 100.0) == ()
+    sim.add_vehicle("x", "truck", lane=1, pos=540.0, speed=0.0)
+    sim.step()
+    seen = sim.neighbours("e", 100.0)[0]
+    assert (first.id, first.length, first.width) == ("x", 5.0, 1.8)
+    assert (seen.id, seen.length, seen.width) == ("x", 12.0, 2.5)
+    assert (sim.state("x").length, sim.state("x").width) == (12.0, 2.5)
