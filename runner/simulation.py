@@ -352,6 +352,12 @@ class _Loop:
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
         self.actor_ids: tuple[str, ...] = ()  # the named vehicles placed (ego first)
         self.prune_at = math.inf  # [s] next removal of the background out of reach
+        # any scripted acceleration of B or the target-lane pair (else apply skips the scripts)
+        t = sc.target
+        self.scripted = sc.lead.accel != 0.0 or (
+            (t.lag_speed is not None and t.lag_accel != 0.0)
+            or (t.lead_speed is not None and t.lead_accel != 0.0)
+        )
         self._trace: tuple[int, dict[str, np.ndarray | list]] | None = None  # (rows, columns)
 
     # -- set-up -----------------------------------------------------------------------------
@@ -509,10 +515,11 @@ class _Loop:
         sim = self.sim
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
-        self._script_target_actors(now + self.dt)
-        self._script_lead(now + self.dt)
-        m = self.state.manoeuvre
         t_next = now + self.dt
+        if self.scripted:
+            self._script_target_actors(t_next)
+            self._script_lead(t_next)
+        m = self.state.manoeuvre
         if m is not None and now < m.t_end - 1e-9:
             k = m.state_at(t_next)
             sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
