@@ -581,10 +581,11 @@ class _Loop:
 
     def record(self) -> None:
         sim = self.sim
-        self.ego_now = st = sim.state(EGO_ID)
+        self.ego_now, self.neighbours = st, neighbours = sim.around(
+            EGO_ID, self.params.sensing_range
+        )
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
-        self.neighbours = neighbours = sim.neighbours(EGO_ID, self.params.sensing_range)
         if self.seen is not None:
             self.seen.append((t_run, st, neighbours))
         seen = {v.id: v for v in neighbours if v.id in _ACTOR_SET}

@@ -454,6 +454,18 @@ class SumoAdapter:
         Uses a SUMO context subscription (cheap with traci too), created on the first call for
         this ego and radius. Sorted by x.
         """
+        return self._context_states(ego_id, radius)[1]
+
+    def around(self, ego_id: str, radius: float) -> tuple[VehicleState, tuple[VehicleState, ...]]:
+        """The ego's :meth:`state` and its :meth:`neighbours`, both read from the one context
+        subscription (SUMO puts the ego in its own context, with the values :meth:`state` reads
+        from its own subscription): one call a step instead of two."""
+        ego, others = self._context_states(ego_id, radius)
+        return (ego if ego is not None else self.state(ego_id)), others
+
+    def _context_states(
+        self, ego_id: str, radius: float
+    ) -> tuple[VehicleState | None, tuple[VehicleState, ...]]:
         s = self._s
         if self._context.get(ego_id) != radius:
             s.vehicle.subscribeContext(
@@ -462,21 +474,24 @@ class SumoAdapter:
             self._context[ego_id] = radius
         results = s.vehicle.getContextSubscriptionResults(ego_id)
         if not results:
-            return ()
+            return None, ()
         sizes, new = self._sizes, _new_state
+        ego = None
         states = []
         for vid, vals in results.items():
-            if vid == ego_id:
-                continue
             length, width = sizes.get(vid) or self._size(vid)
             x, y = vals[_POS]
             # as _state_from, inline: some ten a step
-            states.append(new(
+            state = new(
                 vid, x, y, vals[_SPEED], vals[_ACC], length, width, vals[_LANE],
                 (90.0 - vals[_ANGLE]) * _DEG,
-            ))  # fmt: skip
+            )  # fmt: skip
+            if vid == ego_id:
+                ego = state if vals[_LANE] >= 0 else None
+            else:
+                states.append(state)
         states.sort(key=_X)
-        return tuple(states)
+        return ego, tuple(states)
 
     def lat_offset(self, veh_id: str) -> float:
         """[m] the front bumper centre's offset from the centre of its lane, + = left."""

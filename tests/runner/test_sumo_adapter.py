@@ -301,3 +301,19 @@ def test_a_vehicles_size_is_its_own_after_its_id_comes_back_with_another_type(
     assert (first.id, first.length, first.width) == ("x", 5.0, 1.8)
     assert (seen.id, seen.length, seen.width) == ("x", 12.0, 2.5)
     assert (sim.state("x").length, sim.state("x").width) == (12.0, 2.5)
+
+
+def test_around_gives_the_egos_own_state_and_its_neighbours(sim, busy_routes):
+    # the loop reads the ego from its own context subscription: it must be state()'s value
+    start(sim, busy_routes, seed=2)
+    while sim.time < 30.0:
+        sim.step()
+    sim.add_vehicle("e", "actor", lane=0, pos=400.0, speed=25.0, force=True)
+    sim.step()
+    for _ in range(40):
+        sim.drive_at("e", 25.0)
+        sim.step()
+        ego, near = sim.around("e", 150.0)
+        assert ego == sim.state("e")
+        assert near == sim.neighbours("e", 150.0) and "e" not in {n.id for n in near}
+        assert near and all(abs(n.x - ego.x) <= 150.0 for n in near)
