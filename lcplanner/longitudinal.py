@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from .observation import Observation, VehicleState
+from .observation import Observation, VehicleState, builder
 from .params import PlannerParams
 
 #: [m/s^3] how fast an emergency brake builds up: a_emergency = -8 m/s^2 within 0.2 s (a
@@ -56,9 +56,9 @@ EMERGENCY_JERK = 40.0
 #: more than this and the change waits until the braking need has passed
 EASE_MAX = 1.0
 #: [m] the standstill gap the behaviour planner keeps behind a standing vehicle: room to pull out
-#: around it from a stand (a change from MIN_SPEED, about 1 m/s, needs about 8 m to clear its
-#: safety-critical area with every order and mode; the pull-away itself covers about 1 m)
-PULL_OUT_GAP = 12.0
+#: around it from a stand (the pull-away to 3 m/s covers about 4.5 m, and a change at that speed,
+#: x' above candidates.MIN_CHANGE_SPEED, clears the vehicle's body and D_s about 8 to 12 m on)
+PULL_OUT_GAP = 25.0
 _DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
 _STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
 
@@ -134,6 +134,9 @@ class LonCommand:
         return f"{self.mode.value}{who}: x'' {self.a0:.2f} -> {self.a_target:.2f} m/s^2" + (
             f" (wanted {self.a_wanted:.2f})" if self.a_wanted != self.a_target else ""
         )
+
+
+_new_command = builder(LonCommand)  # one a step (observation.builder)
 
 
 def in_path_leaders(obs: Observation, params: PlannerParams) -> list[VehicleState]:
@@ -236,12 +239,12 @@ def longitudinal_command(
     target = min(max(wanted, params.a_min), params.a_max)
     hit = _contact_within_a_min(obs, leaders, params)
     if hit is not None:
-        return LonCommand(
+        return _new_command(
             obs.time, ego.x, v, a0, a_emergency, EMERGENCY_JERK, LonMode.EMERGENCY, hit.id, wanted
         )
     if ease and target >= -EASE_MAX:
         target, mode = 0.0, LonMode.EASE
-    return LonCommand(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
+    return _new_command(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
 
 
 def _standing_room(gap: float, standing_gap: float, s0: float) -> float:
@@ -294,7 +297,7 @@ def _contact_within_a_min(
     if not leaders:
         return None
     t_stop = _stop_time(v0, a0, params.a_min, j)
-    d_stop = _profile(v0, a0, params.a_min, j, t_stop)[0]
+    d_stop = _profile(v0, a0, params.a_min, j, t_stop, t_stop)[0]
     # a bound first: the ego is never farther than min(v_max t, d_stop), and the leader's
     # distance is concave in t, so it cannot be reached if it is still d_stop ahead at d_stop /
     # v_max (the common case of following a leader that is not braking hard)
@@ -358,10 +361,12 @@ def _touches(
 
 
 def _profile(
-    v0: float, a0: float, a_target: float, jerk: float, t: float
+    v0: float, a0: float, a_target: float, jerk: float, t: float, t_stop: float | None = None
 ) -> tuple[float, float, float]:
-    """:func:`_ramp_hold` at one time, in plain floats (the per-step paths)."""
-    t_stop = _stop_time(v0, a0, a_target, jerk)
+    """:func:`_ramp_hold` at one time, in plain floats (the per-step paths); ``t_stop``, where
+    given, is :func:`_stop_time` of the same profile, computed already."""
+    if t_stop is None:
+        t_stop = _stop_time(v0, a0, a_target, jerk)
     stopped = t >= t_stop
     if stopped:
         t = t_stop
