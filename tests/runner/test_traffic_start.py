@@ -88,6 +88,30 @@ def test_filled_road_carries_the_flow_in_free_traffic():
     assert np.mean(n) == pytest.approx(expected, abs=3.0 * math.sqrt(expected / len(n)))
 
 
+def test_lanes_are_sorted_by_desired_speed_and_not_without_a_spread():
+    # the faster vehicles drive on the left (LC2013's sorting, docs/traffic-start.md): the left
+    # lane's mean speed factor is above the right's by more than half the factor's deviation
+    _, dev, _, _ = speed_factor_params(22.17, 0.24)
+    for seed in range(3, 6):
+        on = [v for v in fill(seed, 1730, 22.17, 0.24, x_to=3000.0) if not v.waiting]
+        right, left = ([v.speed_factor for v in on if v.lane == k] for k in (0, 1))
+        assert np.mean(left) - np.mean(right) > 0.5 * dev
+    # one desired speed: nothing to sort, every vehicle stays in its flow's lane
+    assert {v.lane for v in fill(3, [1200.0, 0.0], 30.0, 0.0, x_to=3000.0)} == {0}
+
+
+def test_an_entry_emulated_upstream_fills_the_road_from_its_start_without_a_queue():
+    for seed in range(1, 6):
+        vehicles = steady_background(
+            seed, flow_per_lane=1200, speed_mean=30, speed_dev=0.1, x_to=2000.0, upstream=300.0
+        )
+        assert not any(v.waiting for v in vehicles)  # SUMO's own flows enter behind them
+        assert min(v.x for v in vehicles) >= VEHICLE_LENGTH
+        assert max(v.x for v in vehicles) <= 2000.0
+    with pytest.raises(ValueError, match="upstream"):
+        steady_background(1, flow_per_lane=1200, speed_mean=30, speed_dev=0.1, x_to=10, upstream=-1)
+
+
 # --- SUMO takes the filled road as it is ------------------------------------------------------
 
 
