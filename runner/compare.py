@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import collections
 import dataclasses
-import importlib
 import sys
 import threading
 from collections.abc import Callable, Mapping
@@ -126,15 +125,24 @@ def run_compare(
     *,
     timeout: float | None = None,
     run_fn: RunFunction = drive,
+    on_tail: Callable[[], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every job on the worker pool; rows in the order of :func:`jobs`.
 
     A run that fails is a ``status=error`` row, as in a sweep; Ctrl-C stops the pool and
-    propagates (nothing is written).
+    propagates (nothing is written). ``on_tail()`` is called once, in this process, as soon as
+    fewer runs are left than ``workers``: from then on a worker is idle for good.
     """
     todo = [Job(i, *job) for i, job in enumerate(jobs(scenarios, seeds))]
     rows: list[dict[str, Any] | None] = [None] * len(todo)
     done = 0
+    tail_announced = False
+
+    def at_tail() -> None:
+        nonlocal tail_announced
+        if on_tail is not None and not tail_announced and len(todo) - done < workers:
+            tail_announced = True
+            on_tail()
 
     def on_result(job: Job, result: Mapping[str, Any]) -> None:
         nonlocal done
@@ -148,7 +156,9 @@ def run_compare(
             message = f": {row['message']}{detail}" if row["status"] == "error" else ""
             progress(f"[{done}/{len(todo)}] {job.label}, {job.name}, seed {row['seed']}: "
                      f"{row['status']}{message}")  # fmt: skip
+        at_tail()
 
+    at_tail()
     # the costliest runs first, so that the last ones to finish are short and no worker waits
     # long for the others at the end; the rows stay in the order of jobs()
     order = sorted(todo, key=lambda job: DISPATCH_RANK.get(job.kind, 1))
@@ -186,13 +196,63 @@ def _most_common_rule(sub: list[dict[str, Any]]) -> str:
     return min(rule for rule, n in counts.items() if n == top)
 
 
-def chart(rows: list[dict[str, Any]], title: str):
+#: tick objects made per panel in advance (:func:`chart_frame`): at least as many as the x axes'
+#: locators give at this size (6 to 8), so drawing makes none
+TICKS_AHEAD = 10
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ChartFrame:
+    """The chart before its data (:func:`chart_frame`): the figure and its panels."""
+
+    fig: Any  # matplotlib.figure.Figure
+    axes: np.ndarray  # the panels, row by row
+
+
+def chart_frame() -> ChartFrame:
+    """The chart's figure, panels and titles, and the tick objects drawing would make: what
+    does not depend on the runs' values (about 0.2 s of CPU of the chart's 0.55 s, matplotlib's
+    import aside), so that ``lcsim compare`` can build it while its last runs finish, with a
+    worker idle. Call inside :func:`runner.charts.style`.
+
+    Laid out with fixed margins rather than constrained layout, and the titles at a fixed
+    height (``axes.titley``: no tick labels are above a panel, so matplotlib's search for a
+    place above them would find the same place).
+    """
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    with matplotlib.rc_context({"axes.titley": 1.0}):
+        fig = Figure(figsize=(14.5, 7.6))
+        fig.subplots_adjust(
+            left=0.085, right=0.99, top=0.89, bottom=0.055, wspace=0.12, hspace=0.32
+        )
+        grid = fig.subplots(3, 5, sharey=True)
+    axes = grid.ravel()
+    for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
+        ax.set_title(f"{name} [{unit}]", fontsize=8.5)
+        if col == "a6":
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+        ax.grid(True, axis="x")
+    axes[len(METRICS)].set_title("runs by status", fontsize=8.5)
+    axes[len(METRICS) + 1].set_title("collisions (sum over seeds)", fontsize=8.5)
+    for ax in axes[len(METRICS) + 2 :]:
+        ax.set_axis_off()
+    for ax in axes[: len(METRICS) + 2]:
+        ax.xaxis.get_major_ticks(TICKS_AHEAD)
+        ax.yaxis.get_major_ticks(len(DRIVERS))
+    for ax in grid[:, 0]:
+        ax.tick_params(axis="y", labelsize=7)
+    return ChartFrame(fig, axes)
+
+
+def chart(rows: list[dict[str, Any]], title: str, frame: ChartFrame | None = None):
     """Dot plots per metric, one row per driver: every seed as a dot, the median as a bar.
 
-    Laid out with fixed margins rather than constrained layout, and built from the rows without
-    pandas: the chart is drawn after the runs, so its cost is the command's (issue 11).
+    Drawn on ``frame`` (:func:`chart_frame`, made in advance, used once), else on a new one.
+    Built from the rows without pandas and with a few artists per panel: the chart is drawn
+    after the runs, so its cost is the command's (issue 11).
     """
-    from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     from . import charts
@@ -200,14 +260,12 @@ def chart(rows: list[dict[str, Any]], title: str):
 
     groups = _by_driver(rows)
     labels = list(groups)
+    frame = frame or chart_frame()
+    fig, axes = frame.fig, frame.axes
     ypos = {lab: i for i, lab in enumerate(labels)}
     colour = {"planner": charts.EGO, "lc2013": "#d62728", "sl2015": "#9467bd"}
-    fig = Figure(figsize=(14.5, 7.6))
-    fig.subplots_adjust(left=0.085, right=0.99, top=0.89, bottom=0.055, wspace=0.12, hspace=0.32)
-    grid = fig.subplots(3, 5, sharey=True)
-    axes = grid.ravel()
     rng = np.random.default_rng(0)  # jitter only, fixed: the chart is reproducible
-    for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
+    for ax, (col, _, _) in zip(axes, METRICS, strict=False):
         # one line of dots per kind of driver and one of median bars per panel (NaN-separated
         # segments): a few artists instead of two per driver
         dots: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
@@ -232,10 +290,6 @@ def chart(rows: list[dict[str, Any]], title: str):
                     color=colour[kind], mec="none")  # fmt: skip
         if bars[0]:
             ax.plot(*bars, color="k", lw=1.6)
-        ax.set_title(f"{name} [{unit}]", fontsize=8.5)
-        if col == "a6":
-            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
-        ax.grid(True, axis="x")
     # status and collisions: stacked bars of the runs
     ax = axes[len(METRICS)]
     for lab, sub in groups.items():
@@ -248,7 +302,6 @@ def chart(rows: list[dict[str, Any]], title: str):
     seen = {r["status"] for r in rows}
     handles = [Patch(color=STATUS_COLOURS[s], label=s) for s in STATUSES if s in seen]
     ax.legend(handles=handles, fontsize=6.5, loc="lower right")
-    ax.set_title("runs by status", fontsize=8.5)
     ax = axes[len(METRICS) + 1]
     coll = [float(np.nansum(_numbers(sub, "collisions"))) for sub in groups.values()]
     ax.barh([ypos[lab] for lab in labels], coll, color="#d62728", height=0.6)
@@ -256,17 +309,12 @@ def chart(rows: list[dict[str, Any]], title: str):
         ax.annotate(f"{n:g}", (n, ypos[lab]), xytext=(3, 0), textcoords="offset points",
                     va="center", fontsize=7)  # fmt: skip
     ax.set_xlim(0, max(1.0, 1.2 * max(coll, default=0)))
-    ax.set_title("collisions (sum over seeds)", fontsize=8.5)
-    for ax in axes[len(METRICS) + 2 :]:
-        ax.set_axis_off()
     # each planner driver with the free parameter's rule it used most (issue 10); the y axis is
     # shared, so its ticks are set once and labelled in the first column
     rule = {lab: _most_common_rule(sub) for lab, sub in groups.items()}
     ticks = [f"{lab}\n{rule[lab]}" if rule[lab] else lab for lab in labels]
     axes[0].set_yticks(range(len(labels)), ticks)
     axes[0].set_ylim(len(labels) - 0.5, -0.5)
-    for ax in grid[:, 0]:
-        ax.tick_params(axis="y", labelsize=7)
     n_seeds = len({r["seed"] for r in rows})
     fig.suptitle(
         f"{title}: this planner (x(t) order 4/5/6 × y(t) order 5/7) against SUMO's LC2013 and "
@@ -351,6 +399,20 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _prepare_chart(tail: threading.Event, frame: list[ChartFrame]) -> None:
+    """A thread of ``lcsim compare``: imports the charts' module at once, then builds the
+    chart's frame once ``tail`` is set, into ``frame``. On a failure it leaves ``frame`` empty:
+    the main thread then builds it itself and meets the error there."""
+    try:
+        from . import charts
+
+        tail.wait()
+        with charts.style():
+            frame.append(chart_frame())
+    except Exception:
+        return
+
+
 def main(args: argparse.Namespace) -> int:
     """Handler of ``lcsim compare``."""
     scenarios = _scenarios(args.scenarios, args.overrides)
@@ -359,23 +421,26 @@ def main(args: argparse.Namespace) -> int:
     workers = args.workers or cpu_count()
     out = make_out_dir(args.out)
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-    # matplotlib (about 0.3 s of CPU) is imported while the workers run rather than after them,
-    # where the chart is the only work left; the workers are spawned, so they inherit no thread
-    charts_import = threading.Thread(
-        target=importlib.import_module, args=(f"{__package__}.charts",), daemon=True
-    )
-    charts_import.start()
+    # What of the chart does not need the runs' values is done before the last run ends (issue
+    # 11): matplotlib's import (about 0.3 s of CPU) while the workers run, the frame (0.2 s)
+    # once a worker is idle for good. The workers are spawned, so they inherit no thread.
+    tail = threading.Event()
+    frame: list[ChartFrame] = []
+    prepare = threading.Thread(target=_prepare_chart, args=(tail, frame), daemon=True)
+    prepare.start()
     rows = run_compare(
-        scenarios, list(args.seeds), workers, say, timeout=args.timeout, run_fn=args.run_function
-    )
-    charts_import.join()
+        scenarios, list(args.seeds), workers, say,
+        timeout=args.timeout, run_fn=args.run_function, on_tail=tail.set,
+    )  # fmt: skip
+    tail.set()  # already set by the pool's tail; never wait for a frame that is not coming
+    prepare.join()
     csv = write_rows(out / "compare.csv", COLUMNS, rows)
     modes = ", ".join(dict.fromkeys(sc.planner.mode for _, sc in scenarios))
     title = ", ".join(name for name, _ in scenarios) + f" scenario, planner.mode = {modes}"
     from .charts import save, style
 
     with style():
-        png = save(chart(rows, title), out / "compare.png")
+        png = save(chart(rows, title, frame[0] if frame else None), out / "compare.png")
     if not args.quiet:
         print(medians_table(rows))
         print(f"wrote {csv}, {png}")

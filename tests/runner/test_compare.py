@@ -7,6 +7,7 @@ import os
 import signal
 import time
 
+import numpy as np
 import pytest
 from png_support import assert_png
 
@@ -148,3 +149,51 @@ def test_medians_table_counts_runs_and_takes_medians_per_driver():
     assert lines[2].endswith("a6: nearest_given")  # the rule used most often
     lc = dict(zip(head, lines[3].removeprefix("SUMO LC2013").split(), strict=False))
     assert (lc["completed"], lc["collisions"], lc["min_gap_m"]) == ("0/1", "2", "NaN")
+
+
+def test_the_pools_tail_is_announced_once_when_fewer_runs_are_left_than_workers():
+    finished: list[str] = []
+    seen_at: list[int] = []
+    rows = compare.run_compare(
+        [("default", load_scenario(None))], [1], 2, finished.append, run_fn=instant,
+        on_tail=lambda: seen_at.append(len(finished)),
+    )  # fmt: skip
+    assert len(rows) == len(compare.DRIVERS)
+    # 8 runs on 2 workers: after the 7th result one run is left and one worker idle for good
+    assert seen_at == [len(compare.DRIVERS) - 2 + 1]
+    seen_at.clear()
+    compare.run_compare(
+        [("default", load_scenario(None))], [1], len(compare.DRIVERS) + 1, None,
+        run_fn=instant, on_tail=lambda: seen_at.append(len(finished)),
+    )  # fmt: skip
+    assert seen_at == [len(compare.DRIVERS)]  # more workers than runs: before the first result
+
+
+def test_chart_on_a_frame_made_in_advance_is_the_same_png(tmp_path):
+    """lcsim compare builds the chart's frame in a thread while its last runs finish; the PNG
+    is the one drawn without it, byte for byte, and shows the runs (not blank)."""
+    import threading
+
+    from runner import charts
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for label, kind, _, _ in compare.DRIVERS:
+        for seed in (1, 2):
+            row = {"driver": label, "kind": kind, "seed": seed, "collisions": int(seed == 2)}
+            row |= {col: float(rng.uniform(1, 30)) for col, _, _ in compare.METRICS}
+            row["status"] = "completed" if seed == 1 else "changed"
+            row["freedom"] = "a6: nearest_given" if label.startswith("planner x6") else ""
+            rows.append(row)
+    with charts.style():
+        inline = charts.save(compare.chart(rows, "test"), tmp_path / "inline.png")
+    tail, frame = threading.Event(), []
+    tail.set()
+    prepare = threading.Thread(target=compare._prepare_chart, args=(tail, frame))
+    prepare.start()
+    prepare.join()
+    assert len(frame) == 1
+    with charts.style():
+        ahead = charts.save(compare.chart(rows, "test", frame[0]), tmp_path / "ahead.png")
+    assert_png(ahead)
+    assert ahead.read_bytes() == inline.read_bytes()
