@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import sat_separation
-from .observation import EgoState, Manoeuvre, Observation
+from .observation import EgoState, Manoeuvre, Observation, Road, VehicleState
 from .params import PlannerParams
 
 FloatArray = NDArray[np.float64]
@@ -40,6 +40,10 @@ class Traffic:
     lane: NDArray[np.int_]
     # ahead of the ego's front and braking: predicted braking whatever the prediction mode
     braking: NDArray[np.bool_] = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    # [m/s] lateral speed (a lane change under way) and [m] the y it is heading for, the
+    # centre of the lane it moves into (predict_y)
+    v_lat: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    y_dest: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     @staticmethod
     def of(obs: Observation, params: PlannerParams) -> Traffic:
@@ -57,9 +61,27 @@ class Traffic:
         x, y, speed, acc, length, width, heading = (np.asarray(c, dtype=float) for c in cols)
         lane = np.asarray([v.lane for v in seen], dtype=int)
         braking = np.asarray([v.x > ex and v.acc < 0.0 for v in seen], dtype=bool)
+        v_lat = np.asarray([v.lat_speed for v in seen], dtype=float)
+        goals = [_lateral_goal(obs.road, v, float(vl)) for v, vl in zip(seen, v_lat, strict=True)]
+        y_dest = np.asarray(goals, dtype=float)
         return Traffic(
-            tuple(v.id for v in seen), x, y, speed, acc, length, width, heading, lane, braking
-        )
+            tuple(v.id for v in seen), x, y, speed, acc, length, width, heading, lane, braking,
+            v_lat.astype(float), y_dest.astype(float).reshape(len(seen)),
+        )  # fmt: skip
+
+    def predict_y(self, tau: FloatArray) -> FloatArray:
+        """y ``(n, m)`` at times ``tau`` from now: a vehicle moving sideways (a lane change under
+        way: SUMO's ``--lanechange.duration`` moves it at a constant lateral speed) keeps that
+        speed until it reaches the centre of the lane it moves into, every other one keeps its
+        y. Kept fixed, a car changing out of a lane was seen straddling the lane line for the
+        whole horizon (the third set's draw 85 on the pre-filled road: the ego's braking back in
+        its lane was taken to be reached from behind by a car that had long left that lane)."""
+        y = self.y[:, None]
+        if self.v_lat.size != self.y.size or not self.v_lat.any():
+            return np.broadcast_to(y, (self.y.size, tau.size))
+        moved = self.v_lat[:, None] * tau[None, :]
+        room = (self.y_dest - self.y)[:, None]  # same sign as v_lat where it moves
+        return y + np.where(np.abs(moved) < np.abs(room), moved, room)
 
     def predict(self, tau: FloatArray, mode: str) -> tuple[FloatArray, FloatArray]:
         """Front x and speed ``(n, m)`` at times ``tau`` from now.
@@ -78,6 +100,22 @@ class Traffic:
         t_stop = np.where(a < 0, v / np.maximum(-a, EPS), np.inf)
         te = np.minimum(t, t_stop)
         return self.x[:, None] + v * te + 0.5 * a * te * te, np.maximum(v + a * te, 0.0)
+
+
+_LATERAL_MOVING = 0.05  # [m/s] below this lateral speed a vehicle is taken to keep its y
+
+
+def _lateral_goal(road: Road, v: VehicleState, v_lat: float) -> float:
+    """[m] the y a vehicle moving sideways at ``v_lat`` is heading for: the centre of its lane
+    if it moves towards it, else of the next lane that way (the road's edge lanes at most)."""
+    if abs(v_lat) < _LATERAL_MOVING:
+        return v.y
+    centre = road.center(v.lane)
+    if (centre - v.y) * v_lat > 0.0:
+        return centre
+    step = 1 if v_lat > 0.0 else -1
+    lane = min(max(v.lane + step, 0), road.n_lanes - 1)
+    return road.center(lane) if lane != v.lane else centre
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -207,7 +245,7 @@ def _separations(
     ve = path.vx[:, None, :]  # (k, 1, m)
     margin = 0.0 if bare else params.lateral_margin
     ncx, ncy, nlen, nwid = _grown(
-        xf, traffic.y[idx][:, None], vn, ln, wn, hn, ve, exempt, ds, tg, margin
+        xf, traffic.predict_y(path.tau)[idx], vn, ln, wn, hn, ve, exempt, ds, tg, margin
     )
     he = np.arctan2(path.vy, path.vx)  # (k, m)
     half = 0.5 * ego.length

@@ -101,6 +101,9 @@ class VehicleState:
     width: float  # [m]
     lane: int  # lane index of the vehicle's centre, 0 = right
     heading: float = 0.0  # [rad] counter-clockwise from the road's +x axis
+    # [m/s] y', positive to the left: a lane change under way (SUMO's reported angle shows
+    # little of it: 0.02 rad at 10.7 m/s while the car moved sideways at 1.2 m/s)
+    lat_speed: float = 0.0
 
     @property
     def rear(self) -> float:

@@ -206,6 +206,11 @@ class SumoAdapter:
         self._subscribed = set()
         self._driven = set()
         self._sizes = {}
+        # y of every vehicle in the ego's context at the last two step times, for their lateral
+        # speed: SUMO reports 0 for a lane change under --lanechange.duration (it moves the car
+        # sideways at 1.2 m/s all the same, and its angle shows only part of that)
+        self._y_now: tuple[float, dict[str, float]] = (math.nan, {})
+        self._y_before: tuple[float, dict[str, float]] = (math.nan, {})
 
     def close(self) -> None:
         """End the simulation (does nothing if none is running).
@@ -499,15 +504,26 @@ class SumoAdapter:
         if not results:
             return None, ()
         sizes, new = self._sizes, _new_state
+        now = s.simulation.getTime()
+        if now != self._y_now[0]:
+            self._y_before, self._y_now = self._y_now, (now, {})
+        t_before, y_before = self._y_before
+        y_now = self._y_now[1]
+        dt = now - t_before  # NaN before the second step: no lateral speed yet
         ego = None
         states = []
         for vid, vals in results.items():
             length, width = sizes.get(vid) or self._size(vid)
             x, y = vals[_POS]
+            y_now[vid] = y
+            y0 = y_before.get(vid)
+            lat = (y - y0) / dt if y0 is not None and dt > 0.0 else 0.0
+            if not -_LAT_SPEED_MAX <= lat <= _LAT_SPEED_MAX:
+                lat = 0.0  # a jump (insertion, a moved vehicle), not a lane change
             # as _state_from, inline: some ten a step
             state = new(
                 vid, x, y, vals[_SPEED], vals[_ACC], length, width, vals[_LANE],
-                (90.0 - vals[_ANGLE]) * _DEG,
+                (90.0 - vals[_ANGLE]) * _DEG, lat,
             )  # fmt: skip
             if vid == ego_id:
                 ego = state if vals[_LANE] >= 0 else None
@@ -729,6 +745,7 @@ def _state_from(veh_id: str, values: dict[int, Any], size: tuple[float, float]) 
 
 _POS, _SPEED, _ACC, _ANGLE = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE
 _LANE = tc.VAR_LANE_INDEX
+_LAT_SPEED_MAX = 4.0  # [m/s] faster sideways is a jump (SUMO's lane changes move at 1.2 m/s)
 _DEG = math.pi / 180.0
 _new_state = builder(VehicleState)  # some ten a step: the fast constructor
 _X = operator.attrgetter("x")

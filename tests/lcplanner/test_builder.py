@@ -27,7 +27,7 @@ def test_a_built_vehicle_state_is_the_value_the_class_makes():
     made, built = VehicleState(*CAR), builder(VehicleState)(*CAR)
     assert type(built) is VehicleState
     assert built == made and hash(built) == hash(made) and repr(built) == repr(made)
-    assert [getattr(built, f.name) for f in dataclasses.fields(VehicleState)] == list(CAR)
+    assert [getattr(built, f.name) for f in dataclasses.fields(VehicleState)] == [*CAR, 0.0]
     assert pickle.loads(pickle.dumps(built)) == made
     assert dataclasses.replace(built, x=1.0) == dataclasses.replace(made, x=1.0)
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -6,6 +6,7 @@ process, and the ``sim`` fixture closes every simulation it starts.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -314,6 +315,7 @@ def test_around_gives_the_egos_own_state_and_its_neighbours(sim, busy_routes):
         sim.drive_at("e", 25.0)
         sim.step()
         ego, near = sim.around("e", 150.0)
-        assert ego == sim.state("e")
+        # state() reads one instant and cannot measure the lateral speed; the rest is the same
+        assert dataclasses.replace(ego, lat_speed=0.0) == sim.state("e")
         assert near == sim.neighbours("e", 150.0) and "e" not in {n.id for n in near}
         assert near and all(abs(n.x - ego.x) <= 150.0 for n in near)
