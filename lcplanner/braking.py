@@ -497,6 +497,15 @@ def respond(
     safe = [o for o in emergency if o.safe]
     if safe:
         return _best(safe, params.follow_decel) or best, shown  # type: ignore[return-value]
+    # nothing safe: an emergency braking clear of every vehicle ahead (no contact, and
+    # lateral_margin to those braking) goes before a best within a_min that passes a braking
+    # vehicle closer than that, whatever their clearances to the safety areas: a stop short of
+    # a standing B inside its grown area is better than passing its side by centimetres (the
+    # third set's draw 318: the ego threaded between B braking to a stand and a lag
+    # accelerating in the passing lane, 9 cm from B, a collision by SUMO's lane check)
+    clear = [o for o in emergency if _clear_ahead(o, params)]
+    if clear and best is not None and not _clear_ahead(best, params):
+        return max(clear, key=lambda o: o.key), shown
     if best is not None and math.isinf(best.contact):
         return best, shown
     pick = _best(options + emergency, params.follow_decel) if emergency else best
