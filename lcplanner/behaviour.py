@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any
 
-from .braking import handover_need, respond
+from .braking import handover_need, respond, resume
 from .candidates import MIN_SPEED, choose_change
 from .clearance import (
     EPS,
@@ -100,9 +100,16 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
     ):
         return out
     cmd = longitudinal_command(
-        obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP
-    )
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
+        keep_right=_keeps_right(obs),
+    )  # fmt: skip
     return _lon_plan(out, cmd)
+
+
+def _keeps_right(obs: Observation) -> bool:
+    """Rule 8: in its home lane the ego does not pass on the right (the lane to its left, if
+    any, is the passing lane: its slower vehicles ahead are not passed from the right)."""
+    return obs.ego.lane == obs.home_lane
 
 
 def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
@@ -123,7 +130,7 @@ def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str
     standing = None if obs.ego.speed < MIN_SPEED else PULL_OUT_GAP
     cmd = longitudinal_command(
         obs, params, obs.target_speed, a_emergency=params.a_emergency, ease=True,
-        standing_gap=standing,
+        standing_gap=standing, keep_right=_keeps_right(obs),
     )  # fmt: skip
     what = "easing x'' to 0 before the change" if cmd.mode is LonMode.EASE else "braking first"
     return _lon_plan(Plan(state, f"{why}; {what} ({cmd.text()})"), cmd)
@@ -324,11 +331,12 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
     hands_over_badly = handover is not None and not handover[2]
     if not hands_over_badly and nobody_near(obs, man, prof, params):  # the common case
-        return Plan(state, f"{label}: remaining plan clear (nobody near)")
+        return _clear(obs, state, params, f"{label}: remaining plan clear (nobody near)", None)
     traffic = Traffic.of(obs, params)
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
     if clear > 0.0 and not hands_over_badly:
-        return Plan(state, f"{label}: remaining plan clear ({clear_text(clear)})")
+        why = f"{label}: remaining plan clear ({clear_text(clear)})"
+        return _clear(obs, state, params, why, traffic)
     if clear > 0.0 and handover is not None:
         who = (
             f"it would end needing {handover[0]:.1f} m/s^2 of braking for {handover[1]!r} "
@@ -349,8 +357,9 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         what = "emergency braking" if pick.emergency else "slowing down"
         reason = f"{label}: {what}: {cur}; {pick.describe()} instead of: {others}"
         new = dataclasses.replace(
-            state, manoeuvre=pick.manoeuvre, profile=profile(pick.manoeuvre, params.check_dt)
-        )
+            state, manoeuvre=pick.manoeuvre, profile=profile(pick.manoeuvre, params.check_dt),
+            resume_at=obs.time + params.retry_interval,
+        )  # fmt: skip
         return Plan(new, reason, emergency=pick.emergency)
     # an abort of an abort heads back to the lane the abort left, and counts once
     n_aborts = state.aborts + (state.phase is not Phase.ABORT)
@@ -368,6 +377,30 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         last_abort=reason,
     )
     return Plan(new, reason, emergency=pick.emergency)
+
+
+def _clear(
+    obs: Observation, state: PlannerState, params: PlannerParams, why: str, traffic: Traffic | None
+) -> Plan:
+    """A clear plan goes on; a slowed-down change (out or back) takes back the speed it gave up
+    where that is clear again (rule 6: ``lcplanner.braking.resume``), tried every
+    ``retry_interval``."""
+    man = state.manoeuvre
+    assert man is not None
+    if (
+        man.decision.kind is not DecisionKind.SLOW_DOWN
+        or state.phase is Phase.ABORT
+        or obs.time < state.resume_at
+    ):
+        return Plan(state, why)
+    up = resume(obs, man, traffic or Traffic.of(obs, params), params)
+    later = obs.time + params.retry_interval
+    if up is None:
+        return Plan(dataclasses.replace(state, resume_at=later), why)
+    new = dataclasses.replace(
+        state, manoeuvre=up, profile=profile(up, params.check_dt), resume_at=later
+    )
+    return Plan(new, f"{why}; resuming: {up.decision.text()}")
 
 
 def _contact_text(t: float) -> str:

@@ -34,7 +34,7 @@ stays out of every safety-critical area (clearance > 0) and it ends at least the
 Among the safe ones the mildest braking wins (in steps of ``BRAKING_STEP``, every braking
 within ``follow_decel`` in one: a change going on with a gentle slow-down is not given up for an
 abort that needs none; ties: continue before abort, the planned speed before a slow-down, then
-the larger clearance); if
+the slow-down keeping the most speed at its end, then the larger clearance); if
 none is safe, the latest first body contact, then the largest clearance (the current plan wins
 ties). Contacts are told apart: with a vehicle ahead now (the ego running into it) and with one
 behind (predicted at constant speed, as if it never braked for the ego, and only while the
@@ -58,17 +58,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .clearance import EPS, EgoPath, Profile, Traffic, body_gap, first_contact, min_clearance
+from .clearance import (
+    EPS,
+    EgoPath,
+    Profile,
+    Traffic,
+    body_gap,
+    first_contact,
+    min_clearance,
+    profile,
+)
 from .longitudinal import brakes_in_time
 from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
 from .params import Limits, PlannerParams
 from .polynomial import Polynomial, derivative_matrix, pad_coeffs, vandermonde
-from .safety import braking_to_avoid, required_gap
+from .safety import braking_to_avoid, end_lead_gap, required_gap
 from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 
 FloatArray = NDArray[np.float64]
@@ -76,6 +86,7 @@ BoolArray = NDArray[np.bool_]
 
 HORIZON = 6.0  # [s] candidates are compared over at least this long from now
 BRAKING_STEP = 0.5  # [m/s^2] safe candidates whose braking differs by less than this tie
+SPEED_STEP = 0.5  # [m/s] safe slow-downs whose end speeds differ by less than this tie
 _CLEAR_STEP = 0.05  # [m] clearances within this tie (the current plan wins ties)
 _D1 = derivative_matrix(WIDTH, 1)
 _D2 = derivative_matrix(WIDTH, 2)
@@ -95,6 +106,7 @@ class Option:
     rear_contact: float = math.inf  # [s] ... with a vehicle behind now (it drives into the ego)
     end_gap_ok: bool = True  # it ends at least the required gap behind the destination's lead
     brake_gap: float = math.inf  # [m] least body separation from the braking vehicles ahead
+    end_speed: float = math.nan  # [m/s] x' where the manoeuvre ends (its tail not counted)
 
     @property
     def key(self) -> tuple[float, float, float]:
@@ -216,15 +228,19 @@ def _slow_lon(vx: float, ax: float, T: float, a_lim: float) -> FloatArray:
             c[k] -= da * T * T / ((n + 1) * (n + 2)) * binom * (-1.0 / T) ** k
             rows.append(c)
     reach = max(-a_lim * T, 0.5)  # the speed drop at the limit, roughly
-    for f in (0.25, 0.5, 0.75, 1.0):
-        v_end = max(vx - f * 0.66 * reach, 0.1)
-        dv = v_end - vx - ax * T
-        c4 = (-0.5 * T * ax - dv) / (2.0 * T**3)
-        c3 = (-ax - 12.0 * c4 * T * T) / (6.0 * T)
-        c = np.zeros(WIDTH)
-        c[1], c[2], c[3], c[4] = vx, 0.5 * ax, c3, c4
-        rows.append(c)
-    return np.array(rows)
+    ends = [max(vx - f * 0.66 * reach, 0.1) for f in (0.25, 0.5, 0.75, 1.0)]
+    return np.vstack((np.array(rows), _quartics(vx, ax, T, np.array(ends))))
+
+
+def _quartics(vx: float, ax: float, T: float, v_end: FloatArray) -> FloatArray:
+    """Coefficient rows ``(k, W)`` of the quartics over [0, T] from x'(0) = vx, x''(0) = ax to
+    x'(T) = ``v_end`` with x''(T) = 0 (x(0) = 0, x(T) free)."""
+    dv = np.asarray(v_end, float) - vx - ax * T
+    c4 = (-0.5 * T * ax - dv) / (2.0 * T**3)
+    c3 = (-ax - 12.0 * c4 * T * T) / (6.0 * T)
+    rows = np.zeros((dv.size, WIDTH))
+    rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4] = vx, 0.5 * ax, c3, c4
+    return rows
 
 
 def _braking_limits(params: PlannerParams, a_lim: float, emergency: bool) -> Limits:
@@ -252,12 +268,20 @@ def _group(
     a_lim: float,
     emergency: bool,
 ) -> tuple[
-    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, BoolArray, FloatArray
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    BoolArray,
+    BoolArray,
+    FloatArray,
+    FloatArray,
 ]:
     """Candidates of one lateral profile: the planned speed (if given) and the slow-downs that
     meet the limits. Returns lon rows, front contact [s], clearance [m], braking [m/s^2], rear
     contact [s], slowed, end gap kept, least body separation from the braking vehicles
-    ahead [m]."""
+    ahead [m], speed at T [m/s]."""
     ego = obs.ego
     now_vx, now_ax = ego.speed, ego.acc
     lon = _slow_lon(now_vx, now_ax, T, a_lim)
@@ -278,7 +302,7 @@ def _group(
         slowed = np.concatenate(([False], slowed))
     if lon.shape[0] == 0:
         empty = np.zeros(0)
-        return lon, empty, empty, empty, empty, slowed, np.zeros(0, bool), empty
+        return lon, empty, empty, empty, empty, slowed, np.zeros(0, bool), empty, empty
     v_floor = _floor_speed(obs, traffic, dest, params)
     path, a_end = _paths(lon, np.broadcast_to(lat, lon.shape), T, x0, 0.0, params.check_dt, v_floor)
     # vehicles ahead are checked over the whole horizon; those behind only while the manoeuvre
@@ -299,6 +323,8 @@ def _group(
     contact = first_contact(path, front, ego, dest, params)
     rear = first_contact(during, behind, ego, dest, params)
     braking = np.maximum(np.maximum(-min_acc, -a_end), 0.0)
+    pT = T ** np.arange(WIDTH, dtype=float)
+    x_end, v_end = obs.ego.x + lon @ pT, (lon @ _D1.T) @ pT
     if emergency:
         # an emergency braking hands over while still braking: its end gap counts where its
         # tail (the braking held on to the floor speed) has done the braking
@@ -306,10 +332,8 @@ def _group(
             obs, float(path.tau[-1]), path.x[:, -1], path.vx[:, -1], dest, traffic, params
         )
     else:
-        pT = T ** np.arange(WIDTH, dtype=float)
-        x_end, v_end = obs.ego.x + lon @ pT, (lon @ _D1.T) @ pT
         gap_ok = _end_gap_ok(obs, T, x_end, v_end, dest, traffic, params)
-    return lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake
+    return lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake, v_end
 
 
 def _end_gap_ok(
@@ -320,10 +344,11 @@ def _end_gap_ok(
     dest: int,
     traffic: Traffic,
     params: PlannerParams,
+    rule: Callable[..., tuple[float, str]] | None = None,
 ) -> NDArray[np.bool_]:
     """Whether each candidate, at ``x_end`` [m] with ``v_end`` [m/s] ``t_end`` [s] from now, is
-    at least :func:`~lcplanner.safety.required_gap` behind the destination lane's lead
-    (predicted as the re-check predicts it), at those speeds."""
+    at least :func:`~lcplanner.safety.required_gap` (or ``rule(v_end, v_lead, params)``) behind
+    the destination lane's lead (predicted as the re-check predicts it), at those speeds."""
     lead = leader(obs, dest, params)
     ok = np.ones(x_end.shape[0], bool)
     if lead is None or lead.id not in traffic.ids:
@@ -331,7 +356,11 @@ def _end_gap_ok(
     i = traffic.ids.index(lead.id)
     xf, vf = traffic.predict(np.array([t_end]), params.prediction)
     gap = xf[i, 0] - lead.length - x_end
-    need = np.array([required_gap(float(v), float(vf[i, 0]), params, lag=False)[0] for v in v_end])
+    if rule is None:
+        needs = [required_gap(float(v), float(vf[i, 0]), params, lag=False)[0] for v in v_end]
+    else:
+        needs = [rule(float(v), float(vf[i, 0]), params)[0] for v in v_end]
+    need = np.array(needs)
     return gap >= need
 
 
@@ -405,6 +434,80 @@ def handover_need(
     return None if worst is None else (worst[0], worst[1], in_time)
 
 
+#: [s] a slow-down's rest shorter than this is not taken back up (resume)
+RESUME_T_MIN = 1.0
+
+
+def resume(
+    obs: Observation, man: Manoeuvre, traffic: Traffic, params: PlannerParams
+) -> Manoeuvre | None:
+    """The rest of a slowed-down manoeuvre back up to the highest end speed that is clear again.
+
+    A slow-down answers a vehicle ahead predicted braking on to a stop; SUMO's cars often brake
+    for a moment only (B at the start of the default run: 5 m/s^2 for 0.2 s), and the slow-down,
+    held to the manoeuvre's end, then lost up to 8 m/s for nothing. The candidates keep the
+    lateral polynomial and take quartics from the current speed and x'' to end speeds from
+    ``v_t`` down (steps of ``SPEED_STEP``, above the slow-down's own end speed) with x''(T) = 0,
+    within a_min, a_max (f_a, the paper's) and the jerk limit. The highest one is taken that is
+    as safe as a new trajectory: no predicted body contact, at least ``clearance_buffer`` clear
+    of every safety-critical area (over ``HORIZON``, ahead; while it lasts, behind), the end gap
+    to the destination lane's lead that a change search requires
+    (:func:`~lcplanner.safety.end_lead_gap`), and a hand-over from which braking within a_min
+    avoids every braking vehicle ahead (:func:`handover_need`). ``None``: none is.
+    """
+    T = man.t_end - obs.time
+    if T < RESUME_T_MIN:
+        return None
+    ego = obs.ego
+    s = obs.time - man.t0
+    slowed_end = _speed_at(_pad(man.trajectory.lon.coeffs), man.trajectory.duration)
+    goals = np.arange(obs.target_speed, slowed_end + SPEED_STEP - 1e-9, -SPEED_STEP)
+    if goals.size == 0:
+        return None
+    lat = _lat_rest(man, s)
+    lon = _quartics(ego.speed, ego.acc, T, goals)
+    limits = Limits(
+        a_max=params.a_max, a_min=params.a_min, lat_acc_max=None, lat_jerk_max=None,
+        lon_jerk_max=params.lon_jerk_max,
+    )  # fmt: skip
+    lat_rows = np.broadcast_to(lat, lon.shape)
+    batch = evaluate_candidates(lon, lat_rows, np.full(lon.shape[0], T), limits, params.check_dt)
+    if not batch.feasible.any():
+        return None
+    lon = lon[batch.feasible]
+    dest = man.to_lane
+    v_floor = _floor_speed(obs, traffic, dest, params)
+    path, _ = _paths(lon, np.broadcast_to(lat, lon.shape), T, ego.x, 0.0, params.check_dt, v_floor)
+    ahead = traffic.x > ego.x
+    front, behind = _subset(traffic, ahead), _subset(traffic, ~ahead)
+    during = dataclasses.replace(path, valid=np.broadcast_to(path.tau <= T + EPS, path.x.shape))
+    sep = np.minimum(
+        min_clearance(path, front, ego, dest, params)[0],
+        min_clearance(during, behind, ego, dest, params)[0],
+    )
+    contact = first_contact(path, front, ego, dest, params)
+    rear = first_contact(during, behind, ego, dest, params)
+    pT = T ** np.arange(WIDTH, dtype=float)
+    x_end, v_end = ego.x + lon @ pT, (lon @ _D1.T) @ pT
+    good = (sep > params.clearance_buffer) & np.isinf(contact) & np.isinf(rear)
+    good &= _end_gap_ok(obs, T, x_end, v_end, dest, traffic, params, rule=end_lead_gap)
+    rel = lat.copy()
+    rel[0] = 0.0  # a manoeuvre's y(t) is a displacement from its y0
+    for i in np.flatnonzero(good):
+        decision = Decision(
+            DecisionKind.RESUME, end_speed=float(v_end[i]),
+            detail=f"from the current state back up to {v_end[i]:.1f} m/s, the lateral profile "
+            f"kept", notes=(man.decision.text(),), limits=limits,
+        )  # fmt: skip
+        traj = LaneChangeTrajectory(Polynomial(lon[i]), Polynomial(rel), T)
+        m = Manoeuvre(traj, obs.time, ego.x, float(lat[0]), man.from_lane, man.to_lane, decision)
+        need = handover_need(obs, m, profile(m, params.check_dt), params)
+        if need is None or need[2]:
+            return m
+        break  # lower end speeds are tried at the next attempt
+    return None
+
+
 def respond(
     obs: Observation,
     man: Manoeuvre,
@@ -453,7 +556,7 @@ def respond(
         for base, is_abort, dest, lon_p, lat, T in groups:
             if T <= EPS:
                 continue
-            lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake = _group(
+            lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake, v_end = _group(
                 obs, None if emergency else lon_p, lat, T, obs.ego.x, dest, traffic, params,
                 a_lim, emergency,
             )  # fmt: skip
@@ -479,7 +582,7 @@ def respond(
                 out.append(
                     Option(m, is_abort, bool(slowed[i]), emergency, float(contact[i]),
                            float(sep[i]), float(braking[i]), float(rear[i]), bool(gap_ok[i]),
-                           float(gap_brake[i]))
+                           float(gap_brake[i]), float(v_end[i]))
                 )  # fmt: skip
         return out
 
@@ -515,7 +618,12 @@ def _best(options: list[Option], comfortable: float) -> Option | None:
     """The option to drive: among the safe ones the mildest braking, where every braking up to
     ``comfortable`` [m/s^2] (follow_decel) ties (so a safe change that goes on with a gentle
     slow-down is not given up for an abort that needs none), then continue before abort, the
-    planned speed before a slow-down, the larger clearance."""
+    planned speed before a slow-down, among slow-downs the one that keeps the most speed at
+    its end (in steps of ``SPEED_STEP``), then the larger clearance. Every safe option keeps
+    clear of every safety-critical area; ranking the slow-downs by clearance instead took the
+    hardest one within ``comfortable``: 1.5 m/s^2 held to the change's end, 27.8 -> 21 m/s for
+    a B braking for a moment, in 30 of 200 runs at flow 1500, most of which then never got
+    ahead of B."""
     if not options:
         return None
     safe = [o for o in options if o.safe]
@@ -526,7 +634,10 @@ def _best(options: list[Option], comfortable: float) -> Option | None:
                 return 0
             return math.floor(o.braking / BRAKING_STEP + 1e-9)
 
-        return min(safe, key=lambda o: (level(o), o.abort, o.slowed, -o.clearance))
+        def kept(o: Option) -> float:
+            return -math.floor(o.end_speed / SPEED_STEP) if o.slowed else 0.0
+
+        return min(safe, key=lambda o: (level(o), o.abort, o.slowed, kept(o), -o.clearance))
     # none safe: by Option.key; the current plan (listed first) wins ties
     return max(options, key=lambda o: o.key)
 
@@ -541,4 +652,14 @@ def _best_of_kinds(options: list[Option]) -> list[Option]:
     return list(kinds.values())
 
 
-__all__ = ["BRAKING_STEP", "HORIZON", "Option", "handover_need", "respond", "shifted"]
+__all__ = [
+    "BRAKING_STEP",
+    "HORIZON",
+    "RESUME_T_MIN",
+    "SPEED_STEP",
+    "Option",
+    "handover_need",
+    "respond",
+    "resume",
+    "shifted",
+]

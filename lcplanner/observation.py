@@ -116,6 +116,7 @@ class DecisionKind(enum.Enum):
     ABORT = "abort"  # a replan from the current state back to the lane being left
     REPLAN = "replan"  # the rest of a change replanned to end at a new lead's speed
     SLOW_DOWN = "slow_down"  # the re-check's slow-down: lateral profile kept, x'' >= a_min
+    RESUME = "resume"  # a slow-down's rest back up to a higher end speed, clear again
     EMERGENCY = "emergency"  # emergency braking: x'' down to a_emergency (lcplanner.braking)
     MIN_TIME = "min_time"  # the shortest feasible T, the free parameter chosen for it
 
@@ -271,6 +272,7 @@ class PlannerState:
     last_refusal: str = ""  # why the latest step that could have started a change did not
     last_abort: str = ""  # why the latest abort was decided
     infeasible: bool = False  # the latest search found no trajectory meeting the limits at all
+    resume_at: float = -math.inf  # [s] next try to take back the speed a slow-down gave up
     # the re-check's samples of ``manoeuvre``: derived from it, made once when it is chosen and
     # kept here (the manoeuvre is fixed, its re-check runs every step it is driven); not part of
     # the state's value

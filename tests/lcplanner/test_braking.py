@@ -89,3 +89,87 @@ def test_a_change_on_its_first_step_can_be_aborted_quickly():
         assert float(end.vy[0]) == pytest.approx(0.0, abs=1e-9)
     shortest = min(m.trajectory.duration for m in (alt.manoeuvre, *alt.others))
     assert shortest <= P.abort_t_min + P.t_step + 1e-9
+
+
+@pytest.mark.parametrize(("b_acc", "kept"), [(-4.5, 25.0), (-5.0, 25.0)])
+def test_a_slow_down_keeps_the_most_speed_that_stays_clear(b_acc, kept):
+    # the default start (B 40 m ahead at 30.6 m/s): one step into the change B brakes for a
+    # moment (SUMO's B at flow 1500, seeds 66 and 95), predicted braking on to a stop. Among the
+    # safe slow-downs the one keeping the most speed is driven (it was the one with the largest
+    # clearance: 1.5 m/s^2 held to the end, 27.8 -> 20.1 m/s), within follow_decel, and it
+    # stays clear of B's area: the next step finds the plan clear
+    b = car("B", 45.0, 0, 30.56)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), 27.778), [b]), PlannerState(), P)
+    assert p.state.phase is Phase.CHANGE, p.reason
+    t = 0.05
+    e = manoeuvre_ego(p.state.manoeuvre, t)
+    braking = dataclasses.replace(b, x=b.x + b.speed * t, speed=30.4, acc=b_acc)
+    q = plan(obs_at(t, e, [braking]), p.state, P)
+    man = q.state.manoeuvre
+    assert q.state.phase is Phase.CHANGE and man.decision.kind is DecisionKind.SLOW_DOWN, q.reason
+    s = man.at(np.linspace(man.t0, man.t_end, 200))
+    assert float(s.vx[-1]) >= kept
+    assert float(s.ax.min()) >= -P.follow_decel - 1e-9
+    t2 = t + 0.05
+    b2 = dataclasses.replace(braking, x=braking.x + braking.speed * 0.05, speed=30.4 + b_acc * 0.05)
+    r = plan(obs_at(t2, manoeuvre_ego(man, t2), [b2]), q.state, P)
+    assert r.state.manoeuvre is man, r.reason  # clear: nothing replaced
+
+
+def _drive_after_brake(b_acc_after: float, duration: float):
+    """The default start; one step into the change B brakes at 4.5 m/s^2 (the slow-down), then
+    from 30.4 m/s keeps ``b_acc_after``: the plans of every step from then on."""
+    b = car("B", 45.0, 0, 30.56)
+    p = plan(obs_at(0.0, ego_at(0.0, ROAD.center(0), 27.778), [b]), PlannerState(), P)
+    t = 0.05
+    bx, bv = b.x + b.speed * t, 30.4
+    state = plan(
+        obs_at(t, manoeuvre_ego(p.state.manoeuvre, t), [dataclasses.replace(b, x=bx, speed=bv,
+                                                                            acc=-4.5)]),
+        p.state, P,
+    ).state  # fmt: skip
+    assert state.manoeuvre.decision.kind is DecisionKind.SLOW_DOWN
+    plans = []
+    for _ in range(int(round(duration / 0.05))):
+        t += 0.05
+        bv_new = max(bv + b_acc_after * 0.05, 0.0)
+        bx += 0.5 * (bv + bv_new) * 0.05
+        bv = bv_new
+        o = obs_at(
+            t,
+            manoeuvre_ego(state.manoeuvre, t),
+            [dataclasses.replace(b, x=bx, speed=bv, acc=b_acc_after if bv > 0 else 0.0)],
+        )
+        q = plan(o, state, P)
+        plans.append(q)
+        state = q.state
+        if state.phase is not Phase.CHANGE:
+            break
+    return plans
+
+
+def test_a_slow_down_is_taken_back_once_b_stops_braking():
+    # B braked for one step only: within retry_interval the change is resumed towards v_t
+    # (x''(T) = 0, a_max and the jerk limit kept), ending far faster than the slow-down did
+    plans = _drive_after_brake(0.0, 1.5)
+    ups = [q for q in plans if q.state.manoeuvre.decision.kind is DecisionKind.RESUME]
+    assert ups, [q.reason for q in plans[-3:]]
+    man = ups[0].state.manoeuvre
+    assert man.t0 - plans[0].state.manoeuvre.t0 <= P.retry_interval + 0.1
+    s = man.at(np.linspace(man.t0, man.t_end, 400))
+    assert float(s.vx[-1]) >= 33.0  # the slow-down ended at 25.7 m/s
+    assert float(s.ax.max()) <= P.a_max + 1e-9 and float(s.ax.min()) >= P.a_min - 1e-9
+    assert float(np.abs(np.diff(s.ax) / np.diff(s.t)).max()) <= P.lon_jerk_max + 1e-6
+    assert s.ax[0] == pytest.approx(plans[0].state.manoeuvre.at(man.t0).ax[0], abs=1e-9)
+
+
+def test_a_slow_down_is_taken_back_only_as_far_as_b_braking_on_allows():
+    # B brakes on at 4.5 m/s^2: what is taken back stays far below the resume above (35.1 m/s),
+    # and every later step finds the plan clear (no new slow-down, no emergency)
+    plans = _drive_after_brake(-4.5, 6.0)
+    ends = [float(q.state.manoeuvre.at(q.state.manoeuvre.t_end).vx[0]) for q in plans]
+    assert max(ends) <= 28.0
+    assert all(q.reason.startswith("change: remaining plan clear") for q in plans), [
+        q.reason for q in plans if not q.reason.startswith("change: remaining plan clear")
+    ]
+    assert not any(q.emergency for q in plans)

@@ -367,3 +367,65 @@ def test_a_standing_car_is_followed_to_a_stand_with_room_to_pull_out():
     assert v == 0.0 and a == 0.0
     assert 60.0 - x == pytest.approx(PULL_OUT_GAP, abs=0.3)
     assert cmd.mode is LonMode.STOP
+
+
+Y_LEFT = Y + 3.6  # the centre of the lane to the ego's left
+
+
+def _keep_right_loop(v0, gap_left, v_left, duration, keep_right=True, gap_b=46.0, v_b=30.56):
+    """The ego in lane 0 behind B, a car in lane 1 ``gap_left`` ahead of it at ``v_left``: the
+    ego driven by its commands; returns the gaps to the left car and the ego's speeds."""
+    x, v, a = 0.0, v0, 0.0
+    gaps, speeds, accs = [], [], []
+    for k in range(int(round(duration / DT))):
+        t = k * DT
+        ego = EgoState(x, Y, v, a, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+        b = VehicleState("B", gap_b + v_b * t + LENGTH, Y, v_b, 0.0, LENGTH, 1.8, 0)
+        left = VehicleState("L", gap_left + v_left * t + LENGTH, Y_LEFT, v_left, 0.0, 5.0, 1.8, 1)
+        obs = Observation(t, ego, (b, left))
+        cmd = longitudinal_command(obs, P, 36.111, a_emergency=A_EMERGENCY, keep_right=keep_right)
+        gaps.append(gap_left + v_left * t - x), speeds.append(v), accs.append(a)
+        x, v, a = cmd.state_at(t + DT)
+    return np.array(gaps), np.array(speeds), np.array(accs)
+
+
+def test_keep_right_does_not_pass_a_slower_car_in_the_lane_to_the_left():
+    # seed 119 at flow 1500 (warm-up start): B 46 m ahead at 30.6 m/s, the passing lane's car
+    # 24 m ahead of the ego at 28.1 m/s. Following B alone, the ego drove up beside that car and
+    # the passing lane's lead gap closed (24 -> 12 m in 7 s); not passing on the right, it falls
+    # in behind it: the gap opens to the lead gap a change needs (D_s + min_time_gap v)
+    gaps, speeds, accs = _keep_right_loop(28.0, 24.0, 28.1, 30.0)
+    assert gaps.min() >= gaps[0] - 0.5
+    need = P.safety_distance + P.min_time_gap * speeds[-1]
+    assert gaps[-1] >= need
+    assert speeds.max() <= 28.1 + 0.5  # never (noticeably) faster than the car it may not pass
+    assert accs.min() >= -P.follow_decel - 1e-9  # gently: at most the comfortable braking
+    free, _, _ = _keep_right_loop(28.0, 24.0, 28.1, 30.0, keep_right=False)
+    assert free[-1] < 0.0  # without the rule the ego ends up beside and past it
+
+
+def test_keep_right_ignores_faster_cars_congestion_and_cars_alongside():
+    ego = EgoState(0.0, Y, 30.0, 0.0, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
+
+    def target(*cars):
+        obs = Observation(0.0, ego, tuple(cars))
+        return longitudinal_command(obs, P, 36.111, a_emergency=A_EMERGENCY, keep_right=True)
+
+    free = target().a_target
+    assert free > 0.0
+    # a car in the left lane faster than v_des cannot be passed: not followed
+    fast = VehicleState("L", 15.0, Y_LEFT, 37.0, 0.0, 5.0, 1.8, 1)
+    assert target(fast).a_target == pytest.approx(free)
+    # a car alongside (its rear behind the ego's front) is not a leader
+    beside = VehicleState("L", 3.0, Y_LEFT, 25.0, 0.0, 5.0, 1.8, 1)
+    assert target(beside).a_target == pytest.approx(free)
+    # a slower car 20 m ahead: braking, no harder than follow_decel, and never an emergency
+    slow = VehicleState("L", 25.0, Y_LEFT, 25.0, 0.0, 5.0, 1.8, 1)
+    cmd = target(slow)
+    assert -P.follow_decel - 1e-9 <= cmd.a_target < 0.0 and not cmd.emergency
+    # congested: the left lane below 60 km/h may be passed on the right
+    jam = VehicleState("L", 25.0, Y_LEFT, 12.0, 0.0, 5.0, 1.8, 1)
+    assert target(jam).a_target == pytest.approx(free)
+    # and the rule is off unless asked for (outside the home lane)
+    obs = Observation(0.0, ego, (slow,))
+    assert longitudinal_command(obs, P, 36.111, a_emergency=A_EMERGENCY).a_target == free
