@@ -38,6 +38,7 @@ from lcplanner.observation import (
     PlannerState,
     Road,
     VehicleState,
+    builder,
 )
 from lcplanner.params import PlannerParams
 from lcplanner.safety import braking_to_avoid
@@ -75,6 +76,8 @@ TARGET_LAG_ID = "target_lag"
 ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
 _ACTOR_SET = frozenset(ACTOR_IDS)
 _NO_XY = (math.nan, math.nan)
+_LANE_CENTER = tuple(lane_center_y(lane) for lane in range(N_LANES))  # [m] y of each lane's centre
+_new_ego, _new_observation = builder(EgoState), builder(Observation)  # one of each a step
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
 # (and CLEAR_AHEAD, from runner.start, beyond B's front and the target-lane pair's)
 ALONGSIDE = 15.0  # [m] target-lane background within this distance of the ego is cleared
@@ -345,9 +348,16 @@ class _Loop:
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
         self.start_unavoidable = False
+        self.ego_start: VehicleState | None = None  # the ego at run time 0
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
         self.actor_ids: tuple[str, ...] = ()  # the named vehicles placed (ego first)
         self.prune_at = math.inf  # [s] next removal of the background out of reach
+        # any scripted acceleration of B or the target-lane pair (else apply skips the scripts)
+        t = sc.target
+        self.scripted = sc.lead.accel != 0.0 or (
+            (t.lag_speed is not None and t.lag_accel != 0.0)
+            or (t.lead_speed is not None and t.lead_accel != 0.0)
+        )
         self._trace: tuple[int, dict[str, np.ndarray | list]] | None = None  # (rows, columns)
 
     # -- set-up -----------------------------------------------------------------------------
@@ -395,8 +405,9 @@ class _Loop:
             sim.release(EGO_ID)
         self.t_start = self.now = sim.time
         self.ego_now = sim.state(EGO_ID)
-        self.neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
+        self.neighbours = sim.neighbours(EGO_ID, self.params.sensing_range)
         self.start_unavoidable = start_unavoidable(self.ego_now, self.neighbours, self.params)
+        self.ego_start = self.ego_now
         self.prune_at = self.t_start
 
     def prune(self, now: float) -> None:
@@ -448,7 +459,7 @@ class _Loop:
         lon = self.lon_commanded
         if self.controlled and lon is not None:
             # driven by the planner's longitudinal command: the state it gave for now
-            ego = EgoState(
+            ego = _new_ego(
                 x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
                 lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
@@ -457,17 +468,17 @@ class _Loop:
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
                 k = m.state_at(now)
-            ego = EgoState(
+            ego = _new_ego(
                 x=st.x, y=st.y, speed=k[2], acc=k[4], lat_speed=k[3], lat_acc=k[5],
                 lat_jerk=k[7], length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
         else:
-            ego = EgoState(
+            ego = _new_ego(
                 x=st.x, y=st.y, speed=st.speed, acc=st.acc, lat_speed=0.0, lat_acc=0.0,
                 lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
             )  # fmt: skip
         neighbours = self.neighbours
-        return Observation(
+        return _new_observation(
             time=now, ego=ego, neighbours=neighbours, road=self.road,
             target_speed=self.sc.ego.target_speed, home_lane=self.home,
         )  # fmt: skip
@@ -504,10 +515,11 @@ class _Loop:
         sim = self.sim
         if self.first_change is not None and self.lag_start is None:
             self.lag_start = self.first_change.t0
-        self._script_target_actors(now + self.dt)
-        self._script_lead(now + self.dt)
-        m = self.state.manoeuvre
         t_next = now + self.dt
+        if self.scripted:
+            self._script_target_actors(t_next)
+            self._script_lead(t_next)
+        m = self.state.manoeuvre
         if m is not None and now < m.t_end - 1e-9:
             k = m.state_at(t_next)
             sim.drive_to(EGO_ID, k[0], k[1], math.atan2(k[3], k[2]), k[2])
@@ -569,10 +581,11 @@ class _Loop:
 
     def record(self) -> None:
         sim = self.sim
-        self.ego_now = st = sim.state(EGO_ID)
+        self.ego_now, self.neighbours = st, neighbours = sim.around(
+            EGO_ID, self.params.sensing_range
+        )
         self.now = now = sim.time
         t_run = round(now - self.t_start, 6)
-        self.neighbours = neighbours = tuple(sim.neighbours(EGO_ID, self.params.sensing_range))
         if self.seen is not None:
             self.seen.append((t_run, st, neighbours))
         seen = {v.id: v for v in neighbours if v.id in _ACTOR_SET}
@@ -595,7 +608,7 @@ class _Loop:
         gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
         planned = self.planned or (math.nan, math.nan)
         self.rows.append((
-            t_run, st.x, st.y, st.speed, lane, st.y - lane_center_y(lane), st.acc, lat_acc,
+            t_run, st.x, st.y, st.speed, lane, st.y - _LANE_CENTER[lane], st.acc, lat_acc,
             self.state.phase.value, planned[0], planned[1], *gaps, self.row_reason,
         ))  # fmt: skip
         self.row_reason = ""
@@ -679,7 +692,7 @@ class _Loop:
             "emergency_brakes": self.emergency_brakes,
             "collision_with": first.other if first is not None else "",
             "collision_kind": first.kind if first is not None else "",
-            "start_unavoidable": self.start_unavoidable,
+            "start_unavoidable": self.start_unavoidable or self._lead_unavoidable(tr),
             "fallback": self.fallbacks[0] if self.fallbacks else "",
             "aborts": self.state.aborts,
             "time_to_pass_s": self.passed_at,
@@ -687,6 +700,18 @@ class _Loop:
             "wall_s": math.nan,
         }
         return {k: row[k] for k in ("run_id", "seed", *SUMMARY_COLUMNS)}
+
+    def _lead_unavoidable(self, tr: dict[str, np.ndarray | list]) -> bool:
+        """Whether braking at once from t = 0 could not have avoided B as B actually drove (the
+        second half of ``start_unavoidable``): :func:`unavoidable_behind_path` with B's
+        recorded rear bumper."""
+        b = self.actor_paths().get(LEAD_ID)
+        ego = self.ego_start
+        if b is None or ego is None or not len(b):
+            return False
+        rear = b[:, 0] - VEHICLE_LENGTH  # B's rear bumper (every actor has the same length)
+        t = np.asarray(tr["time"], float)
+        return unavoidable_behind_path(t, rear, ego.x, ego.speed, self.params.a_emergency)
 
     def _planned_lateral_peaks(self) -> tuple[float, float]:
         """Exact peaks of |y''| and |y'''| [m/s^2, m/s^3] over what the planner executed: each
@@ -755,6 +780,50 @@ def start_unavoidable(
         if gap1 <= 0.0 or braking_to_avoid(gap1, v1, n.speed) > b:
             return True
     return False
+
+
+def unavoidable_behind_path(
+    t: np.ndarray, rear: np.ndarray, x0: float, v0: float, a_emergency: float
+) -> bool:
+    """Whether an ego braking at once from run time 0 (front bumper at ``x0`` [m], speed ``v0``
+    [m/s]), its x'' ramped from 0 to ``a_emergency`` at
+    :data:`lcplanner.longitudinal.EMERGENCY_JERK` and then held until it stands, reaches the
+    rear bumper ``rear`` [m] of a vehicle ahead that drove as recorded at the run times ``t``
+    [s] (NaN where it was not seen), and after the last sample keeps its last speed.
+
+    The run-time half of ``start_unavoidable``: :func:`start_unavoidable` holds every vehicle
+    ahead at its initial speed, but a B that its own slower leader forces to brake from t = 0
+    (SUMO's safe speed, up to its type's decel) can need more than ``a_emergency`` from the very
+    start. This asks the question of the definition (can braking at once avoid it?) of the
+    vehicle's real motion. Keeping the last speed after the last sample is the weaker
+    assumption: the vehicle ahead may only have braked harder.
+    """
+    from lcplanner.longitudinal import EMERGENCY_JERK
+
+    seen = ~np.isnan(rear)
+    if not seen.any():
+        return False
+    t, rear = np.asarray(t, float)[seen], np.asarray(rear, float)[seen]
+    b, jerk = -a_emergency, EMERGENCY_JERK
+    if len(t) > 1 and t[-1] > t[-2]:
+        v_last = max((rear[-1] - rear[-2]) / (t[-1] - t[-2]), 0.0)
+    else:
+        v_last = 0.0
+    t_ramp = min(b / jerk, math.sqrt(2.0 * v0 / jerk))  # the ramp, or the stand within it
+    v_ramp = v0 - 0.5 * jerk * t_ramp**2
+    x_ramp = x0 + v0 * t_ramp - jerk * t_ramp**3 / 6.0
+    t_stop = t_ramp + v_ramp / b
+
+    def ego_x(tau: np.ndarray) -> np.ndarray:
+        ramp = x0 + v0 * tau - jerk * tau**3 / 6.0
+        s = np.clip(tau - t_ramp, 0.0, t_stop - t_ramp)
+        held = x_ramp + v_ramp * s - 0.5 * b * s**2
+        return np.where(tau <= t_ramp, ramp, held)
+
+    if np.any(rear - ego_x(t) <= 0.0):
+        return True
+    tail = np.arange(t[-1], max(t_stop, t[-1]) + 0.01, 0.01)  # after the record, to the stand
+    return bool(np.any(rear[-1] + v_last * (tail - t[-1]) - ego_x(tail) <= 0.0))
 
 
 def _first_change_in_trace(tr: dict, home: int, tol: float = 0.05) -> tuple[float, ...]:
