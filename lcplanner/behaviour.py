@@ -111,16 +111,9 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
     ):
         return out
     cmd = longitudinal_command(
-        obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
-        keep_right=_keeps_right(obs),
-    )  # fmt: skip
+        obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP
+    )
     return _lon_plan(out, cmd)
-
-
-def _keeps_right(obs: Observation) -> bool:
-    """Rule 8: in its home lane the ego does not pass on the right (the lane to its left, if
-    any, is the passing lane: its slower vehicles ahead are not passed from the right)."""
-    return obs.ego.lane == obs.home_lane
 
 
 def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
@@ -141,7 +134,7 @@ def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str
     standing = None if obs.ego.speed < MIN_SPEED else PULL_OUT_GAP
     cmd = longitudinal_command(
         obs, params, obs.target_speed, a_emergency=params.a_emergency, ease=True,
-        standing_gap=standing, keep_right=_keeps_right(obs),
+        standing_gap=standing,
     )  # fmt: skip
     what = "easing x'' to 0 before the change" if cmd.mode is LonMode.EASE else "braking first"
     return _lon_plan(Plan(state, f"{why}; {what} ({cmd.text()})"), cmd)

@@ -32,12 +32,6 @@ the next decision. The desired x'' is a **jerk-limited Intelligent Driver Model*
    predicted as in 2, the command is ``a_emergency`` reached at :data:`EMERGENCY_JERK`. It ends
    as soon as braking within a_min avoids contact again, and x'' then returns at the jerk limit.
 
-6. **Not passing on the right** (``keep_right``, the behaviour planner asks for it in the home
-   lane): the nearest vehicle ahead in the lane to the ego's left, if slower than v_0, is a
-   leader too (IDM at its present speed, braking for it at most ``follow_decel``, never an
-   emergency), unless it or the ego is below :data:`CONGESTED_SPEED` (StVO section 5 (1) and
-   7 (2a); SUMO's LC2013 by default).
-
 A lane change starts from x'' = 0 (the closed-form trajectories of the paper do), so a state
 machine that wants to start one asks for ``ease=True``: x'' is brought to 0 at the jerk limit
 (giving up at most :data:`EASE_MAX` of braking) and the change starts once it is 0.
@@ -65,9 +59,6 @@ EASE_MAX = 1.0
 #: around it from a stand (the pull-away to 3 m/s covers about 4.5 m, and a change at that speed,
 #: x' above candidates.MIN_CHANGE_SPEED, clears the vehicle's body and D_s about 8 to 12 m on)
 PULL_OUT_GAP = 25.0
-#: [m/s] below this (60 km/h) traffic counts as congested and passing on the right is allowed
-#: (StVO, Germany, section 7 (2a); SUMO's LC2013 takes the same speed for its "congested")
-CONGESTED_SPEED = 60.0 / 3.6
 _DELTA = 4.0  # IDM's acceleration exponent (Treiber et al. 2000)
 _STOPPED = 0.1  # [m/s] below this a vehicle counts as standing (the command's mode, the text)
 
@@ -198,9 +189,8 @@ def longitudinal_command(
     ease: bool = False,
     standing_gap: float | None = None,
     a_cap: float | None = None,
-    keep_right: bool = False,
 ) -> LonCommand:
-    """The ego's longitudinal command for the next step (the module's rules 1 to 6).
+    """The ego's longitudinal command for the next step (the module's rules 1 to 5).
 
     Parameters
     ----------
@@ -221,10 +211,6 @@ def longitudinal_command(
         behaviour planner keeps :data:`PULL_OUT_GAP`, room to pull out around it later.
     a_cap
         [m/s^2] an upper bound on the desired x'' (a gentle pull-away from a stand).
-    keep_right
-        Do not pass on the right (rule 6 of the module): the nearest vehicle ahead in the lane
-        to the ego's left, if slower than ``v_des``, is followed too (IDM, braking for it at
-        most ``follow_decel``), unless it or the ego is slower than :data:`CONGESTED_SPEED`.
     """
     ego = obs.ego
     v, a0 = max(ego.speed, 0.0), ego.acc
@@ -248,13 +234,6 @@ def longitudinal_command(
         if acc < wanted:
             wanted, binding = acc, lead.id
             mode = LonMode.STOP if standing else LonMode.FOLLOW
-    if keep_right and v >= CONGESTED_SPEED:
-        left = _left_leader(obs, params)
-        if left is not None and CONGESTED_SPEED <= left.speed < v_des:
-            acc = idm_acceleration(v, v_des, left.rear - ego.x, left.speed, 0.0, params)
-            acc = max(acc, -params.follow_decel)
-            if acc < wanted:
-                wanted, binding, mode = acc, left.id, LonMode.FOLLOW
     if a_cap is not None and wanted > a_cap:
         wanted = a_cap
     target = min(max(wanted, params.a_min), params.a_max)
@@ -266,22 +245,6 @@ def longitudinal_command(
     if ease and target >= -EASE_MAX:
         target, mode = 0.0, LonMode.EASE
     return _new_command(obs.time, ego.x, v, a0, target, j, mode, binding, wanted)
-
-
-def _left_leader(obs: Observation, params: PlannerParams) -> VehicleState | None:
-    """The nearest vehicle within sensing range whose rear is ahead of the ego's front in the
-    lane to the ego's left (``None``: none, or no such lane)."""
-    ego = obs.ego
-    lane = ego.lane + 1
-    if lane >= obs.road.n_lanes:
-        return None
-    best: VehicleState | None = None
-    for v in obs.neighbours:
-        gap = v.rear - ego.x
-        if v.lane == lane and 0.0 <= gap <= params.sensing_range:
-            if best is None or v.rear < best.rear:
-                best = v
-    return best
 
 
 def _standing_room(gap: float, standing_gap: float, s0: float) -> float:

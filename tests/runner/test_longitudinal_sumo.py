@@ -119,25 +119,3 @@ def test_stopped_b_with_the_target_lane_held_the_ego_stops_behind_it_then_passes
     assert first.trajectory.lon(0.0, 1) > MIN_CHANGE_SPEED
     assert s["status"] == "completed", s["message"]
     assert jerk_jumps(sc, r) == []
-
-
-@pytest.mark.parametrize("lead_gap", [12.0, 20.0])
-def test_a_slower_passing_lane_car_ahead_is_not_passed_on_the_right(lead_gap):
-    # B 40 m ahead at 30.6 m/s, a passing-lane car lead_gap ahead of the ego at 28.5 m/s.
-    # Following B alone, the ego drove up beside that car and past it on the right (gap 12 m ->
-    # 0.06 m), and the change waited until it was far enough behind (29.9 s and 33.8 s). Not
-    # passing on the right, the ego drops back behind it until the passing lane's lead gap is
-    # acceptable, and changes behind it
-    sc, r = run("traffic.flow=0", f"target.lead_gap={lead_gap}", "target.lead_speed=28.5")
-    s = r.summary
-    assert s["collisions"] == 0 and s["status"] == "completed", s["message"]
-    phase = np.asarray(r.trace["phase"])
-    gap = np.asarray(r.trace["gap_target_lead"], float)
-    keep = phase == "keep_lane"
-    assert np.nanmin(gap[keep]) >= lead_gap - 0.5  # never closer to it than at the start
-    first = int(np.flatnonzero(phase == "change")[0])
-    p = sc.planner
-    speed = float(np.asarray(r.trace["speed"], float)[first])
-    assert gap[first] >= p.safety_distance + p.min_time_gap * speed  # behind it, at the gap
-    assert s["lc_start_s"] < 15.0
-    assert jerk_jumps(sc, r) == []
