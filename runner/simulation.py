@@ -50,6 +50,7 @@ from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
 from .safety_monitor import SafetyMonitor
 from .start import (
     CLEAR_AHEAD,
+    EMULATED_UPSTREAM,
     PRUNE_INTERVAL,
     STARTS,
     ego_start_x,
@@ -261,7 +262,7 @@ def start_traffic(
     if start == "prefill" and tr.flow > 0:
         prefill = steady_background(
             sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
-            speed_dev=tr.speed_dev, x_to=prefill_end(sc),
+            speed_dev=tr.speed_dev, x_to=prefill_end(sc), upstream=EMULATED_UPSTREAM,
         )  # fmt: skip
     routes = write_routes(
         folder / "run.rou.xml",

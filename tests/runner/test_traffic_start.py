@@ -88,6 +88,30 @@ def test_filled_road_carries_the_flow_in_free_traffic():
     assert np.mean(n) == pytest.approx(expected, abs=3.0 * math.sqrt(expected / len(n)))
 
 
+def test_lanes_are_sorted_by_desired_speed_and_not_without_a_spread():
+    # the faster vehicles drive on the left (LC2013's sorting, docs/traffic-start.md): the left
+    # lane's mean speed factor is above the right's by more than half the factor's deviation
+    _, dev, _, _ = speed_factor_params(22.17, 0.24)
+    for seed in range(3, 6):
+        on = [v for v in fill(seed, 1730, 22.17, 0.24, x_to=3000.0) if not v.waiting]
+        right, left = ([v.speed_factor for v in on if v.lane == k] for k in (0, 1))
+        assert np.mean(left) - np.mean(right) > 0.5 * dev
+    # one desired speed: nothing to sort, every vehicle stays in its flow's lane
+    assert {v.lane for v in fill(3, [1200.0, 0.0], 30.0, 0.0, x_to=3000.0)} == {0}
+
+
+def test_an_entry_emulated_upstream_fills_the_road_from_its_start_without_a_queue():
+    for seed in range(1, 6):
+        vehicles = steady_background(
+            seed, flow_per_lane=1200, speed_mean=30, speed_dev=0.1, x_to=2000.0, upstream=300.0
+        )
+        assert not any(v.waiting for v in vehicles)  # SUMO's own flows enter behind them
+        assert min(v.x for v in vehicles) >= VEHICLE_LENGTH
+        assert max(v.x for v in vehicles) <= 2000.0
+    with pytest.raises(ValueError, match="upstream"):
+        steady_background(1, flow_per_lane=1200, speed_mean=30, speed_dev=0.1, x_to=10, upstream=-1)
+
+
 # --- SUMO takes the filled road as it is ------------------------------------------------------
 
 
@@ -158,7 +182,7 @@ def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
 def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
     """Density, flow, lane shares and speeds in the ego's window (its sensing range, +-150 m
     around its start point) when the actors are placed, over 200 seeds of the default scenario
-    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 10 s) against ``warmup`` (x = 1000 m
+    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 7 s) against ``warmup`` (x = 1000 m
     after 84.45 s). About 30 s of CPU.
 
     Tolerances. Each run gives one window, and the windows of different seeds are independent,
@@ -201,6 +225,67 @@ def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
     ks = float(np.max(np.abs(cdf_a - cdf_b)))
     assert ks <= 1.63 * math.sqrt((va.size + vb.size) / (va.size * vb.size)), ks
     assert b[:, 1].mean() == pytest.approx(2400.0, rel=0.10)
+
+
+DENSE = ("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24")
+DENSE_SEEDS = range(1, 21)
+LANE_HALF = 400.0  # [m] the per-lane window: +-400 m around the ego's start point
+
+
+def _lanes(sc, start: str, tmp_path) -> list[tuple[int, float, float]]:
+    """Per lane (right, left): vehicles, mean speed [m/s] and share of bumper gaps under 20 m
+    within LANE_HALF of the ego's start point, at the instant the actors are placed."""
+    x0 = ego_start_x(sc, start)
+    sim = start_traffic(sc, tmp_path, start=start)
+    try:
+        s = sim._s.vehicle
+        rows = [(s.getLaneIndex(v), s.getLanePosition(v), s.getSpeed(v)) for v in s.getIDList()]
+    finally:
+        sim.close()
+    out = []
+    for lane in (0, 1):
+        w = sorted((x, v) for k, x, v in rows if k == lane and abs(x - x0) <= LANE_HALF)
+        gaps = np.diff([x for x, _ in w]) - VEHICLE_LENGTH
+        speed = float(np.mean([v for _, v in w])) if w else math.nan
+        out.append((len(w), speed, float(np.mean(gaps < 20.0)) if gaps.size else math.nan))
+    return out
+
+
+@pytest.mark.sumo
+def test_prefilled_start_is_the_same_traffic_per_lane_in_dense_slow_spread_traffic(tmp_path):
+    """Each lane apart, in dense, slow, widely spread traffic (1730 veh/h/lane, mean desired
+    speed 22.17 m/s, deviation 0.24: an adversarial draw's traffic), 20 seeds: vehicles, mean
+    speed and the share of gaps under 20 m in +-400 m around the ego's start point when the
+    actors are placed, ``prefill`` against ``warmup``. Here SUMO's entry carries less than the
+    demand (a vehicle is inserted only where its desired speed is safe) and LC2013 sorts the
+    lanes by speed (the left lane faster); the pre-filled road must do both. About 60 s of CPU
+    (the warm-up of slow traffic is 241 s).
+
+    Tolerances as in the test above: the per-run means within 3 standard errors of their
+    difference, and 3 se itself below 20 % of the warm-up's vehicles, 2 m/s of speed and 0.25
+    of the gap share, so that the test can fail: the model without the entry's limit and the
+    sorting was 8.7 se over in the left lane's vehicles, 7.3 se under in its speed and 8.4 se
+    over in its short gaps (docs/traffic-start.md).
+    """
+    runs = {}
+    for start in ("warmup", "prefill"):
+        rows = []
+        for seed in DENSE_SEEDS:
+            sc = load_scenario(None, [f"scenario.seed={seed}", *DENSE])
+            rows.append([m for lane in _lanes(sc, start, tmp_path) for m in lane])
+        runs[start] = np.array(rows, dtype=float)
+    a, b = runs["warmup"], runs["prefill"]
+    names = ("vehicles", "speed", "short gaps")
+    for col in range(6):
+        lane, name = divmod(col, 3)
+        x, y = a[:, col], b[:, col]
+        x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+        se = math.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
+        what = (f"lane {lane}", names[name], x.mean(), y.mean(), se)
+        assert abs(y.mean() - x.mean()) <= 3.0 * se, what
+        assert 3.0 * se <= (0.2 * x.mean(), 2.0, 0.25)[name], ("too noisy to tell", *what)
+    # the sorting itself: the left lane is the faster one after either start
+    assert b[:, 4].mean() > b[:, 1].mean() + 2.0 and a[:, 4].mean() > a[:, 1].mean() + 2.0
 
 
 def test_prefilled_road_reaches_beyond_what_the_ego_can_reach():
