@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any
 
-from .braking import handover_need, respond
+from .braking import handover_need, respond, resume
 from .candidates import MIN_SPEED, choose_change
 from .clearance import (
     EPS,
@@ -348,11 +348,12 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
     hands_over_badly = handover is not None and not handover[2]
     if not hands_over_badly and nobody_near(obs, man, prof, params):  # the common case
-        return _new_plan(state, f"{label}: remaining plan clear (nobody near)")
+        return _clear(obs, state, params, f"{label}: remaining plan clear (nobody near)", None)
     traffic = Traffic.of(obs, params)
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
     if clear > 0.0 and not hands_over_badly:
-        return Plan(state, f"{label}: remaining plan clear ({clear_text(clear)})")
+        why = f"{label}: remaining plan clear ({clear_text(clear)})"
+        return _clear(obs, state, params, why, traffic)
     if clear > 0.0 and handover is not None:
         who = (
             f"it would end needing {handover[0]:.1f} m/s^2 of braking for {handover[1]!r} "
@@ -373,8 +374,9 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         what = "emergency braking" if pick.emergency else "slowing down"
         reason = f"{label}: {what}: {cur}; {pick.describe()} instead of: {others}"
         new = dataclasses.replace(
-            state, manoeuvre=pick.manoeuvre, profile=profile(pick.manoeuvre, params.check_dt)
-        )
+            state, manoeuvre=pick.manoeuvre, profile=profile(pick.manoeuvre, params.check_dt),
+            resume_at=obs.time + params.retry_interval,
+        )  # fmt: skip
         return Plan(new, reason, emergency=pick.emergency)
     # an abort of an abort heads back to the lane the abort left, and counts once
     n_aborts = state.aborts + (state.phase is not Phase.ABORT)
@@ -392,6 +394,30 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         last_abort=reason,
     )
     return Plan(new, reason, emergency=pick.emergency)
+
+
+def _clear(
+    obs: Observation, state: PlannerState, params: PlannerParams, why: str, traffic: Traffic | None
+) -> Plan:
+    """A clear plan goes on; a slowed-down change (out or back) takes back the speed it gave up
+    where that is clear again (rule 6: ``lcplanner.braking.resume``), tried every
+    ``retry_interval``."""
+    man = state.manoeuvre
+    assert man is not None
+    if (
+        man.decision.kind is not DecisionKind.SLOW_DOWN
+        or state.phase is Phase.ABORT
+        or obs.time < state.resume_at
+    ):
+        return _new_plan(state, why)  # the common case, every step of a manoeuvre
+    up = resume(obs, man, traffic or Traffic.of(obs, params), params)
+    later = obs.time + params.retry_interval
+    if up is None:
+        return _new_plan(_replace_state(state, resume_at=later), why)
+    new = dataclasses.replace(
+        state, manoeuvre=up, profile=profile(up, params.check_dt), resume_at=later
+    )
+    return Plan(new, f"{why}; resuming: {up.decision.text()}")
 
 
 def _contact_text(t: float) -> str:
