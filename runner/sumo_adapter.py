@@ -207,8 +207,9 @@ class SumoAdapter:
         self._driven = set()
         self._sizes = {}
         # y of every vehicle in the ego's context at the last two step times, for their lateral
-        # speed: SUMO reports 0 for a lane change under --lanechange.duration (it moves the car
-        # sideways at 1.2 m/s all the same, and its angle shows only part of that)
+        # speed from y one step apart (a --lanechange.duration change moves a car sideways at
+        # 1.2 m/s; its angle shows only part of that). SUMO's own VAR_SPEED_LAT reports the same
+        # speed: reading it would be simpler, but rounds differently, so it would change results
         self._y_now: tuple[float, dict[str, float]] = (math.nan, {})
         self._y_before: tuple[float, dict[str, float]] = (math.nan, {})
 
