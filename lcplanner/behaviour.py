@@ -218,7 +218,7 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
     if not gaps.ok:
         return _refuse(state, f"keep lane: {why}; {gaps.describe()}")
     if ego.speed < PULL_OUT_SPEED:
-        return _pull_away(obs, state, params, f"keep lane: {why}; {gaps.describe()}")
+        return _pull_away(obs, state, params, target, f"keep lane: {why}; {gaps.describe()}")
     easing = _ease(obs, state, params, f"keep lane: {why}; {gaps.describe()}")
     if easing is not None:
         return easing
@@ -242,7 +242,9 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
     return Plan(new, f"change to lane {target}: {why}; {gaps.describe()}; {choice.reason}")
 
 
-def _pull_away(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan:
+def _pull_away(
+    obs: Observation, state: PlannerState, params: PlannerParams, target: int, why: str
+) -> Plan:
     """Rule 9: from (nearly) a stand a change is not planned (the polynomials need x' > 0); the
     ego first pulls away gently in its lane, towards the vehicle ahead (IDM with its plain
     standstill gap, x'' at most PULL_AWAY_ACC), into the room it kept behind a standing vehicle
@@ -256,8 +258,7 @@ def _pull_away(obs: Observation, state: PlannerState, params: PlannerParams, why
         return _refuse(
             state, f"{why}; {speed}, and less than {PULL_OUT_ROOM:g} m ahead to pull out"
         )
-    target = passing_lane(obs.road, obs.ego.lane)
-    lag = follower(obs, target, params) if target is not None else None
+    lag = follower(obs, target, params)
     if lag is not None and lag.speed > obs.ego.speed:
         reach = (obs.ego.rear - lag.x) / (lag.speed - obs.ego.speed)
         if reach < PULL_OUT_TIME:

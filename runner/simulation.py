@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
-from lcplanner.longitudinal import LonCommand
+from lcplanner.longitudinal import EMERGENCY_JERK, LonCommand
 from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
@@ -770,8 +770,6 @@ def start_unavoidable(
     (:func:`lcplanner.safety.braking_to_avoid`) exceeds ``-a_emergency``. No reaction time: a
     lower bound of what any braking needs. A lane change might still avoid it.
     """
-    from lcplanner.longitudinal import EMERGENCY_JERK
-
     b = -params.a_emergency
     t_r = b / EMERGENCY_JERK
     v = ego.speed
@@ -808,8 +806,6 @@ def unavoidable_behind_path(
     vehicle's real motion. Keeping the last speed after the last sample is the weaker
     assumption: the vehicle ahead may only have braked harder.
     """
-    from lcplanner.longitudinal import EMERGENCY_JERK
-
     seen = ~np.isnan(rear)
     if not seen.any():
         return False

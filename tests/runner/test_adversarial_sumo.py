@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from path_support import max_heading
 
 from runner.config import load_scenario
 from runner.simulation import run_scenario
@@ -134,10 +135,7 @@ def test_after_a_stand_the_body_never_turns_across_the_road(name):
     r = run_scenario(load_scenario(None, list(FOURTH_SESSION_STAND[name])))
     s = r.summary
     assert s["collisions"] == 0 and s["status"] not in ("collision", "error"), s["message"]
-    x, y = np.asarray(r.trace["x"], float), np.asarray(r.trace["y"], float)
-    dx, dy = np.diff(x), np.diff(y)
-    moving = np.hypot(dx, dy) > 1e-3
-    assert np.abs(np.arctan2(dy[moving], dx[moving])).max() < np.radians(35.0)
+    assert max_heading(r.trace) < np.radians(35.0)
 
 
 def test_a_car_that_starts_cutting_in_while_the_actors_are_placed_is_gone():

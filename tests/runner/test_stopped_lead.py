@@ -7,6 +7,7 @@ import csv
 
 import numpy as np
 import pytest
+from path_support import max_heading
 from png_support import assert_png
 
 from runner import figures
@@ -57,10 +58,7 @@ def test_a_nearly_stopped_ego_behind_a_stopped_b_pulls_out_and_passes_it():
     assert s["time_to_pass_s"] > 0.0
     first = next(m for ph, m in r.manoeuvres if ph == "change")
     assert first.trajectory.lon(0.0, 1) > MIN_CHANGE_SPEED
-    x, y = np.asarray(r.trace["x"], float), np.asarray(r.trace["y"], float)
-    dx, dy = np.diff(x), np.diff(y)
-    moving = np.hypot(dx, dy) > 1e-3
-    assert np.abs(np.arctan2(dy[moving], dx[moving])).max() < np.radians(35.0)
+    assert max_heading(r.trace) < np.radians(35.0)
 
 
 def test_too_close_behind_a_stopped_b_the_ego_waits_rather_than_moving_sideways():
