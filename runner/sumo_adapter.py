@@ -104,6 +104,10 @@ class SumoAdapter:
         self._subscribed: set[str] = set()
         self._driven: set[str] = set()  # vehicles given their speed by drive_to (speed mode 0)
         self._sizes: dict[str, tuple[float, float]] = {}  # (length, width) [m] by id
+        # SUMO's time and step in its own unit, integer milliseconds: time is counted here
+        # instead of asked for (twice a step); SUMO's getTime is exactly ms / 1000
+        self._now_ms = 0
+        self._step_ms = 0
 
     # ------------------------------------------------------------------ life cycle
     def start(
@@ -201,6 +205,8 @@ class SumoAdapter:
             self._sumo, self._proc = _start_traci(args, gui)
             self._keep_gui = gui and not gui_quit_on_end
         self._step_length = float(step_length)
+        self._now_ms = round(self._sumo.simulation.getTime() * 1000.0)
+        self._step_ms = round(self._sumo.simulation.getDeltaT() * 1000.0)  # as SUMO rounded it
         self._min_gap = {}
         self._context = {}
         self._subscribed = set()
@@ -265,11 +271,13 @@ class SumoAdapter:
     def step(self) -> None:
         """Advance by one step; commands given since the last step take effect during it."""
         self._s.simulationStep()
+        self._now_ms += self._step_ms
 
     @property
     def time(self) -> float:
-        """[s] current simulation time."""
-        return float(self._s.simulation.getTime())
+        """[s] current simulation time (SUMO's ``simulation.getTime()``, counted, not asked)."""
+        self._s  # noqa: B018  (raises without a simulation, as asking SUMO would)
+        return self._now_ms / 1000.0
 
     @property
     def step_length(self) -> float:
@@ -501,11 +509,15 @@ class SumoAdapter:
                 ego_id, tc.CMD_GET_VEHICLE_VARIABLE, float(radius), list(_STATE_VARS)
             )
             self._context[ego_id] = radius
+            if ego_id in self._subscribed:
+                # its context holds the same values: SUMO need not collect them twice a step
+                s.vehicle.unsubscribe(ego_id)
+                self._subscribed.discard(ego_id)
         results = s.vehicle.getContextSubscriptionResults(ego_id)
         if not results:
             return None, ()
         sizes, new = self._sizes, _new_state
-        now = s.simulation.getTime()
+        now = self._now_ms / 1000.0
         if now != self._y_now[0]:
             self._y_before, self._y_now = self._y_now, (now, {})
         t_before, y_before = self._y_before

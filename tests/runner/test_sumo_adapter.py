@@ -319,3 +319,40 @@ def test_around_gives_the_egos_own_state_and_its_neighbours(sim, busy_routes):
         assert dataclasses.replace(ego, lat_speed=0.0) == sim.state("e")
         assert near == sim.neighbours("e", 150.0) and "e" not in {n.id for n in near}
         assert near and all(abs(n.x - ego.x) <= 150.0 for n in near)
+
+
+@pytest.mark.parametrize(
+    ("step_length", "backend"),
+    [(0.05, "libsumo"), (0.1, "libsumo"), (0.0333, "libsumo"), (1.0, "libsumo"), (0.05, "traci")],
+)
+def test_time_is_sumos_own_step_for_step(tmp_path, step_length, backend):
+    # the adapter counts the time instead of asking SUMO twice a step: it must be SUMO's value
+    # to the last bit, including a step length SUMO rounds to whole milliseconds (0.0333 s: 33 ms)
+    routes = write_routes(tmp_path / "r.rou.xml", flow_per_lane=600, end_time=100.0)
+    with SumoAdapter() as sim:
+        sim.start(NET_FILE, routes, step_length=step_length, seed=3, backend=backend)
+        times = []
+        for _ in range(250):
+            times.append((sim.time, sim._s.simulation.getTime()))
+            sim.step()
+    assert all(ours == sumos for ours, sumos in times)
+    assert times[-1][1] > 248 * 0.033
+
+
+def test_the_egos_own_subscription_goes_once_its_context_holds_it(sim, busy_routes):
+    # state() subscribes the vehicle's variables; once around() reads them from its context, a
+    # second copy a step would be work for SUMO that nobody reads
+    start(sim, busy_routes, seed=2)
+    while sim.time < 20.0:
+        sim.step()
+    sim.add_vehicle("e", "actor", lane=0, pos=300.0, speed=25.0, force=True)
+    sim.step()
+    first = sim.state("e")
+    sim.step()
+    assert sim._s.vehicle.getSubscriptionResults("e")  # subscribed by state()
+    ego, near = sim.around("e", 150.0)
+    assert near and ego.x > first.x
+    sim.step()
+    assert not sim._s.vehicle.getSubscriptionResults("e")  # SUMO no longer collects them
+    ego, _ = sim.around("e", 150.0)
+    assert dataclasses.replace(ego, lat_speed=0.0) == sim.state("e")
