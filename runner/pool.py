@@ -14,7 +14,7 @@
   finish. A task whose worker process died is a row with ``message`` :data:`WORKER_DIED`; one over
   ``timeout`` seconds of wall time is killed and gives ``timed out after S s`` (local pool only).
   Rows of errors carry a ``detail`` (the signal, the Dask exception) for progress output only.
-- ``scheduler``: ``None`` for local spawned processes, ``"local"`` for a Dask ``LocalCluster`` of
+- ``scheduler``: ``None`` for local worker processes, ``"local"`` for a Dask ``LocalCluster`` of
   ``workers`` single-threaded processes, else the address of a Dask scheduler.
 - ``KeyboardInterrupt`` (Ctrl-C) stops the workers and propagates; the rows already given to
   ``on_result`` are all there is.
@@ -22,8 +22,12 @@
 Why processes, one task at a time each: libsumo holds one simulation per process and is not
 thread-safe. A local worker is reused for the next task (starting Python and importing SUMO costs
 more than a short run), except after a task that failed, which may have left libsumo half-open:
-that worker leaves and a fresh one is started. A task is sent only once its worker has said it is
-ready, so a process that dies is known to have died during exactly that task.
+that worker leaves and a fresh one is started. Local workers are forked from a ``forkserver``
+that has imported NumPy, lcplanner, the runner and libsumo once (:data:`PRELOAD`; about 0.4 s
+of CPU that each spawned worker used to spend on its own), and given this process's environment;
+the server itself never runs a simulation, so a worker starts as clean as a spawned one. A task
+is sent only once its worker has said it is ready, so a process that dies is known to have died
+during exactly that task.
 
 Also here, for the commands that drive the pool: :class:`Progress` (a bar on a terminal, plain
 lines otherwise) and the argument types of ``--workers``, ``--timeout`` and ``--run-function``.
@@ -32,6 +36,7 @@ lines otherwise) and the argument types of ``--workers``, ``--timeout`` and ``--
 from __future__ import annotations
 
 import argparse
+import atexit
 import collections
 import contextlib
 import importlib
@@ -39,6 +44,7 @@ import itertools
 import math
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.forkserver
 import os
 import signal
 import sys
@@ -123,7 +129,7 @@ def run_all(
     on_result
         Called in this process with the task and its row, in the order the tasks finish.
     scheduler
-        ``None``: local spawned processes; ``"local"``: a Dask LocalCluster; else an address.
+        ``None``: local worker processes; ``"local"``: a Dask LocalCluster; else an address.
     timeout
         [s] wall time after which a task's worker is killed and the task is an error row
         (local processes only: a Dask worker cannot be killed from here).
@@ -217,9 +223,14 @@ def execute(run_fn: RunFunction, payload: Any) -> dict[str, Any]:
 # --- execution: a local pool of worker processes --------------------------------------------------
 
 
-def _worker_main(conn: multiprocessing.connection.Connection, run_fn: RunFunction) -> None:
+def _worker_main(
+    conn: multiprocessing.connection.Connection, run_fn: RunFunction, env: dict[str, str]
+) -> None:
     """A worker process: runs one task at a time; leaves after a failed one (a clean slate)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    if os.environ != env:  # a forkserver's child has the server's: the parent's as of now instead
+        os.environ.clear()
+        os.environ.update(env)
     try:
         conn.send(("ready",))
         while True:
@@ -258,12 +269,20 @@ class _Worker:
     def __init__(self, ctx: Any, run_fn: RunFunction, number: int) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(
-            target=_worker_main, args=(child, run_fn), name=f"lcsim-worker-{number}", daemon=True
-        )
-        # Started with SIGINT ignored (kept across exec), so Ctrl-C reaches the parent only, even
-        # while the child is still importing; the parent then stops the workers.
-        with _sigint_ignored():
+            target=_worker_main, args=(child, run_fn, dict(os.environ)),
+            name=f"lcsim-worker-{number}", daemon=True,
+        )  # fmt: skip
+        # Started with SIGINT ignored, so that Ctrl-C reaches the parent only, even while a child
+        # is still importing; the parent then stops the workers. A spawned child keeps it across
+        # exec; a forked one has the forkserver's, so only the server is started that way: the
+        # first start waits for the server's imports, and Ctrl-C must not be lost meanwhile.
+        if ctx.get_start_method() == "forkserver":
+            with _sigint_ignored():
+                multiprocessing.forkserver.ensure_running()
             self.process.start()
+        else:
+            with _sigint_ignored():
+                self.process.start()
         child.close()
         self.ready = False
         self.leaving = False  # it ends after its current result (a run that failed)
@@ -280,12 +299,12 @@ def _run_local(
     on_result: OnResult,
     timeout: float | None = None,
 ) -> None:
-    """Run ``tasks`` on ``workers`` spawned processes, replacing any process that ends.
+    """Run ``tasks`` on ``workers`` worker processes, replacing any process that ends.
 
     One task per process at a time, sent only once the process has said it is ready, so a process
     that dies is known to have died during exactly that run (or while starting).
     """
-    ctx = multiprocessing.get_context("spawn")  # no inherited threads, SUMO state or big heaps
+    ctx = _context()
     pending = collections.deque(tasks)
     numbers = itertools.count()
     pool: list[_Worker] = []
@@ -343,6 +362,45 @@ def _run_local(
             pool = alive
     finally:
         _stop(pool)
+
+
+#: what the forkserver imports before it forks the workers: the main script (as ``spawn`` does
+#: for every child), and what a SUMO run needs (runner.simulation imports NumPy and lcplanner;
+#: libsumo is imported by the first start of a simulation, its loading alone some 0.18 s)
+PRELOAD = ("__main__", "runner.simulation", "libsumo")
+
+
+def _context() -> Any:
+    """The workers' multiprocessing context: ``forkserver`` with :data:`PRELOAD`, else ``spawn``.
+
+    Either way no worker inherits this process's threads, SUMO state or heap: spawned workers
+    start from nothing, forked ones from the server, which only imported modules. A module of
+    :data:`PRELOAD` that cannot be imported is imported by the worker that needs it instead.
+    """
+    global _stop_registered
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(PRELOAD))  # applies when the server starts (once a process)
+    if not _stop_registered:
+        atexit.register(_stop_forkserver)
+        _stop_registered = True
+    return ctx
+
+
+_stop_registered = False
+
+
+def _stop_forkserver() -> None:
+    """At exit, end the forkserver and wait for it, as for a spawned worker: no process is left
+    behind, and its CPU time and its workers' (it waits for them) count as this process's
+    children's (``time lcsim sweep``, ``resource.getrusage``), not an orphan's. ``_stop`` is the
+    stdlib's own way (its tests use it); without it the server ends by itself once this process
+    has gone."""
+    stop = getattr(getattr(multiprocessing.forkserver, "_forkserver", None), "_stop", None)
+    if stop is not None:
+        with contextlib.suppress(OSError, ChildProcessError):
+            stop()
 
 
 def _receive(w: _Worker, on_result: OnResult) -> None:

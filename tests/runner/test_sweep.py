@@ -428,6 +428,38 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
     assert without_wall(rows) == without_wall(read_rows(full))
 
 
+def test_ctrl_c_part_way_is_exit_130_keeps_the_rows_and_leaves_no_process(tmp_path):
+    # the workers are forked from a forkserver: Ctrl-C (the terminal signals the whole job, the
+    # server and the workers too) must still reach lcsim only, which stops them all
+    psutil = pytest.importorskip("psutil")
+    path = write(tmp_path / "s.toml", SWEEP.replace("[1, 2]", "[1, 2, 3]"))
+    cut = tmp_path / "cut.csv"
+    command = [sys.executable, "-m", "runner.sweep", str(path), "--out", str(cut), "--workers",
+               "2", "--run-function", f"{__name__}:stalling_run"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
+    proc = subprocess.Popen(command, env=env, start_new_session=True, text=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # runs 0 to 2 written, then both workers stall
+            if cut.exists() and len(cut.read_text().splitlines()) >= 4:
+                break
+            time.sleep(0.05)
+        kids = psutil.Process(proc.pid).children(recursive=True)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1].startswith("interrupted: 3 of 12 runs")
+    assert sorted(r["run_id"] for r in read_rows(cut)) == ["0", "1", "2"]
+    assert len(kids) >= 3  # the two workers and the forkserver (and a resource tracker)
+    psutil.wait_procs(kids, timeout=10)
+    assert [k.pid for k in kids if k.is_running() and k.status() != psutil.STATUS_ZOMBIE] == []
+
+
 def test_dask_local_cluster_gives_the_same_file(tmp_path):
     import distributed  # noqa: F401  (dask[distributed] is in the test extra)
 
