@@ -162,11 +162,19 @@ def idm_acceleration(
     ``gap`` [m] bumper to bumper; ``v_lead``, ``a_lead`` the leader's speed and acceleration.
     ``gap = inf`` gives the free-road term alone.
     """
-    a, b = params.a_max, params.follow_decel
-    free = _free(v, v_des, a, b)
+    free = _free(v, v_des, params.a_max, params.follow_decel)
     if not math.isfinite(gap):
         return free
-    s = max(gap, 1e-3)
+    return _behind(v, free, gap, v_lead, a_lead, params)
+
+
+def _behind(
+    v: float, free: float, gap: float, v_lead: float, a_lead: float, params: PlannerParams
+) -> float:
+    """:func:`idm_acceleration` behind a leader at a finite ``gap``, given its free-road term
+    ``free`` (the same for every leader of one step: computed once)."""
+    a, b = params.a_max, params.follow_decel
+    s = 1e-3 if gap < 1e-3 else gap  # max(gap, 1e-3)
     s_star = params.safety_distance + max(
         0.0, v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
     )
@@ -216,11 +224,13 @@ def longitudinal_command(
     v, a0 = max(ego.speed, 0.0), ego.acc
     j = params.lon_jerk_max
     leaders = in_path_leaders(obs, params)
-    wanted = idm_acceleration(v, v_des, math.inf, 0.0, 0.0, params)
+    # the free-road term is the same behind every leader: idm_acceleration with gap = inf
+    wanted = free = _free(v, v_des, params.a_max, params.follow_decel)
     mode, binding = LonMode.CRUISE, ""
+    x = ego.x
     for lead in leaders:
         standing = lead.speed < _STOPPED
-        gap = lead.rear - ego.x
+        gap = lead.x - lead.length - x  # lead.rear - ego.x
         acc = math.inf
         if standing and standing_gap is not None:
             gap = _standing_room(gap, standing_gap, params.safety_distance)
@@ -230,7 +240,9 @@ def longitudinal_command(
             b_kin = v * v / (2.0 * room) if room > 0.0 else math.inf
             if b_kin > params.follow_decel:
                 acc = -b_kin
-        acc = min(acc, idm_acceleration(v, v_des, gap, lead.speed, lead.acc, params))
+        behind = _behind(v, free, gap, lead.speed, lead.acc, params) if math.isfinite(gap) else free
+        if behind < acc:  # min(acc, behind)
+            acc = behind
         if acc < wanted:
             wanted, binding = acc, lead.id
             mode = LonMode.STOP if standing else LonMode.FOLLOW
@@ -303,8 +315,9 @@ def _contact_within_a_min(
     # v_max (the common case of following a leader that is not braking hard)
     v_max = v0 + max(a0, 0.0) ** 2 / (2.0 * j)
     t_d = d_stop / v_max if v_max > 0.0 else 0.0
+    x = ego.x
     for lead in leaders:
-        gap = lead.rear - ego.x
+        gap = lead.x - lead.length - x  # lead.rear - ego.x
         if gap >= d_stop:
             continue  # the ego stops short of where it is now (no vehicle moves backwards)
         v_l, a_l = max(lead.speed, 0.0), min(lead.acc, 0.0)
@@ -389,6 +402,8 @@ def _stop_time(v0: float, a0: float, a_target: float, jerk: float) -> float:
     sgn = math.copysign(1.0, a_target - a0) if a_target != a0 else 0.0
     if v0 <= 0.0 and (a0 < 0.0 or (a0 == 0.0 and sgn <= 0.0)):
         return 0.0  # standing, and not pulling away
+    if a_target >= a0 >= 0.0 and v0 > 0.0:
+        return math.inf  # moving, and x'' stays >= 0: the ramp below has no root after 0
     # during the ramp: v0 + a0 t + sgn jerk t^2 / 2 = 0 (the first root after 0 is a stop)
     all_roots = _quadratic_roots(0.5 * sgn * jerk, a0, v0)
     roots = [t for t in all_roots if 0.0 < t <= t_r]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import operator
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -30,10 +31,11 @@ def builder(cls: type[_T]) -> Callable[..., _T]:
     times as fast as ``cls(...)``; the same arguments (defaults, keywords), an equal instance.
 
     A frozen dataclass's ``__init__`` sets every field through ``object.__setattr__`` (past its
-    own ``__setattr__``, which refuses), a slow call per field. The builder lets a plain slots
-    twin of ``cls``, a mutable dataclass with the same fields, assign them directly, then makes
-    the instance a ``cls`` (CPython allows the ``__class__`` assignment: the twin has the same
-    slots). Not for a class with ``__post_init__`` or ``init=False`` fields.
+    own ``__setattr__``, which refuses), a slow call per field. The builder is a plain slots
+    twin of ``cls``, a mutable dataclass with the same fields, whose ``__init__`` assigns them
+    directly and then (its ``__post_init__``) makes the instance a ``cls`` (CPython allows the
+    ``__class__`` assignment: the twin has the same slots). Not for a class with
+    ``__post_init__`` or ``init=False`` fields.
     """
     fields = dataclasses.fields(cls)  # type: ignore[arg-type]
     names = tuple(f.name for f in fields)
@@ -45,27 +47,27 @@ def builder(cls: type[_T]) -> Callable[..., _T]:
             raise TypeError(f"{cls.__name__}.{f.name}: init=False fields are not supported")
         kept = dataclasses.field(default=f.default, default_factory=f.default_factory)
         spec.append((f.name, Any, kept))
-    twin = dataclasses.make_dataclass(f"_{cls.__name__}Init", spec, slots=True, eq=False)
 
-    def build(*args: Any, **kwargs: Any) -> _T:
-        obj = twin(*args, **kwargs)
+    def become(obj: Any) -> None:
         obj.__class__ = cls
-        return obj  # type: ignore[return-value]
 
-    return build
+    twin = dataclasses.make_dataclass(
+        f"_{cls.__name__}Init", spec, slots=True, eq=False, namespace={"__post_init__": become}
+    )
+    return twin  # calling it returns a cls
 
 
 def replacer(cls: type[_T]) -> Callable[..., _T]:
     """``dataclasses.replace`` for instances of ``cls`` (:func:`builder`'s kind of class), about
     three times as fast: ``replace(obj, **changes)``."""
     build = builder(cls)
-    names = tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+    values = operator.attrgetter(*(f.name for f in dataclasses.fields(cls)))  # type: ignore[arg-type]
 
     def replace(obj: _T, /, **changes: Any) -> _T:
-        for name in names:
-            if name not in changes:
-                changes[name] = getattr(obj, name)
-        return build(**changes)
+        new = build(*values(obj))
+        for name, value in changes.items():
+            object.__setattr__(new, name, value)
+        return new
 
     return replace
 

@@ -31,6 +31,10 @@ class CollisionEvent:
     kind: str = ""  # 'ego_front', 'ego_rear' or 'side' (see contact_kind)
 
 
+#: [m] a gap along one axis above this is a gap whatever the rounding of the separating-axis
+#: test, which computes it again with NumPy's cos and sin (a few ulps of the road's metres)
+_APART = 1e-6
+
 #: collision kinds of the summary's ``collision_kind`` (shared/CONTRACT.md)
 COLLISION_KINDS = ("ego_front", "ego_rear", "side")
 
@@ -168,7 +172,7 @@ class SafetyMonitor:
         ego_lo, ego_hi = cy - ext_y, cy + ext_y
         ego_front, ego_rear = cx + ext_x, cx - ext_x
         v_ego = ego.speed * ch
-        near: list[VehicleState] = []  # close enough for the separating-axis test
+        near: list[VehicleState] = []  # not apart for sure: for the separating-axis test
         in_path: list[VehicleState] = []
         r_ego = math.hypot(hl, hw)
         ego_id = self.ego_id
@@ -179,19 +183,27 @@ class SafetyMonitor:
             half = 0.5 * nw
             if ny + half > ego_lo and ny - half < ego_hi:
                 in_path.append(n)  # the lateral extents overlap
-            # the separating-axis test only where the circumscribed circles meet; a vehicle
-            # whose front is farther along x than r_ego + nl + nw is beyond them for sure (its
-            # centre is within nl / 2 of its front, its circle's radius below (nl + nw) / 2)
+            # a vehicle whose front is farther along x than r_ego + nl + nw is beyond the
+            # circumscribed circles for sure (its centre is within nl / 2 of its front, its
+            # circle's radius below (nl + nw) / 2)
             if abs(nx - cx) > r_ego + nl + nw:
                 continue
+            # the separating-axis test's gaps along the ego's own two axes, in plain floats:
+            # where either is positive (beyond the rounding of a few ulps) the rectangles are
+            # apart, and the test's largest gap is positive too (the common case: a car
+            # alongside in the other lane, or ahead in this one)
             nh = n.heading
             if nh == 0.0:
-                ncx, ncy = nx - 0.5 * nl, ny
+                nc, ns = 1.0, 0.0
             else:
-                ncx, ncy = nx - 0.5 * nl * math.cos(nh), ny - 0.5 * nl * math.sin(nh)
-            reach = r_ego + 0.5 * math.hypot(nl, nw)
-            if (ncx - cx) ** 2 + (ncy - cy) ** 2 < reach * reach:
-                near.append(n)
+                nc, ns = math.cos(nh), math.sin(nh)
+            dx, dy = nx - 0.5 * nl * nc - cx, ny - 0.5 * nl * ns - cy
+            cos_rel, sin_rel = abs(ch * nc + sh * ns), abs(ch * ns - sh * nc)
+            gap_u = abs(dx * ch + dy * sh) - hl - 0.5 * (nl * cos_rel + nw * sin_rel)
+            gap_n = abs(dy * ch - dx * sh) - hw - 0.5 * (nl * sin_rel + nw * cos_rel)
+            if gap_u > _APART or gap_n > _APART:
+                continue
+            near.append(n)
         # the planner's split by bumpers (lcplanner.neighbours), over the ego's path; a vehicle
         # alongside or in contact has no gap: the overlap check below handles it
         self.path = path = along_road(ego_front, ego_rear, in_path)

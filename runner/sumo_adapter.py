@@ -504,30 +504,31 @@ class SumoAdapter:
         results = s.vehicle.getContextSubscriptionResults(ego_id)
         if not results:
             return None, ()
-        sizes, new = self._sizes, _new_state
+        sizes, new, values = self._sizes, _new_state, _VALUES
         now = s.simulation.getTime()
         if now != self._y_now[0]:
             self._y_before, self._y_now = self._y_now, (now, {})
         t_before, y_before = self._y_before
         y_now = self._y_now[1]
         dt = now - t_before  # NaN before the second step: no lateral speed yet
+        moved = dt > 0.0
         ego = None
         states = []
         for vid, vals in results.items():
-            length, width = sizes.get(vid) or self._size(vid)
-            x, y = vals[_POS]
+            (x, y), speed, acc, angle, lane = values(vals)
             y_now[vid] = y
-            y0 = y_before.get(vid)
-            lat = (y - y0) / dt if y0 is not None and dt > 0.0 else 0.0
-            if not -_LAT_SPEED_MAX <= lat <= _LAT_SPEED_MAX:
-                lat = 0.0  # a jump (insertion, a moved vehicle), not a lane change
+            lat = 0.0
+            if moved:
+                y0 = y_before.get(vid)
+                if y0 is not None:
+                    lat = (y - y0) / dt
+                    if not -_LAT_SPEED_MAX <= lat <= _LAT_SPEED_MAX:
+                        lat = 0.0  # a jump (insertion, a moved vehicle), not a lane change
+            length, width = sizes.get(vid) or self._size(vid)
             # as _state_from, inline: some ten a step
-            state = new(
-                vid, x, y, vals[_SPEED], vals[_ACC], length, width, vals[_LANE],
-                (90.0 - vals[_ANGLE]) * _DEG, lat,
-            )  # fmt: skip
+            state = new(vid, x, y, speed, acc, length, width, lane, (90.0 - angle) * _DEG, lat)
             if vid == ego_id:
-                ego = state if vals[_LANE] >= 0 else None
+                ego = state if lane >= 0 else None
             else:
                 states.append(state)
         states.sort(key=_X)
@@ -746,6 +747,8 @@ def _state_from(veh_id: str, values: dict[int, Any], size: tuple[float, float]) 
 
 _POS, _SPEED, _ACC, _ANGLE = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE
 _LANE = tc.VAR_LANE_INDEX
+#: one subscription result's (position, speed, acceleration, angle, lane index), in one call
+_VALUES = operator.itemgetter(_POS, _SPEED, _ACC, _ANGLE, _LANE)
 _LAT_SPEED_MAX = 4.0  # [m/s] faster sideways is a jump (SUMO's lane changes move at 1.2 m/s)
 _DEG = math.pi / 180.0
 _new_state = builder(VehicleState)  # some ten a step: the fast constructor
