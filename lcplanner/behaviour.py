@@ -281,7 +281,7 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
     if obs.time < state.hold_until:
         reason = f"pass: waiting until t = {state.hold_until:.2f} s ({state.last_refusal})"
         return _new_plan(state, reason)
-    b = next((v for v in obs.neighbours if v.id == state.overtaken), None)
+    b = _by_id(obs.neighbours, state.overtaken)
     if b is not None and b.lane == home:
         ahead = ego.rear - b.x
         need, rule = required_gap(b.speed, ego.speed, params, lag=True, v_ego=ego.speed)
@@ -316,6 +316,14 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
         infeasible=False,
     )
     return Plan(new, f"change back to lane {home}: ahead of B; {gaps.describe()}; {choice.reason}")
+
+
+def _by_id(vehicles: tuple[VehicleState, ...], vid: str) -> VehicleState | None:
+    """The first of ``vehicles`` with id ``vid``, or ``None``."""
+    for v in vehicles:
+        if v.id == vid:
+            return v
+    return None
 
 
 def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Plan:

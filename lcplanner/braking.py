@@ -413,8 +413,7 @@ def handover_need(
     """
     ego = obs.ego
     rem = max(man.t_end - obs.time, 0.0)
-    x_end, v_end = float(prof.x[-1]), float(prof.vx[-1])
-    a_end = float(man.trajectory.lon(man.trajectory.duration, 2))
+    x_end, v_end, a_end = prof.x_end, prof.v_end, prof.a_end
     worst: tuple[float, str] | None = None
     in_time = True
     for v in obs.neighbours:

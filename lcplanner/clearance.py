@@ -361,6 +361,11 @@ class Profile:
     vy: FloatArray
     vx_max: FloatArray  # [m/s] max of vx over samples k.. (suffix maximum)
     vx_min: FloatArray
+    # the state at the end, as plain floats for the per-step checks: x [m], x' [m/s] (the last
+    # samples) and x'' [m/s^2]
+    x_end: float
+    v_end: float
+    a_end: float
 
 
 def profile(man: Manoeuvre, dt: float) -> Profile:
@@ -383,6 +388,9 @@ def profile(man: Manoeuvre, dt: float) -> Profile:
         s.vy,
         np.maximum.accumulate(s.vx[::-1])[::-1],
         np.minimum.accumulate(s.vx[::-1])[::-1],
+        float(s.x[-1]),
+        float(s.vx[-1]),
+        float(man.trajectory.lon(man.trajectory.duration, 2)),
     )
 
 
@@ -404,20 +412,22 @@ def nobody_near(obs: Observation, man: Manoeuvre, prof: Profile, params: Planner
     ds, tg, rng = params.safety_distance, params.min_time_gap, params.sensing_range
     front, rear = ego.x, ego.rear
     for v in obs.neighbours:
-        if abs(v.x - front) > rng:
+        x, speed, acc = v.x, v.speed, v.acc
+        if abs(x - front) > rng:
             continue
-        if v.rear >= front and v.acc < 0.0:  # ahead and braking, predicted braking
+        v_rear = x - v.length
+        if v_rear >= front and acc < 0.0:  # ahead and braking, predicted braking
             # its travel s(t) is concave, the ego's at most v_hi t: the gap is least at 0 or rem
-            t_e = min(rem, v.speed / -v.acc)
-            travel = v.speed * t_e + 0.5 * v.acc * t_e * t_e
-            gap = v.rear - front + min(0.0, travel - v_hi * rem)
-            grow = ds + tg * max(v_hi - max(v.speed + v.acc * rem, 0.0), 0.0)
-        elif v.rear >= front:  # ahead: the gap shrinks at most at v_hi - v
-            gap = v.rear - front + min(0.0, (v.speed - v_hi) * rem)
-            grow = ds + tg * max(v_hi - v.speed, 0.0)
-        elif v.x <= rear:  # behind: it closes at most at v - v_lo
-            gap = rear - v.x + min(0.0, (v_lo - v.speed) * rem)
-            grow = ds + tg * max(v.speed - v_lo, 0.0)
+            t_e = min(rem, speed / -acc)
+            travel = speed * t_e + 0.5 * acc * t_e * t_e
+            gap = v_rear - front + min(0.0, travel - v_hi * rem)
+            grow = ds + tg * max(v_hi - max(speed + acc * rem, 0.0), 0.0)
+        elif v_rear >= front:  # ahead: the gap shrinks at most at v_hi - v
+            gap = v_rear - front + min(0.0, (speed - v_hi) * rem)
+            grow = ds + tg * max(v_hi - speed, 0.0)
+        elif x <= rear:  # behind: it closes at most at v - v_lo
+            gap = rear - x + min(0.0, (v_lo - speed) * rem)
+            grow = ds + tg * max(speed - v_lo, 0.0)
         else:
             return False
         if gap <= grow + 1.0:

@@ -107,7 +107,7 @@ def slow_end(
     if lead is None or lead.speed < MIN_SPEED:
         return None
     rem = man.t_end - obs.time
-    x_end, v_end = float(prof.x[-1]), float(prof.vx[-1])
+    x_end, v_end = prof.x_end, prof.v_end
     need, rule = end_lead_gap(v_end, lead.speed, params)
     gap = lead.rear + lead.speed * rem - x_end
     if gap >= need or v_end <= lead.speed + CLOSING_TOL:

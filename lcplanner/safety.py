@@ -33,7 +33,7 @@ import dataclasses
 import math
 
 from .neighbours import lane_neighbours
-from .observation import EgoState, Observation, VehicleState
+from .observation import EgoState, Observation, VehicleState, builder
 from .params import PlannerParams
 
 
@@ -88,6 +88,9 @@ class GapReport:
         return f"lane {self.lane}: {self.lead.describe()}; {self.lag.describe()}"
 
 
+_new_check, _new_report = builder(GapCheck), builder(GapReport)  # a few every step
+
+
 def rss_distance(v_rear: float, v_front: float, params: PlannerParams) -> float:
     """[m] RSS safe longitudinal distance (Shalev-Shwartz et al. 2017, Definition 1).
 
@@ -119,36 +122,43 @@ def required_gap(
     v_ego
         [m/s] the ego's speed for the UN R79 rule (default ``v_front``).
     """
+    # the largest of the rules, the first one named on a tie (as max() over them in this order)
     closing = max(v_rear - v_front, 0.0)
-    rules = [
-        (params.safety_distance, "distance"),
-        (params.safety_distance + params.min_time_gap * v_rear, "time gap"),
-        (params.safety_distance + params.min_ttc * closing, "ttc"),
-    ]
+    d_s = params.safety_distance
+    need, rule = d_s, "distance"
+    time_gap = d_s + params.min_time_gap * v_rear
+    if time_gap > need:
+        need, rule = time_gap, "time gap"
+    ttc = d_s + params.min_ttc * closing
+    if ttc > need:
+        need, rule = ttc, "ttc"
     if lag:
         ve = v_front if v_ego is None else v_ego
         dv = max(v_rear - ve, 0.0)
         r79 = dv * params.lag_reaction + dv * dv / (2 * params.lag_decel) + ve * params.min_time_gap
-        rules.append((r79, "UN R79"))
+        if r79 > need:
+            need, rule = r79, "UN R79"
     if params.gap_model == "rss":
-        rules.append((rss_distance(v_rear, v_front, params), "RSS"))
-    return max(rules, key=lambda r: r[0])
+        rss = rss_distance(v_rear, v_front, params)
+        if rss > need:
+            need, rule = rss, "RSS"
+    return need, rule
 
 
 def lead_check(ego: EgoState, lead: VehicleState | None, params: PlannerParams) -> GapCheck:
     """The gap from the ego's front to ``lead``'s rear against :func:`required_gap`."""
     if lead is None:
-        return GapCheck("lead", "", float("inf"), 0.0, "none")
+        return _new_check("lead", "", math.inf, 0.0, "none")
     req, rule = required_gap(ego.speed, lead.speed, params, lag=False)
-    return GapCheck("lead", lead.id, lead.rear - ego.x, req, rule)
+    return _new_check("lead", lead.id, lead.rear - ego.x, req, rule)
 
 
 def lag_check(ego: EgoState, lag: VehicleState | None, params: PlannerParams) -> GapCheck:
     """The gap from ``lag``'s front to the ego's rear against :func:`required_gap`."""
     if lag is None:
-        return GapCheck("lag", "", float("inf"), 0.0, "none")
+        return _new_check("lag", "", math.inf, 0.0, "none")
     req, rule = required_gap(lag.speed, ego.speed, params, lag=True, v_ego=ego.speed)
-    return GapCheck("lag", lag.id, ego.rear - lag.x, req, rule)
+    return _new_check("lag", lag.id, ego.rear - lag.x, req, rule)
 
 
 #: [m/s] an ego ending at most this much faster than its new lead counts as matching its speed
@@ -221,11 +231,11 @@ def check_lane(observation: Observation, lane: int, params: PlannerParams) -> Ga
     """
     ego = observation.ego
     near = lane_neighbours(ego, observation.neighbours, lane, params.sensing_range)
-    return GapReport(
+    return _new_report(
         lane,
         lead_check(ego, near.lead, params),
         lag_check(ego, near.lag, params),
-        tuple(v.id for v in near.alongside),
+        tuple([v.id for v in near.alongside]),
     )
 
 
