@@ -5,7 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from lcplanner.geometry import sat_separation, vehicle_center
 from lcplanner.observation import VehicleState
 from runner.safety_monitor import SafetyMonitor, contact_kind
 
@@ -97,3 +100,31 @@ def test_path_while_straddling_takes_the_nearest_lead_of_both_lanes():
     mon.update(0.0, car("ego", 100.0, 0.0), [right, left, car("far_left", 110.0, 5.4)])
     assert mon.path.lead is left and mon.path.lag is None
     assert mon.min_gap == pytest.approx(15.0)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    dx=st.floats(-12.0, 12.0),
+    dy=st.floats(-4.0, 4.0),
+    ego_heading=st.floats(-0.6, 0.6),
+    other_heading=st.floats(-0.6, 0.6),
+    length=st.floats(3.0, 16.0),
+    width=st.floats(1.5, 2.6),
+)
+def test_own_check_finds_contact_exactly_where_the_separating_axes_overlap(
+    dx, dy, ego_heading, other_heading, length, width
+):
+    # the monitor skips the separating-axis test where one of the ego's own axes shows a gap;
+    # that must never skip a pair that the test itself finds overlapping, nor report one apart
+    ego = VehicleState("ego", 500.0, 0.0, 30.0, 0.0, 5.0, 1.8, 0, ego_heading)
+    other = VehicleState("o", 500.0 + dx, dy, 30.0, 0.0, length, width, 0, other_heading)
+    mon = SafetyMonitor("ego")
+    mon.update(0.0, ego, [other])
+    sep = sat_separation(
+        vehicle_center(ego.x, ego.y, ego.heading, ego.length), ego.heading, ego.length, ego.width,
+        vehicle_center(other.x, other.y, other.heading, other.length), other.heading,
+        other.length, other.width,
+    )  # fmt: skip
+    assert mon.collided == bool(sep < 0.0)
+    if mon.collided:
+        assert mon.first.overlap_m == pytest.approx(-float(sep), abs=1e-12)
