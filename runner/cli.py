@@ -14,8 +14,6 @@ import sys
 import typing
 from collections.abc import Sequence
 
-from .config import ConfigError
-
 #: Modules that register one subcommand each with ``add_parser(subparsers)``, in --help order.
 SUBCOMMANDS = (
     "runner.run_command",
@@ -37,6 +35,10 @@ COMMAND_OF = {
     "runner.plots": "plot",
     "runner.animate": "animate",
 }
+#: commands that run their simulations on local worker processes (runner.pool), unless asked
+#: not to (a dry run, help, a Dask scheduler)
+POOL_COMMANDS = ("sweep", "compare", "search")
+_NO_LOCAL_WORKERS = ("--dry-run", "-h", "--help", "--scheduler")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -77,6 +79,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lcsim`` console script."""
     words = list(sys.argv[1:] if argv is None else argv)
     command = words[0] if words and words[0] in COMMAND_OF.values() else None
+    if command in POOL_COMMANDS and not any(w.split("=")[0] in _NO_LOCAL_WORKERS for w in words):
+        # the workers' forkserver imports NumPy, the runner and libsumo while this process
+        # imports the command's modules (NumPy and lcplanner too: 0.25 s), not after
+        from .forkserver import prestart
+
+        prestart()
+    from .config import ConfigError  # brings NumPy (lcplanner's parameters)
+
     parser = build_parser(command)
     args = parser.parse_args(words)
     try:

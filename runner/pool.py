@@ -23,11 +23,11 @@ Why processes, one task at a time each: libsumo holds one simulation per process
 thread-safe. A local worker is reused for the next task (starting Python and importing SUMO costs
 more than a short run), except after a task that failed, which may have left libsumo half-open:
 that worker leaves and a fresh one is started. Local workers are forked from a ``forkserver``
-that has imported NumPy, lcplanner, the runner and libsumo once (:data:`PRELOAD`; about 0.4 s
-of CPU that each spawned worker used to spend on its own), and given this process's environment;
-the server itself never runs a simulation, so a worker starts as clean as a spawned one. A task
-is sent only once its worker has said it is ready, so a process that dies is known to have died
-during exactly that task.
+that has imported NumPy, lcplanner, the runner and libsumo once (:mod:`runner.forkserver`;
+about 0.4 s of CPU that each spawned worker used to spend on its own), and given this process's
+environment; the server itself never runs a simulation, so a worker starts as clean as a spawned
+one. A task is sent only once its worker has said it is ready, so a process that dies is known to
+have died during exactly that task.
 
 Also here, for the commands that drive the pool: :class:`Progress` (a bar on a terminal, plain
 lines otherwise) and the argument types of ``--workers``, ``--timeout`` and ``--run-function``.
@@ -36,7 +36,6 @@ lines otherwise) and the argument types of ``--workers``, ``--timeout`` and ``--
 from __future__ import annotations
 
 import argparse
-import atexit
 import collections
 import contextlib
 import importlib
@@ -44,7 +43,6 @@ import itertools
 import math
 import multiprocessing
 import multiprocessing.connection
-import multiprocessing.forkserver
 import os
 import signal
 import sys
@@ -54,6 +52,7 @@ import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol, TextIO, TypedDict
 
+from . import forkserver
 from .config import ConfigError, Scenario
 from .results import STATUSES
 
@@ -277,8 +276,7 @@ class _Worker:
         # exec; a forked one has the forkserver's, so only the server is started that way: the
         # first start waits for the server's imports, and Ctrl-C must not be lost meanwhile.
         if ctx.get_start_method() == "forkserver":
-            with _sigint_ignored():
-                multiprocessing.forkserver.ensure_running()
+            forkserver.ensure_running()
             self.process.start()
         else:
             with _sigint_ignored():
@@ -304,7 +302,7 @@ def _run_local(
     One task per process at a time, sent only once the process has said it is ready, so a process
     that dies is known to have died during exactly that run (or while starting).
     """
-    ctx = _context()
+    ctx = forkserver.context()
     pending = collections.deque(tasks)
     numbers = itertools.count()
     pool: list[_Worker] = []
@@ -362,45 +360,6 @@ def _run_local(
             pool = alive
     finally:
         _stop(pool)
-
-
-#: what the forkserver imports before it forks the workers: the main script (as ``spawn`` does
-#: for every child), and what a SUMO run needs (runner.simulation imports NumPy and lcplanner;
-#: libsumo is imported by the first start of a simulation, its loading alone some 0.18 s)
-PRELOAD = ("__main__", "runner.simulation", "libsumo")
-
-
-def _context() -> Any:
-    """The workers' multiprocessing context: ``forkserver`` with :data:`PRELOAD`, else ``spawn``.
-
-    Either way no worker inherits this process's threads, SUMO state or heap: spawned workers
-    start from nothing, forked ones from the server, which only imported modules. A module of
-    :data:`PRELOAD` that cannot be imported is imported by the worker that needs it instead.
-    """
-    global _stop_registered
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(list(PRELOAD))  # applies when the server starts (once a process)
-    if not _stop_registered:
-        atexit.register(_stop_forkserver)
-        _stop_registered = True
-    return ctx
-
-
-_stop_registered = False
-
-
-def _stop_forkserver() -> None:
-    """At exit, end the forkserver and wait for it, as for a spawned worker: no process is left
-    behind, and its CPU time and its workers' (it waits for them) count as this process's
-    children's (``time lcsim sweep``, ``resource.getrusage``), not an orphan's. ``_stop`` is the
-    stdlib's own way (its tests use it); without it the server ends by itself once this process
-    has gone."""
-    stop = getattr(getattr(multiprocessing.forkserver, "_forkserver", None), "_stop", None)
-    if stop is not None:
-        with contextlib.suppress(OSError, ChildProcessError):
-            stop()
 
 
 def _receive(w: _Worker, on_result: OnResult) -> None:
