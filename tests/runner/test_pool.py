@@ -34,6 +34,10 @@ def square(x):
     return {"status": "completed", "message": "", "value": x * x, "pid": os.getpid()}
 
 
+def environment(name):
+    return {"status": "completed", "message": "", "value": os.environ.get(name)}
+
+
 def collect(jobs, **kwargs):
     got = {}
 
@@ -71,3 +75,15 @@ def test_options_it_cannot_honour_are_refused_before_anything_runs():
     assert ran == []
     run_all([], square, workers=1, on_result=lambda j, r: ran.append(j))
     assert ran == []
+
+
+def test_a_worker_has_the_environment_of_the_call_not_of_the_first_call(monkeypatch):
+    # workers are forked from a server started by the first call: what was set since must
+    # still reach them, as it reached a spawned worker (bench_sweep.py sets a variable late)
+    name = "LCSIM_TEST_POOL_VARIABLE"
+    monkeypatch.delenv(name, raising=False)
+    got = []
+    run_all([Job(0, name)], environment, workers=1, on_result=lambda j, r: got.append(r["value"]))
+    monkeypatch.setenv(name, "set later")
+    run_all([Job(1, name)], environment, workers=1, on_result=lambda j, r: got.append(r["value"]))
+    assert got == [None, "set later"]
