@@ -102,12 +102,21 @@ class LonCommand:
         when v = x''^2 / (2 jerk), so that the ego stands still with x'' = 0.
         """
         tau = max(time - self.t0, 0.0)
-        t_rel = math.inf if self.emergency else self._release_time()
+        v0, a0, at, j = self.v0, self.a0, self.a_target, self.jerk
+        # the release comes where v <= x''^2 / (2 j); x''^2 is at most max(a0^2, at^2) and v
+        # falls at most at max(-a0, -at), so not before the bound below (1 % and 1e-9 m/s to
+        # spare for rounding): most calls look one step ahead of a moving ego and need not
+        # find the release time
+        decel = max(-a0, -at, 0.0)
+        if tau * decel < 0.99 * (v0 - max(a0 * a0, at * at) / (2.0 * j)) - 1e-9:
+            t_rel = math.inf
+        else:
+            t_rel = math.inf if self.emergency else self._release_time()
         if tau <= t_rel:
-            s, v, a = _profile(self.v0, self.a0, self.a_target, self.jerk, tau)
+            s, v, a = _profile(v0, a0, at, j, tau)
             return self.x0 + s, v, a
-        s1, v1, a1 = _profile(self.v0, self.a0, self.a_target, self.jerk, t_rel)
-        s2, v2, a2 = _profile(v1, a1, 0.0, self.jerk, tau - t_rel)
+        s1, v1, a1 = _profile(v0, a0, at, j, t_rel)
+        s2, v2, a2 = _profile(v1, a1, 0.0, j, tau - t_rel)
         return self.x0 + s1 + s2, v2, a2
 
     def _release_time(self) -> float:
@@ -308,12 +317,14 @@ def _contact_within_a_min(
     v0, a0, j = max(ego.speed, 0.0), ego.acc, params.lon_jerk_max
     if not leaders:
         return None
+    v_max = v0 + max(a0, 0.0) ** 2 / (2.0 * j)
+    if _out_of_reach(leaders, ego.x, v0, a0, v_max, params):
+        return None
     t_stop = _stop_time(v0, a0, params.a_min, j)
     d_stop = _profile(v0, a0, params.a_min, j, t_stop, t_stop)[0]
     # a bound first: the ego is never farther than min(v_max t, d_stop), and the leader's
     # distance is concave in t, so it cannot be reached if it is still d_stop ahead at d_stop /
     # v_max (the common case of following a leader that is not braking hard)
-    v_max = v0 + max(a0, 0.0) ** 2 / (2.0 * j)
     t_d = d_stop / v_max if v_max > 0.0 else 0.0
     x = ego.x
     for lead in leaders:
@@ -327,6 +338,39 @@ def _contact_within_a_min(
         if _touches(gap, v0, a0, params.a_min, j, lead.speed, lead.acc, t_stop):
             return lead
     return None
+
+
+def _out_of_reach(
+    leaders: list[VehicleState],
+    x: float,
+    v0: float,
+    a0: float,
+    v_max: float,
+    params: PlannerParams,
+) -> bool:
+    """Whether the bound of :func:`_contact_within_a_min` clears every leader already with an
+    upper bound of the stopping distance in place of the stopping profile itself (cheaper:
+    most steps, following a leader that is not braking hard, end here).
+
+    The ego, never faster than ``v_max``, has x'' at a_min after t_r = |a_min - a0| / j at the
+    latest and stands within ``v_max (t_r + v_max / (2 |a_min|))``; ``reach`` is that with 1 %
+    and 1 m to spare for rounding, so ``0 <= d_stop < reach``. A leader ``reach`` ahead is
+    beyond ``d_stop``. Otherwise the test's margin ``f(d) = gap + s(d / v_max) - d`` (s the
+    leader's travel, concave in time) is concave in d, so on [0, reach] it is least at an end:
+    where ``f(0) = gap`` and ``f(reach)`` are both at least 1 m, it is positive at ``d_stop``.
+    """
+    a_min, j = params.a_min, params.lon_jerk_max
+    reach = 1.01 * v_max * (abs(a_min - a0) / j + v_max / (-2.0 * a_min)) + 1.0
+    t_reach = reach / v_max if v_max > 0.0 else 0.0
+    for lead in leaders:
+        gap = lead.x - lead.length - x  # lead.rear - ego.x
+        if gap >= reach:
+            continue
+        v_l, a_l = max(lead.speed, 0.0), min(lead.acc, 0.0)
+        te = min(t_reach, v_l / -a_l) if a_l < 0.0 else t_reach
+        if gap < 1.0 or gap + v_l * te + 0.5 * a_l * te * te - reach < 1.0:
+            return False
+    return True
 
 
 def _touches(
@@ -378,11 +422,17 @@ def _profile(
 ) -> tuple[float, float, float]:
     """:func:`_ramp_hold` at one time, in plain floats (the per-step paths); ``t_stop``, where
     given, is :func:`_stop_time` of the same profile, computed already."""
-    if t_stop is None:
-        t_stop = _stop_time(v0, a0, a_target, jerk)
-    stopped = t >= t_stop
-    if stopped:
-        t = t_stop
+    if t_stop is None and t * max(-a0, -a_target, 0.0) < 0.99 * v0 - 1e-9:
+        # the speed falls at most at max(-a0, -a_target): no stand before v0 / that (with 1 %
+        # and 1e-9 m/s to spare for rounding). The stop time only tells whether t is beyond
+        # it, and most calls look one step ahead of a moving ego
+        stopped = False
+    else:
+        if t_stop is None:
+            t_stop = _stop_time(v0, a0, a_target, jerk)
+        stopped = t >= t_stop
+        if stopped:
+            t = t_stop
     t_r = abs(a_target - a0) / jerk
     sgn = math.copysign(1.0, a_target - a0) if a_target != a0 else 0.0
     tr = min(t, t_r)

@@ -219,6 +219,34 @@ def test_command_profile_is_consistent_and_never_runs_backwards(v0, a0, a_target
         assert np.all(da[moving] <= jerk * h + 1e-9)
 
 
+@settings(max_examples=400, deadline=None)
+@given(
+    st.one_of(st.floats(0.0, 40.0), st.floats(0.0, 1e-6)),
+    st.floats(-8.0, 2.0),
+    st.floats(-8.0, 2.0),
+    st.floats(1.0, 50.0),
+    st.one_of(st.floats(0.0, 0.2), st.floats(0.0, 20.0)),
+)
+def test_a_state_one_step_ahead_skips_the_stop_and_release_times_exactly(
+    v0, a0, a_target, jerk, tau
+):
+    # the profile and the command skip finding the stop and release times where neither can
+    # come by tau (bounds); the values are bit for bit those found with them
+    from lcplanner.longitudinal import LonCommand, _profile, _stop_time
+
+    t_stop = _stop_time(v0, a0, a_target, jerk)
+    assert _profile(v0, a0, a_target, jerk, tau) == _profile(v0, a0, a_target, jerk, tau, t_stop)
+    cmd = LonCommand(0.0, 0.0, v0, a0, a_target, jerk, LonMode.FOLLOW)
+    t_rel = cmd._release_time()
+    if tau <= t_rel:
+        want = _profile(v0, a0, a_target, jerk, tau)
+    else:
+        s1, v1, a1 = _profile(v0, a0, a_target, jerk, t_rel)
+        s2, v2, a2 = _profile(v1, a1, 0.0, jerk, tau - t_rel)
+        want = (s1 + s2, v2, a2)
+    assert cmd.state_at(tau) == want
+
+
 def test_the_behaviour_planner_carries_the_command_in_every_phase_without_a_manoeuvre():
     from lcplanner.behaviour import plan
     from lcplanner.observation import Phase, PlannerState
