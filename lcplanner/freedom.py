@@ -198,7 +198,19 @@ class FeasibleSet:
     ) -> None:
         self._smp, self._x4, self._b, self._y, self._T = smp, x4, b, y, T
         self._limits, self._fa, self._dt = limits, fa, dt
+        # the samples of each family member's derivatives, made once: both intervals and the
+        # bounds of between() ask for the same ones
+        self._samples: dict[tuple[str, int], FloatArray] = {}
         self.lo, self.hi = self._interval(None)
+
+    def _rows(self, which: str, k: int) -> FloatArray:
+        """The k-th derivative of ``x4``, ``b`` or ``y`` (``which``) at the samples
+        (:meth:`_Samples.rows`), computed on the first call."""
+        got = self._samples.get((which, k))
+        if got is None:
+            c = {"x4": self._x4, "b": self._b, "y": self._y}[which]
+            got = self._samples[(which, k)] = self._smp.rows(c, k)
+        return got
 
     def __iter__(self) -> Iterator[FloatArray]:
         return iter((self.lo, self.hi))
@@ -210,21 +222,21 @@ class FeasibleSet:
         sampled every dt exceeds its largest sample by at most that), so that a value at an end
         meets the limits at any finer step too. The planner uses it, since its choices sit at an
         end of the interval (the a6 nearest the given one)."""
-        smp, x4, b, y, dt = self._smp, self._x4, self._b, self._y, self._dt
+        dt = self._dt
         lo, hi = self.lo, self.hi
         U = np.where(lo <= hi, np.maximum(np.abs(lo), np.abs(hi)), 0.0)
         U = np.where(np.isfinite(U), U, 0.0)  # an unbounded interval: b = 0 (the quartic)
-        v = smp.valid
+        v = self._smp.valid
 
-        def peak(c: FloatArray, k: int) -> FloatArray:
-            return np.where(v, np.abs(smp.rows(c, k)), 0.0).max(axis=1)
+        def peak(which: str, k: int) -> FloatArray:
+            return np.where(v, np.abs(self._rows(which, k)), 0.0).max(axis=1)
 
         def bound(k: int) -> FloatArray:
             # max |x^(k)| over the interval, from the samples, with a quarter to spare
-            return 1.25 * (peak(x4, k) + U * peak(b, k))
+            return 1.25 * (peak("x4", k) + U * peak("b", k))
 
         x2, x3, x4_, x5 = bound(2), bound(3), bound(4), bound(5)
-        y2, y3, y4 = (1.25 * peak(y, k) for k in (2, 3, 4))
+        y2, y3, y4 = (1.25 * peak("y", k) for k in (2, 3, 4))
         c = dt * dt / 8
         margins = (c * x3, c * x4_, c * x5, c * 2 * (x3 * x3 + x2 * x4_ + y3 * y3 + y2 * y4))
         return self._interval(margins)
@@ -232,14 +244,14 @@ class FeasibleSet:
     def _interval(self, margins: tuple[FloatArray, ...] | None) -> tuple[FloatArray, FloatArray]:
         """The sample-exact interval, each bound tightened by ``margins`` (per candidate: on x',
         x'', x''' and f_a^2) where given."""
-        smp, x4, b, y, T_, limits = self._smp, self._x4, self._b, self._y, self._T, self._limits
+        T_, limits, rows = self._T, self._limits, self._rows
         k = T_.size
         zero = np.zeros((k, 1))
         m1, m2, m3, mh = (zero,) * 4 if margins is None else (m[:, None] for m in margins)
-        v = smp.valid
+        v = self._smp.valid
         inf = np.inf
-        ax0, axb = smp.rows(x4, 2), smp.rows(b, 2)
-        ay = smp.rows(y, 2)
+        ax0, axb = rows("x4", 2), rows("b", 2)
+        ay = rows("y", 2)
         lo_x2 = limits.a_min + m2 + 0.0 * ax0
         hi_x2 = np.full_like(ax0, inf)
         lat_bad = np.zeros(T_.size, bool)
@@ -249,18 +261,18 @@ class FeasibleSet:
             r = np.sqrt(np.maximum(r2, 0.0))
             lo_x2, hi_x2 = np.maximum(lo_x2, -r), r
         lo, hi = _affine_interval(ax0, axb, lo_x2, hi_x2, v)
-        vx0, vxb = smp.rows(x4, 1), smp.rows(b, 1)
+        vx0, vxb = rows("x4", 1), rows("b", 1)
         lo1, hi1 = _affine_interval(vx0, vxb, limits.min_speed + _FORWARD_EPS + m1, inf, v)
         lo, hi = np.maximum(lo, lo1), np.minimum(hi, hi1)
         if limits.lon_jerk_max is not None:
             j = limits.lon_jerk_max - m3
-            lo3, hi3 = _affine_interval(smp.rows(x4, 3), smp.rows(b, 3), -j, j, v)
+            lo3, hi3 = _affine_interval(rows("x4", 3), rows("b", 3), -j, j, v)
             lo, hi = np.maximum(lo, lo3), np.minimum(hi, hi3)
         # the lateral limits do not depend on u: they hold for every u or for none
         if limits.lat_acc_max is not None:
             lat_bad |= (v & (np.abs(ay) > limits.lat_acc_max + _TOL)).any(axis=1)
         if limits.lat_jerk_max is not None:
-            jy = smp.rows(y, 3)
+            jy = rows("y", 3)
             lat_bad |= (v & (np.abs(jy) > limits.lat_jerk_max + _TOL)).any(axis=1)
         empty = lat_bad | (lo > hi)
         return np.where(empty, inf, lo), np.where(empty, -inf, hi)

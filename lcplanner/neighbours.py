@@ -91,15 +91,35 @@ def _split_lanes(
     """:func:`along_road` of every lane of ``neighbours`` within range, in one pass (the same
     rules, ties and order as one call per lane), remembered as the last snapshot."""
     global _last
-    by_lane: dict[int, list[VehicleState]] = {}
+    # one pass: per lane [lead, its rear, lag, its front, alongside], as along_road keeps them
+    found: dict[int, list] = {}
     for v in neighbours:
-        if not abs(v.x - front) > sensing_range:
-            group = by_lane.get(v.lane)
-            if group is None:
-                by_lane[v.lane] = [v]
-            else:
-                group.append(v)
-    lanes = {lane: along_road(front, rear, group, lane) for lane, group in by_lane.items()}
+        x = v.x
+        if abs(x - front) > sensing_range:
+            continue
+        lane = found.get(v.lane)
+        if lane is None:
+            lane = found[v.lane] = [None, math.inf, None, -math.inf, []]
+        v_rear = x - v.length
+        if v_rear >= front:
+            if lane[0] is None or v_rear < lane[1]:
+                lane[0], lane[1] = v, v_rear
+        elif x <= rear:
+            if lane[2] is None or x > lane[3]:
+                lane[2], lane[3] = v, x
+        else:
+            lane[4].append(v)
+    lanes = {
+        index: _new_lane_neighbours(
+            index,
+            lead,
+            lag,
+            tuple(alongside),
+            math.inf if lead is None else lead_rear - front,
+            math.inf if lag is None else rear - lag_front,
+        )
+        for index, (lead, lead_rear, lag, lag_front, alongside) in found.items()
+    }
     _last = (neighbours, front, rear, sensing_range, lanes)
     return lanes
 
