@@ -280,11 +280,18 @@ def _search(
             d_all[s_i * n : (s_i + 1) * n],
         )
         free = None
-        if params.lon_order != 4 or params.mode == "min_time":
-            # the free parameter chosen per candidate from its feasible interval (freedom.py)
-            free = _free_choice(params, ego, vt, T, w, lead, lag, limits)
-            lon, d = free.lon, free.d
-        end_ok, end_note = end_gaps(ego, lead, lag, vt, T, d, params)
+        if params.lon_order == 6:
+            # a6 leaves x(T) at eq. 10's distance, so the end gaps do not depend on it: they are
+            # checked before its search (every T of an end speed often fails them)
+            d = eq10_distance(T, ego.speed, vt)
+            end_ok, end_note = end_gaps(ego, lead, lag, vt, T, d, params)
+        if params.lon_order != 6 or end_ok.any():
+            if params.lon_order != 4 or params.mode == "min_time":
+                # the free parameter chosen per candidate from its feasible interval (freedom.py)
+                free = _free_choice(params, ego, vt, T, w, lead, lag, limits)
+                lon, d = free.lon, free.d
+            if params.lon_order != 6:
+                end_ok, end_note = end_gaps(ego, lead, lag, vt, T, d, params)
         if not end_ok.any():
             notes.append(f"at end speed {vt:.1f} m/s every T {end_note}")
             gap_blocked = True
@@ -432,7 +439,7 @@ def _free_choice(
         b = np.zeros_like(b)
     feasible = freedom.feasible_interval(x4, b, y, T, limits, params.check_dt)
     (lo0, hi0), (lo, hi) = feasible, feasible.between()
-    d10 = T * (vi + vt) / 2
+    d10 = eq10_distance(T, vi, vt)
     if order == 5:  # the end gaps bound d: lead.rear + v T - (x + d) >= need, and the lag's
         g_lo, g_hi = _end_gap_bounds(ego, lead, lag, vt, T, params)
         lo, hi = np.maximum(lo, g_lo - d10), np.minimum(hi, g_hi - d10)
@@ -479,6 +486,12 @@ def _free_choice(
     lon = x4 + u[:, None] * b
     d = d10 + (u if order == 5 else 0.0)
     return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10, lo0, hi0)
+
+
+def eq10_distance(T: FloatArray, vi: float, vt: float) -> FloatArray:
+    """[m] eq. 10's distance x(T) of a change from ``vi`` to ``vt`` [m/s] in ``T`` [s]: the
+    quartic's and the sextic's (whatever a6), the quintic's at d = d10."""
+    return T * (vi + vt) / 2
 
 
 def _end_gap_bounds(
