@@ -9,6 +9,7 @@ the neighbours' grown rectangles (:func:`min_clearance`) and from their bodies
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 
@@ -359,8 +360,11 @@ class Profile:
     y: FloatArray
     vx: FloatArray
     vy: FloatArray
-    vx_max: FloatArray  # [m/s] max of vx over samples k.. (suffix maximum)
-    vx_min: FloatArray
+    # plain floats for the per-step bound (nobody_near): the sample times, and the max and min
+    # of vx [m/s] over samples k.. (suffix extremes)
+    times: tuple[float, ...]
+    vx_max: tuple[float, ...]
+    vx_min: tuple[float, ...]
     # the state at the end, as plain floats for the per-step checks: x [m], x' [m/s] (the last
     # samples) and x'' [m/s^2]
     x_end: float
@@ -386,8 +390,9 @@ def profile(man: Manoeuvre, dt: float) -> Profile:
         s.y,
         s.vx,
         s.vy,
-        np.maximum.accumulate(s.vx[::-1])[::-1],
-        np.minimum.accumulate(s.vx[::-1])[::-1],
+        tuple(t.tolist()),
+        tuple(np.maximum.accumulate(s.vx[::-1])[::-1].tolist()),
+        tuple(np.minimum.accumulate(s.vx[::-1])[::-1].tolist()),
         float(s.x[-1]),
         float(s.vx[-1]),
         float(man.trajectory.lon(man.trajectory.duration, 2)),
@@ -406,9 +411,9 @@ def nobody_near(obs: Observation, man: Manoeuvre, prof: Profile, params: Planner
         return False
     ego = obs.ego
     rem = man.t_end - obs.time
-    k = min(int(np.searchsorted(prof.t, obs.time, side="right")), prof.t.size - 1)
-    v_hi = max(ego.speed, float(prof.vx_max[k]))
-    v_lo = min(ego.speed, float(prof.vx_min[k]))
+    k = min(bisect.bisect_right(prof.times, obs.time), len(prof.times) - 1)
+    v_hi = max(ego.speed, prof.vx_max[k])
+    v_lo = min(ego.speed, prof.vx_min[k])
     ds, tg, rng = params.safety_distance, params.min_time_gap, params.sensing_range
     front, rear = ego.x, ego.rear
     for v in obs.neighbours:

@@ -302,6 +302,9 @@ def brakes_in_time(
         return False
     v0 = max(v0, 0.0)
     j = params.lon_jerk_max
+    v_max = v0 + max(a0, 0.0) ** 2 / (2.0 * j)
+    if _clear_of(gap, v_lead, a_lead, *_reach(v_max, a0, params)):
+        return True  # the bound of _contact_within_a_min: no stopping profile needed
     t_stop = _stop_time(v0, a0, params.a_min, j)
     return not _touches(gap, v0, a0, params.a_min, j, v_lead, a_lead, t_stop)
 
@@ -349,28 +352,44 @@ def _out_of_reach(
     params: PlannerParams,
 ) -> bool:
     """Whether the bound of :func:`_contact_within_a_min` clears every leader already with an
-    upper bound of the stopping distance in place of the stopping profile itself (cheaper:
-    most steps, following a leader that is not braking hard, end here).
-
-    The ego, never faster than ``v_max``, has x'' at a_min after t_r = |a_min - a0| / j at the
-    latest and stands within ``v_max (t_r + v_max / (2 |a_min|))``; ``reach`` is that with 1 %
-    and 1 m to spare for rounding, so ``0 <= d_stop < reach``. A leader ``reach`` ahead is
-    beyond ``d_stop``. Otherwise the test's margin ``f(d) = gap + s(d / v_max) - d`` (s the
-    leader's travel, concave in time) is concave in d, so on [0, reach] it is least at an end:
-    where ``f(0) = gap`` and ``f(reach)`` are both at least 1 m, it is positive at ``d_stop``.
-    """
-    a_min, j = params.a_min, params.lon_jerk_max
-    reach = 1.01 * v_max * (abs(a_min - a0) / j + v_max / (-2.0 * a_min)) + 1.0
-    t_reach = reach / v_max if v_max > 0.0 else 0.0
+    upper bound of the stopping distance (:func:`_reach`) in place of the stopping profile
+    itself (cheaper: most steps, following a leader that is not braking hard, end here)."""
+    reach, t_reach = _reach(v_max, a0, params)
     for lead in leaders:
         gap = lead.x - lead.length - x  # lead.rear - ego.x
-        if gap >= reach:
-            continue
-        v_l, a_l = max(lead.speed, 0.0), min(lead.acc, 0.0)
-        te = min(t_reach, v_l / -a_l) if a_l < 0.0 else t_reach
-        if gap < 1.0 or gap + v_l * te + 0.5 * a_l * te * te - reach < 1.0:
+        if not _clear_of(gap, lead.speed, lead.acc, reach, t_reach):
             return False
     return True
+
+
+def _reach(v_max: float, a0: float, params: PlannerParams) -> tuple[float, float]:
+    """[m] a bound above the distance in which braking within a_min from x'' ``a0`` stops an
+    ego never faster than ``v_max``, and [s] the time to cover it at ``v_max``.
+
+    x'' is at a_min after t_r = |a_min - a0| / j at the latest, so the ego stands within
+    ``v_max (t_r + v_max / (2 |a_min|))``: this with 1 % and 1 m to spare for rounding.
+    """
+    a_min = params.a_min
+    reach = 1.01 * v_max * (abs(a_min - a0) / params.lon_jerk_max + v_max / (-2.0 * a_min)) + 1.0
+    return reach, (reach / v_max if v_max > 0.0 else 0.0)
+
+
+def _clear_of(gap: float, v_lead: float, a_lead: float, reach: float, t_reach: float) -> bool:
+    """Whether braking within a_min (stopping within ``reach``, :func:`_reach`) surely keeps
+    clear of a leader ``gap`` [m] ahead at ``v_lead`` keeping ``min(a_lead, 0)`` until it stops:
+    the bound of :func:`_contact_within_a_min` at ``reach`` instead of at the stopping distance
+    d_stop (< reach).
+
+    A leader ``reach`` ahead is beyond d_stop. Otherwise the bound's margin
+    ``f(d) = gap + s(d / v_max) - d`` (s the leader's travel, concave in time) is concave in d,
+    so on [0, reach] it is least at an end: where ``f(0) = gap`` and ``f(reach)`` are both at
+    least 1 m, it is positive at d_stop, and the exact test would find no contact either.
+    """
+    if gap >= reach:
+        return True
+    v_l, a_l = max(v_lead, 0.0), min(a_lead, 0.0)
+    te = min(t_reach, v_l / -a_l) if a_l < 0.0 else t_reach
+    return gap >= 1.0 and gap + v_l * te + 0.5 * a_l * te * te - reach >= 1.0
 
 
 def _touches(

@@ -324,7 +324,7 @@ def test_emergency_test_is_the_exact_minimum_of_the_gap(gap, v0, a0, v_l, a_l):
     st.floats(-9.0, 2.0),  # leader x''
 )
 def test_emergency_decision_is_the_exact_test_the_bound_only_saves_time(gap, v0, a0, v_l, a_l):
-    from lcplanner.longitudinal import _contact_within_a_min, _stop_time, _touches
+    from lcplanner.longitudinal import _contact_within_a_min, _stop_time, _touches, brakes_in_time
 
     ego = EgoState(0.0, Y, v0, a0, 0.0, 0.0, 0.0, LENGTH, 1.8, 0)
     lead = VehicleState("B", gap + LENGTH, Y, v_l, a_l, LENGTH, 1.8, 0)
@@ -333,6 +333,8 @@ def test_emergency_decision_is_the_exact_test_the_bound_only_saves_time(gap, v0,
     exact = _touches(gap, v0, a0, P.a_min, P.lon_jerk_max, v_l, a_l, t_se)
     found = _contact_within_a_min(Observation(0.0, ego, (lead,)), [lead], P)
     assert (found is not None) == exact
+    # brakes_in_time asks the same question of the same bound first
+    assert brakes_in_time(gap, v0, a0, v_l, a_l, P) == (gap > 0.0 and not exact)
 
 
 @settings(max_examples=200, deadline=None)
