@@ -75,8 +75,9 @@ LEAD_ID = "lead"
 TARGET_LEAD_ID = "target_lead"
 TARGET_LAG_ID = "target_lag"
 ACTOR_IDS = (LEAD_ID, TARGET_LEAD_ID, TARGET_LAG_ID)
-_ACTOR_SET = frozenset(ACTOR_IDS)
+_ACTOR_COLUMN = {vid: 2 * i for i, vid in enumerate(ACTOR_IDS)}  # the actor's x in a path row
 _NO_XY = (math.nan, math.nan)
+_NO_ACTORS = _NO_XY * len(ACTOR_IDS)
 _LANE_CENTER = tuple(lane_center_y(lane) for lane in range(N_LANES))  # [m] y of each lane's centre
 _new_ego, _new_observation = builder(EgoState), builder(Observation)  # one of each a step
 CLEAR_BEHIND = 60.0  # [m] the ego's lane is cleared this far behind its rear at the start
@@ -323,6 +324,7 @@ class _Loop:
         self.road = Road(lane_width=LANE_WIDTH, n_lanes=N_LANES, right_center=lane_center_y(0))
         self.home = sc.ego.lane
         self.state = PlannerState()
+        self.phase_text = self.state.phase.value  # the trace's phase column, set with state
         self.t_start = 0.0
         self.controlled = False  # the ego is being moved with moveToXY
         # the planner's longitudinal command of this step (Plan.longitudinal)
@@ -467,31 +469,25 @@ class _Loop:
         m = self.state.manoeuvre
         now = self.now
         lon = self.lon_commanded
+        # EgoState(x, y, speed, acc, lat_speed, lat_acc, lat_jerk, length, width, lane), by
+        # position (faster than by keyword, every step)
         if self.controlled and lon is not None:
             # driven by the planner's longitudinal command: the state it gave for now
-            ego = _new_ego(
-                x=st.x, y=st.y, speed=lon[1], acc=lon[2], lat_speed=0.0, lat_acc=0.0,
-                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
-            )  # fmt: skip
+            ego = _new_ego(st.x, st.y, lon[1], lon[2], 0.0, 0.0, 0.0, st.length, st.width, st.lane)
         elif self.controlled and m is not None:
             # the state the last move was planned for is the state now (moves land exactly)
             t_k, k = self.commanded
             if t_k != now or self.commanded_by is not m:
                 k = m.state_at(now)
-            ego = _new_ego(
-                x=st.x, y=st.y, speed=k[2], acc=k[4], lat_speed=k[3], lat_acc=k[5],
-                lat_jerk=k[7], length=st.length, width=st.width, lane=st.lane,
-            )  # fmt: skip
+            ego = _new_ego(st.x, st.y, k[2], k[4], k[3], k[5], k[7], st.length, st.width, st.lane)
         else:
             ego = _new_ego(
-                x=st.x, y=st.y, speed=st.speed, acc=st.acc, lat_speed=0.0, lat_acc=0.0,
-                lat_jerk=0.0, length=st.length, width=st.width, lane=st.lane,
-            )  # fmt: skip
-        neighbours = self.neighbours
+                st.x, st.y, st.speed, st.acc, 0.0, 0.0, 0.0, st.length, st.width, st.lane
+            )
+        # Observation(time, ego, neighbours, road, target_speed, home_lane)
         return _new_observation(
-            time=now, ego=ego, neighbours=neighbours, road=self.road,
-            target_speed=self.sc.ego.target_speed, home_lane=self.home,
-        )  # fmt: skip
+            now, ego, self.neighbours, self.road, self.sc.ego.target_speed, self.home
+        )
 
     def decide(self, obs: Observation) -> None:
         if self.planner is None:
@@ -519,6 +515,8 @@ class _Loop:
         changed = new.phase is not self.state.phase or new.manoeuvre is not self.state.manoeuvre
         started = plan.emergency and not was_emergency
         self.row_reason = plan.reason if changed or started else ""
+        if new.phase is not self.state.phase:
+            self.phase_text = new.phase.value
         self.state = new
 
     def apply(self, now: float) -> None:
@@ -598,13 +596,15 @@ class _Loop:
         t_run = round(now - self.t_start, 6)
         if self.seen is not None:
             self.seen.append((t_run, st, neighbours))
-        seen = {v.id: v for v in neighbours if v.id in _ACTOR_SET}
-        row: list[float] = []
-        for a in ACTOR_IDS:
-            v = seen.get(a)
-            row += (v.x, v.y) if v is not None else _NO_XY
+        row = list(_NO_ACTORS)  # x, y of each named actor; NaN where it is not seen
+        b = None
+        for v in neighbours:
+            column = _ACTOR_COLUMN.get(v.id)
+            if column is not None:
+                row[column], row[column + 1] = v.x, v.y
+                if column == 0:
+                    b = v  # B, the lead (ACTOR_IDS[0])
         self.actor_rows.append(tuple(row))
-        b = seen.get(LEAD_ID)
         if b is not None and math.isnan(self.passed_at) and st.x - st.length > b.x:
             self.passed_at = t_run
         self.monitor.update(t_run, st, neighbours, sim.collisions())
@@ -616,10 +616,10 @@ class _Loop:
         else:
             lat_acc = 0.0
         gaps = _gaps(st, neighbours, lane, self.params.sensing_range)
-        planned = self.planned or (math.nan, math.nan)
+        planned = self.planned or _NO_XY
         self.rows.append((
             t_run, st.x, st.y, st.speed, lane, st.y - _LANE_CENTER[lane], st.acc, lat_acc,
-            self.state.phase.value, planned[0], planned[1], *gaps, self.row_reason,
+            self.phase_text, planned[0], planned[1], *gaps, self.row_reason,
         ))  # fmt: skip
         self.row_reason = ""
 
