@@ -61,6 +61,7 @@ from .start import (
 from .sumo_adapter import SumoAdapter
 from .traffic import (
     ACTOR_TYPE,
+    BACKGROUND_MAX_SPEED,
     EGO_TYPE,
     LEAD_TYPE,
     PREFILL_PREFIX,
@@ -355,6 +356,7 @@ class _Loop:
         self.hard_braking: set[str] = set()  # scripted actors allowed to brake beyond decel
         self.actor_ids: tuple[str, ...] = ()  # the named vehicles placed (ego first)
         self.prune_at = math.inf  # [s] next removal of the background out of reach
+        self.known_x: dict[str, tuple[float, float]] = {}  # id -> (x [m], time [s]) last read
         # any scripted acceleration of B or the target-lane pair (else apply skips the scripts)
         t = sc.target
         self.scripted = sc.lead.accel != 0.0 or (
@@ -432,14 +434,39 @@ class _Loop:
         self.sim.remove(self.out_of_reach(now))
 
     def out_of_reach(self, now: float) -> list[str]:
-        """Ids of the background that can no longer come within the ego's sensing range."""
-        xs = self.sim.front_xs()
-        if EGO_ID not in xs:
+        """Ids of the background that can no longer come within the ego's sensing range.
+
+        A vehicle's x is read from SUMO only where the last one read cannot decide: no vehicle
+        drives backwards, and none of the background faster than its type's top speed
+        (BACKGROUND_MAX_SPEED, SUMO's cap), so one whose last x was (1 m) inside the bounds and
+        that cannot have passed the one ahead since stays, one that cannot have reached the
+        one behind goes (1 % and 1 m to spare). The same ids as reading every x.
+        """
+        sim = self.sim
+        ids = sim.vehicle_ids()
+        if EGO_ID not in ids:
             return []
-        actors = [xs[a] for a in self.actor_ids[1:] if a in xs]
+        actors = [sim.front_x(a) for a in self.actor_ids[1:] if a in ids]
         left = self.t_start + self.sc.scenario.duration - now
-        behind, ahead = prune_bounds(self.sc, xs[EGO_ID], actors, left)
-        return [v for v, x in xs.items() if (x < behind or x > ahead) and v not in self.actor_ids]
+        behind, ahead = prune_bounds(self.sc, sim.front_x(EGO_ID), actors, left)
+        known = self.known_x
+        gone = []
+        for v in ids:
+            if v in self.actor_ids:
+                continue
+            last = known.get(v)
+            if last is not None:
+                x0, t0 = last
+                farthest = x0 + 1.01 * BACKGROUND_MAX_SPEED * (now - t0) + 1.0
+                if farthest < behind:
+                    gone.append(v)
+                    continue
+                if x0 - 1.0 >= behind and farthest <= ahead:
+                    continue
+            x = known[v] = (sim.front_x(v), now)
+            if x[0] < behind or x[0] > ahead:
+                gone.append(v)
+        return gone
 
     # -- the loop ---------------------------------------------------------------------------
     def run(self) -> None:

@@ -440,6 +440,10 @@ class SumoAdapter:
             v.remove(veh_id, tc.REMOVE_VAPORIZED)
             self._sizes.pop(veh_id, None)
 
+    def front_x(self, veh_id: str) -> float:
+        """[m] x of one vehicle's front bumper after the last step."""
+        return self._s.vehicle.getPosition(veh_id)[0]
+
     def front_xs(self) -> dict[str, float]:
         """[m] x of every vehicle's front bumper after the last step, by id."""
         v = self._s.vehicle

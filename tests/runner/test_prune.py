@@ -17,6 +17,7 @@ import pytest
 from runner import simulation, start
 from runner.config import load_scenario
 from runner.start import prune_bounds
+from runner.sumo_adapter import SumoAdapter
 
 CASES = {
     "default": [],
@@ -67,3 +68,37 @@ def test_bounds_move_with_the_ego_and_the_time_left():
     assert behind2 == pytest.approx(behind1 + 400.0) and ahead2 == pytest.approx(ahead1 + 400.0)
     # a scripted actor far ahead keeps the traffic ahead of it
     assert prune_bounds(sc, 500.0, [3000.0], 10.0)[1] > 3000.0
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("overrides", [[], ["traffic.flow=2000", "scenario.seed=3"]])
+def test_positions_left_unread_by_the_speed_bound_change_no_removal(monkeypatch, overrides):
+    # out_of_reach reads a vehicle's x only where its last x and the background's top speed
+    # cannot decide; at every removal instant it must name exactly the vehicles that reading
+    # every x names, in the same order
+    real = simulation._Loop.out_of_reach
+    removed, reads, vehicles = [], [0], [0]
+    read = SumoAdapter.front_x
+
+    def counted(self, veh_id):
+        reads[0] += 1
+        return read(self, veh_id)
+
+    def checked(self, now):
+        got = real(self, now)
+        xs = self.sim.front_xs()
+        actors = [xs[a] for a in self.actor_ids[1:] if a in xs]
+        left = self.t_start + self.sc.scenario.duration - now
+        behind, ahead = prune_bounds(self.sc, xs["ego"], actors, left)
+        want = [v for v, x in xs.items() if (x < behind or x > ahead) and v not in self.actor_ids]
+        assert got == want
+        removed.extend(want)
+        vehicles[0] += len(xs)
+        return got
+
+    monkeypatch.setattr(simulation._Loop, "out_of_reach", checked)
+    monkeypatch.setattr(SumoAdapter, "front_x", counted)
+    r = simulation.run_scenario(load_scenario(None, overrides))
+    assert r.summary["status"] != "error"
+    assert removed, "nothing removed: the rule is not exercised"
+    assert reads[0] < 0.5 * vehicles[0]  # most positions were left unread
