@@ -66,7 +66,7 @@ PULL_AWAY_BELOW = 1.0
 #: so that a pull-away is not given up half-way, its room ahead spent
 PULL_OUT_TIME = 10.0
 # every step builds a plan or two and often a state: the fast constructors (observation.builder)
-_new_plan, _replace_plan, _replace_state = builder(Plan), replacer(Plan), replacer(PlannerState)
+_new_plan, _replace_state = builder(Plan), replacer(PlannerState)
 
 
 def plan(observation: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -117,10 +117,11 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
 
 
 def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
+    """``out`` with the longitudinal command ``cmd`` (Plan's fields by position: every step)."""
     if cmd.emergency:  # named in the reason (the trace) and flagged as data
         reason = f"{out.reason}; emergency brake: {cmd.text()}"
-        return _replace_plan(out, reason=reason, emergency=True, longitudinal=cmd)
-    return _replace_plan(out, longitudinal=cmd)
+        return _new_plan(out.state, reason, True, cmd)
+    return _new_plan(out.state, out.reason, out.emergency, cmd)
 
 
 def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan | None:

@@ -184,9 +184,8 @@ def _behind(
     ``free`` (the same for every leader of one step: computed once)."""
     a, b = params.a_max, params.follow_decel
     s = 1e-3 if gap < 1e-3 else gap  # max(gap, 1e-3)
-    s_star = params.safety_distance + max(
-        0.0, v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
-    )
+    dynamic = v * params.follow_time_gap + v * (v - v_lead) / (2.0 * math.sqrt(a * b))
+    s_star = params.safety_distance + (dynamic if dynamic > 0.0 else 0.0)  # max(0.0, dynamic)
     acc = free - a * (s_star / s) ** 2
     if a_lead < 0.0:
         # the same law with the leader's predicted stop in place of its present speed: the free
