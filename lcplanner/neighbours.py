@@ -63,7 +63,8 @@ def lane_neighbours(
     LaneNeighbours
         Gaps are bumper to bumper (:func:`along_road`).
     """
-    front, rear = ego.x, ego.rear
+    front = ego.x
+    rear = front - ego.length  # ego.rear
     if type(neighbours) is not tuple:
         seen = (v for v in neighbours if v.lane == lane and not abs(v.x - front) > sensing_range)
         return along_road(front, rear, seen, lane)
@@ -76,7 +77,7 @@ def lane_neighbours(
     else:
         lanes = _split_lanes(front, rear, neighbours, sensing_range)
     found = lanes.get(lane)
-    return found if found is not None else LaneNeighbours(lane, None, None, ())
+    return found if found is not None else _new_lane_neighbours(lane, None, None, ())
 
 
 #: the last snapshot split by :func:`lane_neighbours`: (neighbours, front, rear, sensing range,
