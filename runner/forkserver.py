@@ -5,6 +5,10 @@ Each spawned worker used to import NumPy, lcplanner, the runner and libsumo on i
 (:data:`PRELOAD`) and forks every worker from there, ready at once; it never runs a simulation,
 so a worker starts as clean as a spawned one (no threads, SUMO state or heap of the parent).
 
+The server lives as long as this process and serves every later pool of it (``lcsim search``
+starts one per batch of trials): the modules it preloaded are the ones it imported at its start,
+as this process's own imports are (a source file edited meanwhile is not re-read by either).
+
 Kept free of the runner's other modules (and so of NumPy): :func:`prestart` is called by
 ``lcsim sweep|compare|search`` before the command's own imports, so that the server's imports
 and this process's overlap.
