@@ -3,7 +3,9 @@
 SUMO's collision check misses a vehicle moved with ``moveToXY`` while it straddles the lane line
 (it belongs to one lane only; see docs/sumo-probes.md), so every step the ego's footprint, an
 oriented rectangle from its position, heading, length and width, is tested against every nearby
-vehicle's with the separating axis theorem. SUMO's own collision records are merged in.
+vehicle's with the separating axis theorem. It is the run's collision check: SUMO's own is off
+by default (it is half of SUMO's step and finds nothing this one does not); where SUMO's check
+is on (``run_scenario(..., collision_check=True)``) its records are merged in.
 """
 
 from __future__ import annotations
@@ -113,8 +115,10 @@ class SafetyMonitor:
     beside a neighbour is in that neighbour's path, whatever lane its centre is in.
     """
 
-    def __init__(self, ego_id: str) -> None:
+    def __init__(self, ego_id: str, sumo_checks: bool = False) -> None:
         self.ego_id = ego_id
+        #: whether SUMO's collision check ran (its records are given to :meth:`update`)
+        self.sumo_checks = sumo_checks
         self.min_gap = math.nan  # [m]
         self.min_ttc = math.nan  # [s]
         self.events: dict[str, CollisionEvent] = {}
@@ -149,7 +153,7 @@ class SafetyMonitor:
             found.append(f"own overlap check ({e.overlap_m:.2f} m)")
         if e.by_sumo:
             found.append("SUMO")
-        missed = "" if e.by_sumo else "; SUMO did not report it"
+        missed = "; SUMO did not report it" if self.sumo_checks and not e.by_sumo else ""
         return (
             f"collision with {e.other} at t = {e.time:.2f} s, found by {' and '.join(found)}"
             f"{missed}"

@@ -156,6 +156,7 @@ def run_scenario(
     view: Any = None,
     keep_seen: bool = False,
     start: str = "prefill",
+    collision_check: bool = False,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
 
@@ -190,6 +191,10 @@ def run_scenario(
         How the background reaches steady state before the actors are placed
         (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 and settled for a few
         seconds, or ``"warmup"``, the older long warm-up of an empty road (kept to compare).
+    collision_check
+        Let SUMO check for collisions too, besides the runner's own overlap check (which finds
+        every contact SUMO finds): the same run, about 1.4 times dearer; a collision's message
+        then says which of the two found it.
     """
     if not measure and driver == "planner":
         raise ValueError("measure=False needs a SUMO driver: the planner needs observations")
@@ -205,6 +210,7 @@ def run_scenario(
         sim = start_traffic(
             sc, Path(tmp), start=start, driver=driver, backend=backend, gui=gui,
             fcd_file=fcd_file, gui_quit_on_end=view.quit_on_end if gui else True,
+            collision_check=collision_check,
         )  # fmt: skip
         try:
             loop = _Loop(sim, sc, plan_fn, driver, view if gui else None)
@@ -235,6 +241,7 @@ def start_traffic(
     gui: bool = False,
     fcd_file: str | Path | None = None,
     gui_quit_on_end: bool = True,
+    collision_check: bool = False,
 ) -> SumoAdapter:
     """Start SUMO on the scenario's background and drive it to the instant the actors are placed.
 
@@ -246,7 +253,7 @@ def start_traffic(
         Where the route file is written (it must exist until the simulation is closed).
     start
         ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`).
-    driver, backend, gui, fcd_file
+    driver, backend, gui, fcd_file, collision_check
         As for :func:`run_scenario`.
     gui_quit_on_end
         As for :meth:`runner.sumo_adapter.SumoAdapter.start`.
@@ -280,6 +287,7 @@ def start_traffic(
         NET_FILE, routes, step_length=sc.scenario.step_length, seed=sc.scenario.seed,
         backend=backend, gui=gui, fcd_file=fcd_file, ssm_vehicle=EGO_ID,
         extra_args=SUMO_DRIVER_ARGS[driver], gui_quit_on_end=gui_quit_on_end,
+        collision_check=collision_check,
     )  # fmt: skip
     try:
         if prefill:
@@ -332,7 +340,7 @@ class _Loop:
         self.lon: LonCommand | None = None
         self.lon_commanded: tuple[float, float, float] | None = None  # (time, speed, x'') moved to
         self.rows: list[tuple] = []
-        self.monitor = SafetyMonitor(EGO_ID)
+        self.monitor = SafetyMonitor(EGO_ID, sumo_checks=sim.collision_check)
         self.first_change: Manoeuvre | None = None
         self.manoeuvres: list[tuple[str, Manoeuvre]] = []
         self.manoeuvre_times: list[float] = []

@@ -99,6 +99,7 @@ class SumoAdapter:
         self._proc: subprocess.Popen | None = None  # the SUMO process of the traci backend
         self._keep_gui = False
         self._step_length = 0.0
+        self._collision_check = False  # whether SUMO checks for collisions (start())
         self._min_gap: dict[str, float] = {}
         self._context: dict[str, float] = {}
         self._subscribed: set[str] = set()
@@ -124,6 +125,7 @@ class SumoAdapter:
         ssm_range: float = 100.0,
         extra_args: Sequence[str] = (),
         gui_quit_on_end: bool = True,
+        collision_check: bool = False,
     ) -> None:
         """Start SUMO on the network and route file.
 
@@ -152,6 +154,13 @@ class SumoAdapter:
             [m] detection range of the SSM device.
         extra_args
             Further SUMO command line arguments, appended last.
+        collision_check
+            Let SUMO check for collisions (contact only: ``--collision.action warn
+            --collision.mingap-factor 0``), read with :meth:`collisions`. Off by default
+            (``--collision.action none``): the check is about half of SUMO's step in this
+            project's traffic, it changes nothing in the traffic (a "warn" collision only
+            records), and the runner's own overlap check finds every contact SUMO finds and the
+            ones across the lane line that SUMO misses (docs/sumo-probes.md).
         gui_quit_on_end
             With ``gui``: close the window when the run ends; False leaves it open
             (:meth:`close` then returns without waiting for it).
@@ -170,14 +179,16 @@ class SumoAdapter:
             "--route-files", str(route_file),
             "--step-length", _num(step_length),
             "--seed", str(int(seed)),
-            # contact only, recorded and kept: the default 'teleport' hides the moved ego's crashes
-            "--collision.action", "warn",
-            "--collision.mingap-factor", "0",
             "--time-to-teleport", "-1",
             "--no-step-log", "true",
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]  # fmt: skip
+        if collision_check:
+            # contact only, recorded and kept: the default 'teleport' hides the moved ego's crashes
+            args += ["--collision.action", "warn", "--collision.mingap-factor", "0"]
+        else:
+            args += ["--collision.action", "none"]
         if fcd_file is not None:
             args += [
                 "--fcd-output", str(fcd_file),
@@ -205,6 +216,7 @@ class SumoAdapter:
             self._sumo, self._proc = _start_traci(args, gui)
             self._keep_gui = gui and not gui_quit_on_end
         self._step_length = float(step_length)
+        self._collision_check = bool(collision_check)
         self._now_ms = round(self._sumo.simulation.getTime() * 1000.0)
         self._step_ms = round(self._sumo.simulation.getDeltaT() * 1000.0)  # as SUMO rounded it
         self._min_gap = {}
@@ -573,8 +585,16 @@ class SumoAdapter:
             self._min_gap[veh_id] = float(self._s.vehicle.getMinGap(veh_id))
         return self._min_gap[veh_id]
 
+    @property
+    def collision_check(self) -> bool:
+        """Whether SUMO checks for collisions (``start(..., collision_check=True)``)."""
+        return self._collision_check
+
     def collisions(self) -> list[tuple[str, str]]:
-        """``(collider, victim)`` pairs SUMO detected during the last step (same lane only)."""
+        """``(collider, victim)`` pairs SUMO detected during the last step (same lane only);
+        always empty unless started with ``collision_check=True``."""
+        if not self._collision_check:
+            return []
         return [(c.collider, c.victim) for c in self._s.simulation.getCollisions()]
 
     def ssm_min_ttc(self, veh_id: str) -> float:

@@ -145,13 +145,13 @@ def test_overlap_check_finds_half_way_sideswipes_that_sumo_misses(sim, tmp_path)
     """Scripted positions: (a) the ego's front still in lane 0 beside a car drifting off-centre
     in lane 1; (b) the ego's front just in lane 1, turned, its rear swinging into a lane-0 car."""
     routes = write_routes(tmp_path / "r.rou.xml", flow_per_lane=0, end_time=100.0)
-    sim.start(NET_FILE, routes, step_length=0.05, seed=1)
+    sim.start(NET_FILE, routes, step_length=0.05, seed=1, collision_check=True)
     sim.add_vehicle("ego", "ego", lane=0, pos=100.0, speed=30.0, lane_changes=False)
     sim.add_vehicle("t", "actor", lane=1, pos=102.0, speed=30.0, lane_changes=False)
     sim.add_vehicle("ego2", "ego", lane=1, pos=300.0, speed=30.0, lane_changes=False)
     sim.add_vehicle("q", "actor", lane=0, pos=300.0, speed=30.0, lane_changes=False)
     sim.step()
-    mon_a, mon_b = SafetyMonitor("ego"), SafetyMonitor("ego2")
+    mon_a, mon_b = SafetyMonitor("ego", sumo_checks=True), SafetyMonitor("ego2", sumo_checks=True)
     sumo_seen = set()
     for k in range(1, 6):
         dx = 1.5 * k

@@ -94,7 +94,7 @@ def test_straddling_vehicle_belongs_to_the_lane_of_its_front_bumper_centre(sim, 
 
 def test_overlap_across_the_lane_line_is_not_a_sumo_collision(sim, empty_routes):
     """The reason for the runner's own overlap check."""
-    start(sim, empty_routes)
+    start(sim, empty_routes, collision_check=True)
     # e1 and t overlap by 0.3 m across the lane line, each in its own lane.
     sim.add_vehicle("e1", "ego", lane=0, pos=100.0, speed=30.0, lane_changes=False)
     sim.add_vehicle("t", "actor", lane=1, pos=102.0, speed=30.0, lane_changes=False)

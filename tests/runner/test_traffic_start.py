@@ -140,7 +140,7 @@ def test_sumo_inserts_every_prefilled_vehicle_exactly_where_it_was_put(tmp_path,
         end_time=100.0, prefill=vehicles,
     )  # fmt: skip
     with SumoAdapter() as sim:
-        sim.start(NET_FILE, routes, step_length=0.05, seed=5)
+        sim.start(NET_FILE, routes, step_length=0.05, seed=5, collision_check=True)
         sim.step()
         assert [v for v in sim.pending() if v.startswith(PREFILL_PREFIX)] == []
         for k, v in enumerate(on_road):

@@ -1,0 +1,45 @@
+"""SUMO's own collision check is off by default (``SumoAdapter.start(collision_check=False)``: it
+is about half of SUMO's step here). With it on the runs are the same, and every contact of the
+ego that SUMO reports, the runner's own overlap check reports too, in the same step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from runner.config import load_scenario
+from runner.simulation import run_scenario
+
+CASES = {
+    "default": [],
+    "dense traffic": ["traffic.flow=2200", "traffic.speed_dev=0.2", "scenario.seed=3"],
+    # B stands 40 m ahead: the ego cannot stop in time (start_unavoidable) and hits it
+    "stopped B": ["lead.speed=0"],
+}
+
+
+def _same(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype.kind == "f" and b.dtype.kind == "f":
+        return a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
+    return a.tolist() == b.tolist()
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_sumo_check_changes_no_run_and_finds_no_contact_the_own_check_misses(case):
+    sc = load_scenario(None, CASES[case])
+    off = run_scenario(sc)
+    on = run_scenario(sc, collision_check=True)
+    assert off.trace.keys() == on.trace.keys()
+    for col in off.trace:
+        assert _same(off.trace[col], on.trace[col]), col
+    for key in set(off.summary) - {"wall_s", "message"}:
+        assert _same(off.summary[key], on.summary[key]), key
+    if case == "stopped B":
+        assert on.summary["collisions"] == 1 and on.summary["collision_with"] == "lead"
+        # found by both checks at the same step; without SUMO's, by the own check alone
+        assert "own overlap check" in on.summary["message"]
+        assert "and SUMO" in on.summary["message"]
+        assert "SUMO" not in off.summary["message"]
+    else:
+        assert on.summary["collisions"] == 0
