@@ -11,10 +11,13 @@ from runner.config import load_scenario
 from runner.simulation import run_scenario
 
 CASES = {
-    "default": [],
-    "dense traffic": ["traffic.flow=2200", "traffic.speed_dev=0.2", "scenario.seed=3"],
+    "default": ("planner", []),
+    "dense traffic": ("planner", ["traffic.flow=2200", "traffic.speed_dev=0.2", "scenario.seed=3"]),
     # B stands 40 m ahead: the ego cannot stop in time (start_unavoidable) and hits it
-    "stopped B": ["lead.speed=0"],
+    "stopped B": ("planner", ["lead.speed=0"]),
+    # the comparison's baselines: the ego driven by SUMO's own lane-change models
+    "LC2013, dense": ("lc2013", ["traffic.flow=2200", "scenario.seed=3"]),
+    "SL2015, dense": ("sl2015", ["traffic.flow=2200", "scenario.seed=3"]),
 }
 
 
@@ -27,9 +30,10 @@ def _same(a, b) -> bool:
 
 @pytest.mark.parametrize("case", CASES)
 def test_sumo_check_changes_no_run_and_finds_no_contact_the_own_check_misses(case):
-    sc = load_scenario(None, CASES[case])
-    off = run_scenario(sc)
-    on = run_scenario(sc, collision_check=True)
+    driver, overrides = CASES[case]
+    sc = load_scenario(None, overrides)
+    off = run_scenario(sc, driver=driver)
+    on = run_scenario(sc, driver=driver, collision_check=True)
     assert off.trace.keys() == on.trace.keys()
     for col in off.trace:
         assert _same(off.trace[col], on.trace[col]), col
