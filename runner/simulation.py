@@ -347,7 +347,9 @@ class _Loop:
         self.commanded_by: Manoeuvre | None = None
         self.row_reason = ""
         self.prev_y: collections.deque[float] = collections.deque(maxlen=3)  # last three y
-        self.actor_rows: list[tuple[float, ...]] = []
+        # the named actors' x, y at every trace row, one row after the other (actor_paths)
+        self.actor_xy: list[float] = []
+        self._paths: tuple[int, dict[str, np.ndarray]] | None = None  # (values, actor_paths)
         self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
@@ -631,7 +633,7 @@ class _Loop:
                 row[column], row[column + 1] = v.x, v.y
                 if column == 0:
                     b = v  # B, the lead (ACTOR_IDS[0])
-        self.actor_rows.append(tuple(row))
+        self.actor_xy += row
         if b is not None and math.isnan(self.passed_at) and st.x - st.length > b.x:
             self.passed_at = t_run
         self.monitor.update(t_run, st, neighbours, sim.collisions())
@@ -652,8 +654,14 @@ class _Loop:
 
     # -- results ----------------------------------------------------------------------------
     def actor_paths(self) -> dict[str, np.ndarray]:
-        a = np.asarray(self.actor_rows, float).reshape(len(self.actor_rows), 2 * len(ACTOR_IDS))
-        return {vid: a[:, 2 * i : 2 * i + 2] for i, vid in enumerate(ACTOR_IDS)}
+        # made once for the summary (B's path) and the result
+        if self._paths is not None and self._paths[0] == len(self.actor_xy):
+            return self._paths[1]
+        width = 2 * len(ACTOR_IDS)
+        a = np.array(self.actor_xy, float).reshape(len(self.actor_xy) // width, width)
+        paths = {vid: a[:, 2 * i : 2 * i + 2] for i, vid in enumerate(ACTOR_IDS)}
+        self._paths = (len(self.actor_xy), paths)
+        return paths
 
     def trace(self) -> dict[str, np.ndarray | list]:
         if self._trace is not None and self._trace[0] == len(self.rows):
