@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 from .observation import EgoState, Observation, VehicleState, builder
 from .params import PlannerParams
@@ -63,21 +63,28 @@ def lane_neighbours(
     LaneNeighbours
         Gaps are bumper to bumper (:func:`along_road`).
     """
-    front = ego.x
-    rear = front - ego.length  # ego.rear
     if type(neighbours) is not tuple:
+        front, rear = ego.x, ego.rear
         seen = (v for v in neighbours if v.lane == lane and not abs(v.x - front) > sensing_range)
         return along_road(front, rear, seen, lane)
+    found = lanes_of(ego, neighbours, sensing_range).get(lane)
+    return found if found is not None else _new_lane_neighbours(lane, None, None, ())
+
+
+def lanes_of(
+    ego: EgoState | VehicleState, neighbours: tuple[VehicleState, ...], sensing_range: float
+) -> Mapping[int, LaneNeighbours]:
+    """:func:`lane_neighbours` of every lane of the snapshot ``neighbours`` that has a vehicle
+    within range, by lane (a lane with nobody is absent)."""
     # A tuple is one instant's snapshot: every lane of it is split in one pass and kept until
     # the next snapshot, since the planner, its gap check and the runner's recorder ask the
     # same questions of the same step (the tuple itself is held, so its identity stays its own)
+    front = ego.x
+    rear = front - ego.length  # ego.rear
     last = _last
     if last[0] is neighbours and last[1] == front and last[2] == rear and last[3] == sensing_range:
-        lanes = last[4]
-    else:
-        lanes = _split_lanes(front, rear, neighbours, sensing_range)
-    found = lanes.get(lane)
-    return found if found is not None else _new_lane_neighbours(lane, None, None, ())
+        return last[4]
+    return _split_lanes(front, rear, neighbours, sensing_range)
 
 
 #: the last snapshot split by :func:`lane_neighbours`: (neighbours, front, rear, sensing range,
