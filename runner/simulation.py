@@ -27,7 +27,7 @@ import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
 from lcplanner.longitudinal import EMERGENCY_JERK, LonCommand
-from lcplanner.neighbours import lane_neighbours
+from lcplanner.neighbours import lanes_of
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -355,7 +355,9 @@ class _Loop:
         self.commanded_by: Manoeuvre | None = None
         self.row_reason = ""
         self.prev_y: collections.deque[float] = collections.deque(maxlen=3)  # last three y
-        self.actor_rows: list[tuple[float, ...]] = []
+        # the named actors' x, y at every trace row, one row after the other (actor_paths)
+        self.actor_xy: list[float] = []
+        self._paths: tuple[int, dict[str, np.ndarray]] | None = None  # (values, actor_paths)
         self.passed_at = math.nan  # [s] when the ego's rear first passed B's front
         self.emergency_brakes = 0  # episodes of the planner's emergency braking (Plan.emergency)
         self.emergency_now = False
@@ -639,7 +641,7 @@ class _Loop:
                 row[column], row[column + 1] = v.x, v.y
                 if column == 0:
                     b = v  # B, the lead (ACTOR_IDS[0])
-        self.actor_rows.append(tuple(row))
+        self.actor_xy += row
         if b is not None and math.isnan(self.passed_at) and st.x - st.length > b.x:
             self.passed_at = t_run
         self.monitor.update(t_run, st, neighbours, sim.collisions())
@@ -660,8 +662,14 @@ class _Loop:
 
     # -- results ----------------------------------------------------------------------------
     def actor_paths(self) -> dict[str, np.ndarray]:
-        a = np.asarray(self.actor_rows, float).reshape(len(self.actor_rows), 2 * len(ACTOR_IDS))
-        return {vid: a[:, 2 * i : 2 * i + 2] for i, vid in enumerate(ACTOR_IDS)}
+        # made once for the summary (B's path) and the result
+        if self._paths is not None and self._paths[0] == len(self.actor_xy):
+            return self._paths[1]
+        width = 2 * len(ACTOR_IDS)
+        a = np.array(self.actor_xy, float).reshape(len(self.actor_xy) // width, width)
+        paths = {vid: a[:, 2 * i : 2 * i + 2] for i, vid in enumerate(ACTOR_IDS)}
+        self._paths = (len(self.actor_xy), paths)
+        return paths
 
     def trace(self) -> dict[str, np.ndarray | list]:
         if self._trace is not None and self._trace[0] == len(self.rows):
@@ -902,9 +910,10 @@ def _gaps(
     lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
     there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    own = lane_neighbours(ego, neighbours, lane, sensing_range)
-    near = lane_neighbours(ego, neighbours, other, sensing_range)
-    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
+    lanes = lanes_of(ego, neighbours, sensing_range)  # lane_neighbours of both lanes at once
+    own, near = lanes.get(lane), lanes.get(other)
+    lead = own.lead_gap if own is not None else math.inf
+    t_lead, t_lag = (near.lead_gap, near.lag_gap) if near is not None else (math.inf, math.inf)
     return (
         lead if math.isfinite(lead) else math.nan,
         t_lead if math.isfinite(t_lead) else math.nan,
