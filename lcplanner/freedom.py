@@ -125,16 +125,18 @@ def _affine_interval(
     """For each row, the u with ``lo <= c + u s <= hi`` at every valid column: (lo_u, hi_u);
     lo_u > hi_u where there is none. Columns where s is zero (relative to the row) must hold
     as they are, within the check's slack."""
-    scale = np.abs(np.where(valid, s, 0.0)).max(axis=1, keepdims=True)
-    zero = np.abs(s) <= 1e-12 * np.maximum(scale, 1e-300)
+    size = np.abs(s)
+    scale = np.where(valid, size, 0.0).max(axis=1, keepdims=True)
+    zero = size <= 1e-12 * np.maximum(scale, 1e-300)
     with np.errstate(divide="ignore", invalid="ignore"):
         a = (lo - c) / s
         b = (hi - c) / s
     pos = s > 0
-    u_lo = np.where(zero, -np.inf, np.where(pos, a, b))
-    u_hi = np.where(zero, np.inf, np.where(pos, b, a))
-    u_lo = np.where(valid & ~np.isnan(u_lo), u_lo, -np.inf)
-    u_hi = np.where(valid & ~np.isnan(u_hi), u_hi, np.inf)
+    x_lo, x_hi = np.where(pos, a, b), np.where(pos, b, a)
+    # bounds only from the valid columns where s is not zero (and not NaN: 0 / 0)
+    use = valid & ~zero
+    u_lo = np.where(use & ~np.isnan(x_lo), x_lo, -np.inf)
+    u_hi = np.where(use & ~np.isnan(x_hi), x_hi, np.inf)
     fixed_bad = valid & zero & ((c < lo - _TOL) | (c > hi + _TOL))
     lo_u, hi_u = u_lo.max(axis=1), u_hi.min(axis=1)
     bad = fixed_bad.any(axis=1)
@@ -201,7 +203,22 @@ class FeasibleSet:
         # the samples of each family member's derivatives, made once: both intervals and the
         # bounds of between() ask for the same ones
         self._samples: dict[tuple[str, int], FloatArray] = {}
+        self._lat_bad: NDArray[np.bool_] | None = None
         self.lo, self.hi = self._interval(None)
+
+    def _lateral_bad(self) -> NDArray[np.bool_]:
+        """Per candidate, whether a lateral limit fails at a sample (made once: the lateral
+        limits do not depend on u, nor on the margins of between(); they hold for every u or
+        for none)."""
+        if self._lat_bad is None:
+            limits, v = self._limits, self._smp.valid
+            bad = np.zeros(self._T.size, bool)
+            if limits.lat_acc_max is not None:
+                bad |= (v & (np.abs(self._rows("y", 2)) > limits.lat_acc_max + _TOL)).any(axis=1)
+            if limits.lat_jerk_max is not None:
+                bad |= (v & (np.abs(self._rows("y", 3)) > limits.lat_jerk_max + _TOL)).any(axis=1)
+            self._lat_bad = bad
+        return self._lat_bad
 
     def _rows(self, which: str, k: int) -> FloatArray:
         """The k-th derivative of ``x4``, ``b`` or ``y`` (``which``) at the samples
@@ -254,10 +271,10 @@ class FeasibleSet:
         ay = rows("y", 2)
         lo_x2 = limits.a_min + m2 + 0.0 * ax0
         hi_x2 = np.full_like(ax0, inf)
-        lat_bad = np.zeros(T_.size, bool)
+        fa_bad = np.zeros(T_.size, bool)  # |y''| alone above a_max somewhere
         if self._fa:
             r2 = limits.a_max**2 - mh - ay**2
-            lat_bad |= (v & (r2 < -2 * limits.a_max * _TOL)).any(axis=1)
+            fa_bad |= (v & (r2 < -2 * limits.a_max * _TOL)).any(axis=1)
             r = np.sqrt(np.maximum(r2, 0.0))
             lo_x2, hi_x2 = np.maximum(lo_x2, -r), r
         lo, hi = _affine_interval(ax0, axb, lo_x2, hi_x2, v)
@@ -268,13 +285,7 @@ class FeasibleSet:
             j = limits.lon_jerk_max - m3
             lo3, hi3 = _affine_interval(rows("x4", 3), rows("b", 3), -j, j, v)
             lo, hi = np.maximum(lo, lo3), np.minimum(hi, hi3)
-        # the lateral limits do not depend on u: they hold for every u or for none
-        if limits.lat_acc_max is not None:
-            lat_bad |= (v & (np.abs(ay) > limits.lat_acc_max + _TOL)).any(axis=1)
-        if limits.lat_jerk_max is not None:
-            jy = rows("y", 3)
-            lat_bad |= (v & (np.abs(jy) > limits.lat_jerk_max + _TOL)).any(axis=1)
-        empty = lat_bad | (lo > hi)
+        empty = fa_bad | self._lateral_bad() | (lo > hi)
         return np.where(empty, inf, lo), np.where(empty, -inf, hi)
 
 
