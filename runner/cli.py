@@ -41,6 +41,19 @@ POOL_COMMANDS = ("sweep", "compare", "search")
 _NO_LOCAL_WORKERS = ("--dry-run", "-h", "--help", "--scheduler")
 
 
+def _no_local_workers(word: str) -> bool:
+    """Whether the word is one of :data:`_NO_LOCAL_WORKERS`, or a long option's abbreviation of
+    one (argparse takes ``--dry`` for ``--dry-run``)."""
+    name = word.split("=")[0]
+    if name in _NO_LOCAL_WORKERS:
+        return True
+    return (
+        name.startswith("--")
+        and len(name) > 2
+        and any(o.startswith(name) for o in _NO_LOCAL_WORKERS)
+    )
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with usage errors as one line and exit status 2 (the contract's form)."""
 
@@ -79,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lcsim`` console script."""
     words = list(sys.argv[1:] if argv is None else argv)
     command = words[0] if words and words[0] in COMMAND_OF.values() else None
-    if command in POOL_COMMANDS and not any(w.split("=")[0] in _NO_LOCAL_WORKERS for w in words):
+    if command in POOL_COMMANDS and not any(_no_local_workers(w) for w in words):
         # the workers' forkserver imports NumPy, the runner and libsumo while this process
         # imports the command's modules (NumPy and lcplanner too: 0.25 s), not after
         from .forkserver import prestart

@@ -80,6 +80,9 @@ __all__ = [
 ]
 
 WORKER_DIED = "worker process died during the run"
+#: the exit code multiprocessing reports for a forkserver's child once the server's connection
+#: has closed without the child's status (the server died; the child may still run)
+FORKSERVER_GONE = 255
 
 RunFunction = Callable[[Any], Mapping[str, Any]]
 OnResult = Callable[[Any, Mapping[str, Any]], None]
@@ -228,8 +231,9 @@ def _worker_main(
     """A worker process: runs one task at a time; leaves after a failed one (a clean slate)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     if os.environ != env:  # a forkserver's child has the server's: the parent's as of now instead
+        kept = {k: os.environ[k] for k in forkserver.LIBSUMO_ENV if k in os.environ}
         os.environ.clear()
-        os.environ.update(env)
+        os.environ.update(kept | env)
     try:
         conn.send(("ready",))
         while True:
@@ -275,7 +279,8 @@ class _Worker:
         # is still importing; the parent then stops the workers. A spawned child keeps it across
         # exec; a forked one has the forkserver's, so only the server is started that way: the
         # first start waits for the server's imports, and Ctrl-C must not be lost meanwhile.
-        if ctx.get_start_method() == "forkserver":
+        self.forked = ctx.get_start_method() == "forkserver"
+        if self.forked:
             forkserver.ensure_running()
             self.process.start()
         else:
@@ -348,6 +353,7 @@ def _run_local(
                 w.process.join()
                 w.conn.close()
                 if w.run is not None:
+                    _kill_orphan(w)
                     on_result(w.run, _death(w, timeout, time.monotonic() - w.started))
                     w.run = None
                 elif not w.ready:
@@ -376,6 +382,14 @@ def _receive(w: _Worker, on_result: OnResult) -> None:
         w.gone = True
 
 
+def _kill_orphan(w: _Worker) -> None:
+    """A forked worker whose forkserver died is reported ended (exit code 255: the server's
+    connection closed) while it may still run: kill it, so that no orphan goes on with the run."""
+    if w.forked and w.process.exitcode == FORKSERVER_GONE:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.kill(w.process.pid, signal.SIGKILL)
+
+
 def _death(w: _Worker, timeout: float | None, wall_s: float) -> dict[str, Any]:
     """The error row of a run whose worker process ended during it.
 
@@ -390,6 +404,8 @@ def _death(w: _Worker, timeout: float | None, wall_s: float) -> dict[str, Any]:
             cause = f"killed by {signal.Signals(-code).name}"
         except ValueError:
             cause = f"killed by signal {-code}"
+    elif w.forked and code == FORKSERVER_GONE:
+        cause = f"its forkserver ended (exit code {code}); the worker was killed"
     else:
         cause = f"exit code {code}"
     return error_row(WORKER_DIED, wall_s, cause)

@@ -115,3 +115,15 @@ def test_a_subcommand_that_cannot_be_imported_fails_loudly(monkeypatch):
     assert p.returncode == 1
     assert "ModuleNotFoundError" in p.stderr and "runner.plots" in p.stderr
     assert "usage:" not in p.stdout
+
+
+@pytest.mark.parametrize(
+    ("word", "starts_server"),
+    [("--workers", True), ("2", True), ("--dry-run", False), ("--dry", False), ("--sched", False),
+     ("--scheduler=tcp://x:1", False), ("--he", False), ("-h", False), ("--out", True)],
+)  # fmt: skip
+def test_the_forkserver_is_not_started_for_options_that_run_no_local_worker(word, starts_server):
+    # argparse takes an unambiguous abbreviation of a long option (--dry for --dry-run)
+    from runner.cli import _no_local_workers
+
+    assert _no_local_workers(word) is not starts_server

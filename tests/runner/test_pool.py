@@ -87,3 +87,65 @@ def test_a_worker_has_the_environment_of_the_call_not_of_the_first_call(monkeypa
     monkeypatch.setenv(name, "set later")
     run_all([Job(1, name)], environment, workers=1, on_result=lambda j, r: got.append(r["value"]))
     assert got == [None, "set later"]
+
+
+def test_a_forked_worker_keeps_what_importing_libsumo_set(monkeypatch):
+    # the forkserver imported libsumo, which sets SUMO_HOME (and PROJ_LIB, PROJ_DATA): a worker
+    # given the parent's environment, where libsumo was never imported, keeps them, as a spawned
+    # worker that imported libsumo itself had them
+    monkeypatch.delenv("SUMO_HOME", raising=False)
+    got = []
+    run_all([Job(0, "SUMO_HOME")], environment, workers=1,
+            on_result=lambda j, r: got.append(r["value"]))  # fmt: skip
+    assert got[0] is not None and os.path.isdir(got[0])
+
+
+def sleep_and_tell(folder):
+    with open(os.path.join(folder, f"{os.getpid()}.pid"), "w"):
+        pass
+    time.sleep(60)
+    return {"status": "completed", "message": ""}
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_dead_forkserver_gives_error_rows_and_leaves_no_worker_running(tmp_path):
+    import multiprocessing.forkserver
+    import threading
+
+    from runner import forkserver
+
+    if not forkserver.available():
+        pytest.skip("no forkserver on this platform")
+    forkserver.ensure_running()
+    server = multiprocessing.forkserver._forkserver._forkserver_pid
+
+    def kill_server_once_both_run():
+        deadline = time.monotonic() + 30.0
+        while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        os.kill(server, signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_server_once_both_run)
+    killer.start()
+    rows = []
+    run_all([Job(i, str(tmp_path)) for i in range(2)], sleep_and_tell, workers=2, timeout=120.0,
+            on_result=lambda j, r: rows.append(r))  # fmt: skip
+    killer.join()
+    assert [(r["status"], r["message"]) for r in rows] == [("error", WORKER_DIED)] * 2
+    assert all("forkserver" in r["detail"] for r in rows)
+    pids = [int(p.stem) for p in tmp_path.glob("*.pid")]
+    deadline = time.monotonic() + 5.0
+    while any(_running(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert len(pids) == 2 and not any(_running(p) for p in pids)
+    # the next call starts a new server and runs as before
+    got = []
+    run_all([Job(0, 2)], square, workers=1, on_result=lambda j, r: got.append(r["value"]))
+    assert got == [4]
