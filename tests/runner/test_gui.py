@@ -17,6 +17,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from terminal_support import foreground, sigint_state
 
 from runner.charts import PHASE_COLOURS
 
@@ -207,8 +208,8 @@ def test_ctrl_c_during_a_traci_run_is_exit_130_and_keeps_old_results(tmp_path):
     (tmp_path / "summary.csv").write_text(old)
     # a long run, in a session of its own like a terminal's foreground job
     proc = subprocess.Popen(
-        [sys.executable, "-m", "runner.cli", "run", "--backend", "traci", "--out", str(tmp_path),
-         "--set", "scenario.duration=300"],
+        foreground(["-m", "runner.cli", "run", "--backend", "traci", "--out", str(tmp_path),
+                    "--set", "scenario.duration=300"]),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     sumo = None
@@ -222,7 +223,7 @@ def test_ctrl_c_during_a_traci_run_is_exit_130_and_keeps_old_results(tmp_path):
     assert proc.poll() is None
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the terminal signals the whole job
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 130, f"{stderr} ({sigint_state()})"
     assert stderr.strip().splitlines() == ["lcsim: interrupted"]
     assert "Retrying" not in stdout
     assert (tmp_path / "summary.csv").read_text() == old  # no error summary written

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from terminal_support import foreground, sigint_state
 
 from runner.config import ConfigError, load_scenario
 from runner.results_file import fingerprint_path
@@ -403,8 +404,8 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
     full, cut = tmp_path / "full.csv", tmp_path / "cut.csv"
     sweep = load_sweep(path)
     quiet_run(sweep, full, workers=2, run_fn=fake_run)
-    command = [sys.executable, "-m", "runner.sweep", str(path), "--out", str(cut), "--workers",
-               "2", "--run-function", f"{__name__}:stalling_run"]  # fmt: skip
+    command = foreground(["-m", "runner.sweep", str(path), "--out", str(cut), "--workers", "2",
+                          "--run-function", f"{__name__}:stalling_run"])  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
     proc = subprocess.Popen(command, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
@@ -452,7 +453,7 @@ def test_ctrl_c_part_way_is_exit_130_keeps_the_rows_and_leaves_no_process(tmp_pa
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 130, f"{stderr} ({sigint_state()})"
     assert stderr.strip().splitlines()[-1].startswith("interrupted: 3 of 12 runs")
     assert sorted(r["run_id"] for r in read_rows(cut)) == ["0", "1", "2"]
     assert len(kids) >= 3  # the two workers and the forkserver (and a resource tracker)
