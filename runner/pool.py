@@ -49,7 +49,7 @@ import sys
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol, TextIO, TypedDict
 
 from . import forkserver
@@ -256,18 +256,6 @@ def _worker_main(
         return  # the parent is gone
 
 
-@contextlib.contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 class _Worker:
     def __init__(self, ctx: Any, run_fn: RunFunction, number: int) -> None:
         self.conn, child = ctx.Pipe()
@@ -284,7 +272,7 @@ class _Worker:
             forkserver.ensure_running()
             self.process.start()
         else:
-            with _sigint_ignored():
+            with forkserver.sigint_ignored():
                 self.process.start()
         child.close()
         self.ready = False
