@@ -99,8 +99,8 @@ def _init_worker() -> None:
     os.environ["MKL_NUM_THREADS"] = "1"
 
 
-def _one(job: tuple[int, int, str]) -> dict:
-    seed, index, start = job
+def _one(job: tuple[int, int, str, float]) -> dict:
+    seed, index, start, warmup_extra = job
     import numpy as np
 
     from runner.config import load_scenario
@@ -109,7 +109,8 @@ def _one(job: tuple[int, int, str]) -> dict:
     values = draw(seed, index)
     row: dict = {"index": index, **values}
     try:
-        r = run_scenario(load_scenario(None, overrides(values)), start=start)
+        sc = load_scenario(None, overrides(values))
+        r = run_scenario(sc, start=start, warmup_extra=warmup_extra)
     except Exception as exc:  # a failed run is reported, not fatal to the benchmark
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
         return row
@@ -308,6 +309,14 @@ def main() -> None:
         help="how the road is filled: the pre-filled road (default) or the long warm-up of "
         "before issue 13 (docs/traffic-start.md), to compare the two",
     )
+    ap.add_argument(
+        "--warmup-extra",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --start warmup: a warm-up S seconds longer; 120 is the steady-state reference "
+        "of issue 13's comparison (docs/traffic-start.md, 'Is the warm-up in steady state?')",
+    )
     ap.add_argument("--report", type=Path, help="report a finished CSV instead of running")
     ap.add_argument("--harsh-out", type=Path, help="with --report: write harsh TOMLs here")
     ap.add_argument("--harsh", type=int, default=24, help="how many harsh scenarios (24)")
@@ -334,7 +343,11 @@ def main() -> None:
                 print(f"wrote {path}")
         return
     indices = args.only or list(range(args.first, args.first + args.n))
-    jobs = [(args.seed, i, args.start) for i in indices]
+    if args.warmup_extra and args.start != "warmup":
+        ap.error("--warmup-extra lengthens the warm-up: it needs --start warmup")
+    if not 0.0 <= args.warmup_extra < float("inf"):
+        ap.error(f"--warmup-extra {args.warmup_extra:g}: must be a finite number >= 0 [s]")
+    jobs = [(args.seed, i, args.start, args.warmup_extra) for i in indices]
     ctx = mp.get_context("spawn")
     t0 = time.perf_counter()
     out: list[dict] = []
@@ -353,7 +366,8 @@ def main() -> None:
                 print(f"  {len(out)}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s",
                       flush=True)  # fmt: skip
     out.sort(key=lambda o: o["index"])
-    print(f"seed {args.seed}, draws {indices[0]}..{indices[-1]}, start {args.start}, "
+    start = args.start + (f" +{args.warmup_extra:g} s" if args.warmup_extra else "")
+    print(f"seed {args.seed}, draws {indices[0]}..{indices[-1]}, start {start}, "
           f"{args.workers} workers, "
           f"{time.perf_counter() - t0:.0f} s wall")  # fmt: skip
     if args.csv:

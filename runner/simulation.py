@@ -156,6 +156,7 @@ def run_scenario(
     view: Any = None,
     keep_seen: bool = False,
     start: str = "prefill",
+    warmup_extra: float = 0.0,
     collision_check: bool = False,
 ) -> RunResult:
     """Run one scenario in SUMO and return its summary and trace.
@@ -191,6 +192,8 @@ def run_scenario(
         How the background reaches steady state before the actors are placed
         (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 and settled for a few
         seconds, or ``"warmup"``, the older long warm-up of an empty road (kept to compare).
+    warmup_extra
+        [s] with ``start="warmup"``: that much longer a warm-up (:func:`runner.start.warmup_time`).
     collision_check
         Let SUMO check for collisions too, besides the runner's own overlap check (which finds
         every contact SUMO finds): the same run, about 1.4 times dearer; a collision's message
@@ -208,7 +211,8 @@ def run_scenario(
         view = GuiView()
     with tempfile.TemporaryDirectory(prefix="lcsim-") as tmp:
         sim = start_traffic(
-            sc, Path(tmp), start=start, driver=driver, backend=backend, gui=gui,
+            sc, Path(tmp), start=start, warmup_extra=warmup_extra, driver=driver,
+            backend=backend, gui=gui,
             fcd_file=fcd_file, gui_quit_on_end=view.quit_on_end if gui else True,
             collision_check=collision_check,
         )  # fmt: skip
@@ -236,6 +240,7 @@ def start_traffic(
     folder: Path,
     *,
     start: str = "prefill",
+    warmup_extra: float = 0.0,
     driver: str = "planner",
     backend: str = "libsumo",
     gui: bool = False,
@@ -251,8 +256,8 @@ def start_traffic(
         The validated scenario.
     folder
         Where the route file is written (it must exist until the simulation is closed).
-    start
-        ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`).
+    start, warmup_extra
+        ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`), and how much longer the warm-up.
     driver, backend, gui, fcd_file, collision_check
         As for :func:`run_scenario`.
     gui_quit_on_end
@@ -261,11 +266,11 @@ def start_traffic(
     Returns
     -------
     SumoAdapter
-        The running simulation at ``settle_time(sc, start)``; the caller closes it.
+        The running simulation at ``settle_time(sc, start, warmup_extra)``; the caller closes it.
     """
     if start not in STARTS:
         raise ValueError(f"start = {start!r}: must be one of {', '.join(STARTS)}")
-    warm = settle_time(sc, start)
+    warm = settle_time(sc, start, warmup_extra)
     tr = sc.traffic
     prefill: list[BackgroundVehicle] = []
     if start == "prefill" and tr.flow > 0:

@@ -73,11 +73,19 @@ def sensing_range(sc: Scenario) -> float:
     return float(getattr(sc.planner, "sensing_range", 0.0))
 
 
-def settle_time(sc: Scenario, start: str = "prefill") -> float:
-    """[s] simulated time from SUMO's start until the actors are placed."""
-    if start == "warmup":
-        return warmup_time(sc)
+def settle_time(sc: Scenario, start: str = "prefill", warmup_extra: float = 0.0) -> float:
+    """[s] simulated time from SUMO's start until the actors are placed.
+
+    ``warmup_extra`` [s] lengthens the warm-up (``start="warmup"`` only): the benchmarks'
+    reference in steady state (:func:`warmup_time`).
+    """
     _check_start(start)
+    if not (math.isfinite(warmup_extra) and warmup_extra >= 0.0):
+        raise ValueError(f"warmup_extra = {warmup_extra!r}: must be a number >= 0 [s]")
+    if start == "warmup":
+        return warmup_time(sc, warmup_extra)
+    if warmup_extra:
+        raise ValueError("warmup_extra lengthens the warm-up: it needs start='warmup'")
     return SETTLE_TIME if sc.traffic.flow > 0 else 0.0
 
 
@@ -153,7 +161,7 @@ def prune_bounds(
     return behind, ahead
 
 
-def warmup_time(sc: Scenario) -> float:
+def warmup_time(sc: Scenario, extra: float = 0.0) -> float:
     """[s] the older start's warm-up of an empty road before the actors are placed.
 
     The flows enter at x = 0. Traffic must have reached, in steady state, the whole stretch the
@@ -161,6 +169,11 @@ def warmup_time(sc: Scenario) -> float:
     speed. The slowest common background vehicles (mean minus two deviations) set the pace; the
     ego moves on during the run, so the front of the traffic only has to be ahead of it at every
     instant. At least 60 s, for the flows' headways to settle. No traffic: no warm-up.
+
+    This warm-up is not yet the steady state of the road ahead of the ego: lengthened by
+    ``extra`` = 60, 120 and 240 s, the adversarial benchmark's runs with emergency braking
+    rose from 116 to 129, 135 and REPLACE240 of 400 (docs/traffic-start.md, "Is the warm-up in
+    steady state?"). The benchmarks compare against it lengthened by 120 s.
     """
     if sc.traffic.flow == 0:
         return 0.0
@@ -169,7 +182,7 @@ def warmup_time(sc: Scenario) -> float:
     reach = WARMUP_EGO_X + 300.0 + fast * sc.scenario.duration
     needed = reach / slow - sc.scenario.duration
     step = sc.scenario.step_length
-    return math.ceil(max(60.0, needed, WARMUP_EGO_X / slow + 30.0) / step) * step
+    return math.ceil((max(60.0, needed, WARMUP_EGO_X / slow + 30.0) + extra) / step) * step
 
 
 def longest_duration(sc: Scenario) -> tuple[float, str]:

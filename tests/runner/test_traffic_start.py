@@ -26,6 +26,8 @@ from runner.start import (
     longest_duration,
     prefill_end,
     sensing_range,
+    settle_time,
+    warmup_time,
 )
 from runner.sumo_adapter import SumoAdapter
 from runner.traffic import (
@@ -286,6 +288,34 @@ def test_prefilled_start_is_the_same_traffic_per_lane_in_dense_slow_spread_traff
         assert 3.0 * se <= (0.2 * x.mean(), 2.0, 0.25)[name], ("too noisy to tell", *what)
     # the sorting itself: the left lane is the faster one after either start
     assert b[:, 4].mean() > b[:, 1].mean() + 2.0 and a[:, 4].mean() > a[:, 1].mean() + 2.0
+
+
+def test_a_longer_warm_up_is_asked_of_the_warm_up_start_only():
+    sc = load_scenario(None, [])
+    assert settle_time(sc, "warmup", 120.0) == pytest.approx(warmup_time(sc) + 120.0)
+    assert settle_time(sc, "warmup") == warmup_time(sc) >= 60.0
+    with pytest.raises(ValueError, match="needs start='warmup'"):
+        settle_time(sc, "prefill", 10.0)
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="warmup_extra"):
+            settle_time(sc, "warmup", bad)
+
+
+@pytest.mark.sumo
+def test_a_longer_warm_up_places_the_actors_that_much_later(tmp_path):
+    sc = load_scenario(None, ["traffic.flow=600", "scenario.duration=5"])
+    placed = {}
+    for extra in (0.0, 20.0):
+        sim = start_traffic(sc, tmp_path, start="warmup", warmup_extra=extra)
+        try:
+            placed[extra] = (sim.time, max(sim._s.vehicle.getPosition(v)[0]
+                                           for v in sim._s.vehicle.getIDList()))  # fmt: skip
+        finally:
+            sim.close()
+    assert placed[0.0][0] == pytest.approx(warmup_time(sc), abs=1e-6)
+    assert placed[20.0][0] == pytest.approx(warmup_time(sc) + 20.0, abs=1e-6)
+    # the traffic's front drove on for those 20 s, at no less than the slowest desired speed
+    assert placed[20.0][1] - placed[0.0][1] > 20.0 * 0.5 * sc.traffic.speed_mean
 
 
 def test_prefilled_road_reaches_beyond_what_the_ego_can_reach():
