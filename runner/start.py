@@ -171,9 +171,10 @@ def warmup_time(sc: Scenario, extra: float = 0.0) -> float:
     instant. At least 60 s, for the flows' headways to settle. No traffic: no warm-up.
 
     This warm-up is not yet the steady state of the road ahead of the ego: lengthened by
-    ``extra`` = 60, 120 and 240 s, the adversarial benchmark's runs with emergency braking
-    rose from 116 to 129, 135 and REPLACE240 of 400 (docs/traffic-start.md, "Is the warm-up in
-    steady state?"). The benchmarks compare against it lengthened by 120 s.
+    ``extra`` = 60, 120 and 240 s, the runs with emergency braking among the adversarial
+    benchmark's 400 draws of seed 9 rose from 116 to 129, 135 and 137 (docs/traffic-start.md,
+    "Is the warm-up in steady state?"). The benchmarks compare against it lengthened by 120 s.
+    No traffic: no warm-up, whatever ``extra``.
     """
     if sc.traffic.flow == 0:
         return 0.0
