@@ -99,25 +99,43 @@ def _split_lanes(
     """:func:`along_road` of every lane of ``neighbours`` within range, in one pass (the same
     rules, ties and order as one call per lane), remembered as the last snapshot."""
     global _last
-    # one pass: per lane [lead, its rear, lag, its front, alongside], as along_road keeps them
-    found: dict[int, list] = {}
-    for v in neighbours:
+    lanes = _split(front, rear, neighbours, sensing_range, _BY_LANE)
+    _last = (neighbours, front, rear, sensing_range, lanes)
+    return lanes
+
+
+#: :func:`_split`'s ``lane`` meaning "group by each vehicle's own lane"
+_BY_LANE = object()
+
+
+def _split(
+    front: float, rear: float, vehicles: Iterable[VehicleState], sensing_range: float, lane: object
+) -> dict:
+    """The one split by bumpers (:func:`along_road`'s rules) of the vehicles within
+    ``sensing_range`` of ``front``: by each vehicle's lane (``lane`` is :data:`_BY_LANE`),
+    else all of them as one group recorded as ``lane``. Inlined in one loop, without a call per
+    vehicle: every step runs it (issue 13)."""
+    by_lane = lane is _BY_LANE
+    # per group [lead, its rear, lag, its front, alongside]
+    found: dict = {}
+    for v in vehicles:
         x = v.x
         if abs(x - front) > sensing_range:
             continue
-        lane = found.get(v.lane)
-        if lane is None:
-            lane = found[v.lane] = [None, math.inf, None, -math.inf, []]
+        key = v.lane if by_lane else lane
+        acc = found.get(key)
+        if acc is None:
+            acc = found[key] = [None, math.inf, None, -math.inf, []]
         v_rear = x - v.length
         if v_rear >= front:
-            if lane[0] is None or v_rear < lane[1]:
-                lane[0], lane[1] = v, v_rear
+            if acc[0] is None or v_rear < acc[1]:
+                acc[0], acc[1] = v, v_rear
         elif x <= rear:
-            if lane[2] is None or x > lane[3]:
-                lane[2], lane[3] = v, x
+            if acc[2] is None or x > acc[3]:
+                acc[2], acc[3] = v, x
         else:
-            lane[4].append(v)
-    lanes = {
+            acc[4].append(v)
+    return {
         index: _new_lane_neighbours(
             index,
             lead,
@@ -128,8 +146,6 @@ def _split_lanes(
         )
         for index, (lead, lead_rear, lag, lag_front, alongside) in found.items()
     }
-    _last = (neighbours, front, rear, sensing_range, lanes)
-    return lanes
 
 
 def along_road(
@@ -141,29 +157,8 @@ def along_road(
 
     ``lane`` is only recorded in the result; which vehicles count is the caller's choice.
     """
-    lead = lag = None
-    lead_rear = math.inf
-    lag_front = -math.inf
-    alongside = []
-    for v in vehicles:
-        x = v.x
-        v_rear = x - v.length
-        if v_rear >= front:
-            if lead is None or v_rear < lead_rear:
-                lead, lead_rear = v, v_rear
-        elif x <= rear:
-            if lag is None or x > lag_front:
-                lag, lag_front = v, x
-        else:
-            alongside.append(v)
-    return _new_lane_neighbours(
-        lane,
-        lead,
-        lag,
-        tuple(alongside),
-        math.inf if lead is None else lead_rear - front,
-        math.inf if lag is None else rear - lag_front,
-    )
+    found = _split(front, rear, vehicles, math.inf, lane).get(lane)
+    return found if found is not None else _new_lane_neighbours(lane, None, None, ())
 
 
 def neighbourhood(obs: Observation, lane: int, params: PlannerParams) -> LaneNeighbours:
