@@ -45,6 +45,16 @@ def start(sim, routes, **kwargs):
     sim.start(NET_FILE, routes, step_length=DT, seed=kwargs.pop("seed", 1), **kwargs)
 
 
+def ego_in_warm_traffic(sim, routes, *, warm, pos):
+    """Traffic driven ``warm`` s (seed 2), then the actor "e" put in at ``pos`` on lane 0 at
+    25 m/s and stepped once."""
+    start(sim, routes, seed=2)
+    while sim.time < warm:
+        sim.step()
+    sim.add_vehicle("e", "actor", lane=0, pos=pos, speed=25.0, force=True)
+    sim.step()
+
+
 def test_added_vehicle_stands_at_its_front_bumper_position_and_speed(sim, empty_routes):
     start(sim, empty_routes)
     sim.add_vehicle("a", "actor", lane=1, pos=100.0, speed=25.0, max_speed=25.0)
@@ -306,11 +316,7 @@ def test_a_vehicles_size_is_its_own_after_its_id_comes_back_with_another_type(
 
 def test_around_gives_the_egos_own_state_and_its_neighbours(sim, busy_routes):
     # the loop reads the ego from its own context subscription: it must be state()'s value
-    start(sim, busy_routes, seed=2)
-    while sim.time < 30.0:
-        sim.step()
-    sim.add_vehicle("e", "actor", lane=0, pos=400.0, speed=25.0, force=True)
-    sim.step()
+    ego_in_warm_traffic(sim, busy_routes, warm=30.0, pos=400.0)
     for _ in range(40):
         sim.drive_at("e", 25.0)
         sim.step()
@@ -342,11 +348,7 @@ def test_time_is_sumos_own_step_for_step(tmp_path, step_length, backend):
 def test_the_egos_own_subscription_goes_once_its_context_holds_it(sim, busy_routes):
     # state() subscribes the vehicle's variables; once around() reads them from its context, a
     # second copy a step would be work for SUMO that nobody reads
-    start(sim, busy_routes, seed=2)
-    while sim.time < 20.0:
-        sim.step()
-    sim.add_vehicle("e", "actor", lane=0, pos=300.0, speed=25.0, force=True)
-    sim.step()
+    ego_in_warm_traffic(sim, busy_routes, warm=20.0, pos=300.0)
     first = sim.state("e")
     sim.step()
     assert sim._s.vehicle.getSubscriptionResults("e")  # subscribed by state()
