@@ -27,7 +27,7 @@ import numpy as np
 
 from lcplanner.behaviour import run_message, run_status
 from lcplanner.longitudinal import EMERGENCY_JERK, LonCommand
-from lcplanner.neighbours import lanes_of
+from lcplanner.neighbours import lane_neighbours
 from lcplanner.observation import (
     DecisionKind,
     EgoState,
@@ -915,10 +915,10 @@ def _gaps(
     lane, as the planner sees them (:func:`lcplanner.neighbours.lane_neighbours`); NaN where
     there is none within range. A vehicle alongside is neither lead nor lag."""
     other = 1 - lane if N_LANES == 2 else lane + 1
-    lanes = lanes_of(ego, neighbours, sensing_range)  # lane_neighbours of both lanes at once
-    own, near = lanes.get(lane), lanes.get(other)
-    lead = own.lead_gap if own is not None else math.inf
-    t_lead, t_lag = (near.lead_gap, near.lag_gap) if near is not None else (math.inf, math.inf)
+    # lane_neighbours keeps the snapshot's split: the planner's and these calls share one
+    own = lane_neighbours(ego, neighbours, lane, sensing_range)
+    near = lane_neighbours(ego, neighbours, other, sensing_range)
+    lead, t_lead, t_lag = own.lead_gap, near.lead_gap, near.lag_gap
     return (
         lead if math.isfinite(lead) else math.nan,
         t_lead if math.isfinite(t_lead) else math.nan,
