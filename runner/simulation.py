@@ -46,6 +46,7 @@ from sumo_net import NET_FILE
 
 from .config import Scenario
 from .network import LANE_WIDTH, N_LANES, lane_center_y
+from .prerun import sumo_background
 from .results import SUMMARY_COLUMNS, TRACE_COLUMNS
 from .safety_monitor import SafetyMonitor
 from .start import (
@@ -274,6 +275,8 @@ def start_traffic(
     tr = sc.traffic
     prefill: list[BackgroundVehicle] = []
     if start == "prefill" and tr.flow > 0:
+        prefill = sumo_background(sc, folder, sumo_args=SUMO_DRIVER_ARGS[driver], backend=backend)
+    elif start == "model" and tr.flow > 0:
         prefill = steady_background(
             sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
             speed_dev=tr.speed_dev, x_to=prefill_end(sc), upstream=EMULATED_UPSTREAM,
@@ -297,7 +300,7 @@ def start_traffic(
     try:
         if prefill:
             sim.step()
-            # steady_background keeps every vehicle safe to insert; one SUMO still refused would
+            # the pre-filled road keeps every vehicle safe to insert; one SUMO still refused would
             # be inserted later at a place that is no longer free: it goes
             sim.remove_pending(prefix=PREFILL_PREFIX)
         while sim.time < warm - 1e-9:

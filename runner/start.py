@@ -1,11 +1,14 @@
 """How a run starts: the background in steady state, where the ego starts, how long a run fits.
 
-Two starts (``docs/traffic-start.md``):
+Three starts (``docs/traffic-start.md``):
 
-- ``"prefill"`` (the default): the background a long-running flow would have on the road is
-  inserted along it at t = 0 (:func:`runner.traffic.steady_background`), SUMO drives it for
-  :data:`SETTLE_TIME`, and the actors are placed with the ego at :func:`ego_start_x`, near the
-  road's start.
+- ``"prefill"`` (the default): the background a long-running flow has on the road is inserted
+  along it at t = 0, SUMO drives it for :data:`SETTLE_TIME`, and the actors are placed with the
+  ego at :func:`ego_start_x`, near the road's start. The background is taken from a coarse
+  SUMO pre-run of the flows (:func:`runner.prerun.sumo_background`, 1 s steps).
+- ``"model"``: the same, with the background from the Newell model of the flows instead
+  (:func:`runner.traffic.steady_background`; the default until the seventh session, kept to
+  compare with: it has no lane changes, and in widely spread traffic is denser than SUMO's).
 - ``"warmup"``: the older start, kept to compare with: the flows fill an empty road from x = 0
   for :func:`warmup_time`, and the ego starts at :data:`WARMUP_EGO_X`.
 
@@ -29,7 +32,7 @@ from .traffic import BACKGROUND_MAX_SPEED, VEHICLE_LENGTH, speed_factor_params
 if TYPE_CHECKING:
     from .config import Scenario
 
-STARTS = ("prefill", "warmup")
+STARTS = ("prefill", "model", "warmup")
 SETTLE_TIME = 7.0  # [s] SUMO drives the pre-filled background this long before the actors come
 WARMUP_EGO_X = 1000.0  # [m] the ego's front at the start after a warm-up ("warmup")
 EGO_MIN_X = 500.0  # [m] the ego's front at the start, at least, on a pre-filled road
@@ -49,6 +52,9 @@ PRUNE_INTERVAL = 1.0  # [s] how often the background out of reach is removed dur
 # (36 m/s: 144 m braking, 36 m at its 1 s time gap), the farthest a follower acts on the lane
 # changes of a vehicle ahead of it
 BEHIND_MARGIN = 200.0
+# [s] the warm-up lengthened by this much is the steady state ahead of the ego (sixth session:
+# the benchmarks' reference, ``warmup_extra``); the pre-run drives its flows as much longer
+STEADY_EXTRA = 120.0
 
 
 def ego_start_x(sc: Scenario, start: str = "prefill") -> float:
@@ -87,6 +93,12 @@ def settle_time(sc: Scenario, start: str = "prefill", warmup_extra: float = 0.0)
     if warmup_extra:
         raise ValueError("warmup_extra lengthens the warm-up: it needs start='warmup'")
     return SETTLE_TIME if sc.traffic.flow > 0 else 0.0
+
+
+def slow_common_speed(sc: Scenario) -> float:
+    """[m/s] the slowest common background speed, which sets how long the flows take to fill a
+    stretch: the mean desired speed less two deviations, and at least half the mean."""
+    return sc.traffic.speed_mean * max(1.0 - 2.0 * sc.traffic.speed_dev, 0.5)
 
 
 def slowest_background(sc: Scenario) -> float:
@@ -178,7 +190,7 @@ def warmup_time(sc: Scenario, extra: float = 0.0) -> float:
     """
     if sc.traffic.flow == 0:
         return 0.0
-    slow = sc.traffic.speed_mean * max(1.0 - 2.0 * sc.traffic.speed_dev, 0.5)
+    slow = slow_common_speed(sc)
     fast = max(sc.ego.speed, sc.ego.target_speed, sc.lead.speed)
     reach = WARMUP_EGO_X + 300.0 + fast * sc.scenario.duration
     needed = reach / slow - sc.scenario.duration

@@ -355,6 +355,15 @@ class SumoAdapter:
             # A position command on a not yet inserted vehicle inserts it without checks.
             s.vehicle.moveToXY(veh_id, EDGE_ID, int(lane), float(pos), lane_center_y(lane), 90.0, 2)
 
+    def road_state(self) -> list[tuple[int, float, float, float]]:
+        """``(lane index, front bumper's lane position [m], speed [m/s], speed factor)`` of every
+        vehicle on the road, in SUMO's order of ids (the pre-run's snapshot, runner.prerun)."""
+        v = self._s.vehicle
+        return [
+            (v.getLaneIndex(i), v.getLanePosition(i), v.getSpeed(i), v.getSpeedFactor(i))
+            for i in v.getIDList()
+        ]
+
     def pending(self) -> tuple[str, ...]:
         """Ids of added vehicles that SUMO has not been able to insert yet."""
         return tuple(self._s.simulation.getPendingVehicles())

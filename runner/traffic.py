@@ -464,17 +464,41 @@ def _newell_snapshot(
         # the lanes are drawn after the entry, so a leader may be faster: no one drives faster
         # than its own desired speed
         xs[i], vs[i] = x[j], min(speed[j], speed[i])
-    b, g0 = BACKGROUND_DECEL * BACKGROUND_TAU, BACKGROUND_MIN_GAP
     out = []
     for i in range(n):
         if i > 0:
-            gap = max(xs[i - 1] - VEHICLE_LENGTH - xs[i] - g0, 0.0)
-            safe = -b + math.sqrt(b * b + vs[i - 1] ** 2 + 2.0 * BACKGROUND_DECEL * gap)
-            vs[i] = min(vs[i], _SAFE_SPEED_MARGIN * safe)
+            vs[i] = min(vs[i], _insertion_speed(xs[i - 1], xs[i], vs[i - 1]))
         x = xs[i] - upstream
         if depart[i] > 0.0 or xs[i] < VEHICLE_LENGTH:  # arrived, but the entry is not clear yet
             if upstream == 0.0:
                 out.append(BackgroundVehicle(lane, 0.0, float(speed[i]), factors[i], waiting=True))
         elif VEHICLE_LENGTH <= x <= x_to:
             out.append(BackgroundVehicle(lane, float(x), float(vs[i]), factors[i]))
+    return out
+
+
+def _insertion_speed(lead_x: float, x: float, lead_speed: float) -> float:
+    """[m/s] the highest speed at which SUMO inserts a background vehicle with its front at
+    ``x`` behind a leader's front at ``lead_x`` driving ``lead_speed``:
+    :data:`_SAFE_SPEED_MARGIN` of Krauss's safe speed (the test SUMO's insertion makes)."""
+    gap = max(lead_x - VEHICLE_LENGTH - x - BACKGROUND_MIN_GAP, 0.0)
+    b = BACKGROUND_DECEL * BACKGROUND_TAU
+    safe = -b + math.sqrt(b * b + lead_speed**2 + 2.0 * BACKGROUND_DECEL * gap)
+    return _SAFE_SPEED_MARGIN * safe
+
+
+def insertable(vehicles: Sequence[BackgroundVehicle]) -> list[BackgroundVehicle]:
+    """``vehicles`` (ordered from the farthest down the road backwards), each follower's speed
+    lowered where needed to what SUMO's insertion takes as safe behind its leader in its lane
+    (:func:`_insertion_speed`), so that SUMO inserts every one at its exact place."""
+    leaders: dict[int, BackgroundVehicle] = {}
+    out = []
+    for veh in vehicles:
+        lead = leaders.get(veh.lane)
+        if lead is not None:
+            speed = min(veh.speed, _insertion_speed(lead.x, veh.x, lead.speed))
+            if speed != veh.speed:
+                veh = dataclasses.replace(veh, speed=speed)
+        leaders[veh.lane] = veh
+        out.append(veh)
     return out

@@ -1,0 +1,111 @@
+"""The pre-filled road's background, from SUMO itself: a coarse pre-run of the flows.
+
+The default start (``start="prefill"``, docs/traffic-start.md) inserts at t = 0 the background a
+long-running flow has on the road. That state is taken from SUMO: the scenario's flows fill an
+empty road for as long as the steady-state warm-up would (the long warm-up, 120 s longer, which
+the sixth session found to be the steady state ahead of the ego), but with a step of
+:data:`PRERUN_STEP` = 1 s instead of the run's 0.05 s, so 20 times fewer steps; then every
+vehicle's lane, position, speed and desired speed is read and the road is shifted back by
+:data:`PRERUN_OFFSET`, so that the traffic at the ego's start point is as old as the warm-up's
+at its start point. The run's SUMO inserts these vehicles at t = 0 and drives them
+:data:`runner.start.SETTLE_TIME` at its own step before the actors are placed.
+
+Why from SUMO and not from a model: the Newell model of the road (:func:`runner.traffic.
+steady_background`, ``start="model"``) has no lane changes, so in traffic of widely spread
+desired speeds its platoons grow behind slow cars and the road near the ego is denser and
+slower than after a long warm-up (draw 23's traffic: 32.8 against 27.2 veh/km), and the
+adversarial benchmark completed fewer overtakes on it (116 against 159 of 1,200 draws). SUMO's
+own car following and LC2013 lane changes make the steady state here; a 1 s step changes
+them little (the measured figures are in the docs). The pre-run is a pure function of the
+scenario's seed, traffic and lane-change options, so a seed gives the same run every time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from sumo_net import NET_FILE
+
+from .start import EGO_MIN_X, STEADY_EXTRA, WARMUP_EGO_X, prefill_end, slow_common_speed
+from .sumo_adapter import SumoAdapter
+from .traffic import VEHICLE_LENGTH, BackgroundVehicle, insertable, write_routes
+
+if TYPE_CHECKING:
+    from .config import Scenario
+
+PRERUN_STEP = 1.0  # [s] the pre-run's step (SUMO's own default step length)
+# [m] the pre-run's road is shifted back by this much: its traffic at WARMUP_EGO_X (where the
+# warm-up's ego starts) is the pre-filled road's at EGO_MIN_X
+PRERUN_OFFSET = WARMUP_EGO_X - EGO_MIN_X
+
+
+def prerun_time(sc: Scenario) -> float:
+    """[s] how long the pre-run drives the flows on the empty road: until the slowest common
+    background (:func:`runner.start.slow_common_speed`) has driven :data:`PRERUN_OFFSET` beyond
+    :func:`runner.start.prefill_end`, and then :data:`runner.start.STEADY_EXTRA` longer, as
+    the steady-state warm-up; on the pre-run's step grid."""
+    reach = PRERUN_OFFSET + prefill_end(sc)
+    steps = math.ceil((reach / slow_common_speed(sc) + STEADY_EXTRA) / PRERUN_STEP - 1e-9)
+    return steps * PRERUN_STEP
+
+
+def sumo_background(
+    sc: Scenario,
+    folder: Path,
+    *,
+    sumo_args: Sequence[str] = (),
+    backend: str = "libsumo",
+) -> list[BackgroundVehicle]:
+    """The background vehicles on ``[0, prefill_end(sc)]`` after the scenario's flows have run
+    for a long time, from a coarse SUMO pre-run (module docstring).
+
+    Parameters
+    ----------
+    sc
+        The validated scenario (its seed, traffic, and the stretch to fill).
+    folder
+        Where the pre-run's route file is written.
+    sumo_args
+        The run's lane-change options (``--lanechange.duration`` or the sublane model's
+        ``--lateral-resolution``), so that the pre-run's lanes are sorted by the same model.
+    backend
+        ``"libsumo"`` or ``"traci"``, as the run's.
+
+    Returns
+    -------
+    list[BackgroundVehicle]
+        Ordered from the farthest down the road backwards (the order SUMO inserts them in); every
+        follower's speed at most what SUMO's insertion takes as safe behind its leader
+        (:func:`runner.traffic.insertable`).
+    """
+    tr = sc.traffic
+    duration = prerun_time(sc)
+    routes = write_routes(
+        folder / "prerun.rou.xml", flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
+        speed_dev=tr.speed_dev, end_time=duration + PRERUN_STEP,
+    )  # fmt: skip
+    sim = SumoAdapter()
+    sim.start(
+        NET_FILE, routes, step_length=PRERUN_STEP, seed=sc.scenario.seed, backend=backend,
+        extra_args=sumo_args,
+    )  # fmt: skip
+    try:
+        for _ in range(round(duration / PRERUN_STEP)):
+            sim.step()
+        road = [BackgroundVehicle(lane, x, v, f) for lane, x, v, f in sim.road_state()]
+    except BaseException:  # a failure or Ctrl-C, maybe within a traci message
+        sim.abort()
+        raise
+    sim.close()
+    x_to = prefill_end(sc)
+    out = [
+        dataclasses.replace(veh, x=veh.x - PRERUN_OFFSET)
+        for veh in road
+        if VEHICLE_LENGTH <= veh.x - PRERUN_OFFSET <= x_to
+    ]
+    out.sort(key=lambda veh: (-veh.x, veh.lane))
+    return insertable(out)
