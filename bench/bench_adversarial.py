@@ -304,10 +304,11 @@ def main() -> None:
     ap.add_argument("--only", type=int, nargs="+", help="run only these draw indices")
     ap.add_argument(
         "--start",
-        choices=("prefill", "warmup"),
+        choices=("prefill", "model", "warmup"),
         default="prefill",
-        help="how the road is filled: the pre-filled road (default) or the long warm-up of "
-        "before issue 13 (docs/traffic-start.md), to compare the two",
+        help="how the road is filled: the pre-filled road from SUMO's coarse pre-run (default), "
+        "from the Newell model of the sixth session, or the long warm-up of before issue 13 "
+        "(docs/traffic-start.md), to compare them",
     )
     ap.add_argument(
         "--warmup-extra",

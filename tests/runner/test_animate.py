@@ -17,9 +17,9 @@ from runner.cli import main as lcsim_main
 
 pytestmark = pytest.mark.sumo
 
-# seed 6 of the default scenario keeps its lane for 1.7 s, then changes lane cleanly (no abort)
-# and passes from 6.45 s: every kind of frame within a short run
-SEED = 6
+# seed 4 of the default scenario changes lane at once, cleanly (no abort), and passes from
+# 4.8 s: every kind of frame within a short run
+SEED = 4
 DURATION = 12.0
 FPS = 10.0
 SPEED = 1.0

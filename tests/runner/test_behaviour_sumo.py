@@ -156,15 +156,15 @@ def test_eq9_infeasible_uses_the_named_fallback():
     assert_constraints_met(sc, r)
 
 
-# (1500, 20) and (1500, 28): of seeds 1-40 at flow 1500, changes that end at a short time
-# headway behind their new leader since the road is pre-filled (issue 13; seed 28's 1.14 s is
-# the shortest on the fourth session's traffic, where seed 33, 1.17 s before, aborts its change)
-@pytest.mark.parametrize("flow, seed", [(1200, 42), (1500, 20), (1500, 28), (1500, 82)])
+# (1500, 21) and (1500, 26): of seeds 1-60 at flow 1500, the changes that end at the shortest
+# time headway behind their new leader on the pre-run's road (seventh session: 1.27 and 1.29 s;
+# seed 42 at 1200: 1.31 s). Seed 6 at 1500: a change replanned to a new lead's speed
+@pytest.mark.parametrize("flow, seed", [(1200, 42), (1500, 21), (1500, 26), (1500, 6)])
 def test_changes_end_with_a_safe_lead_gap_and_no_hard_braking_after(flow, seed):
     # in these runs a change ended 18 to 22 m behind a slower leader, closing at 2 to 6 m/s,
     # and SUMO's car following braked at 4.8 to 9 m/s^2 right after; the end gap is now checked
     # at the end speeds, the end speed is the leader's where it is near, and a change is
-    # replanned to the speed of a car that cuts in ahead during it (seed 82: B itself)
+    # replanned to the speed of a car that cuts in ahead during it
     sc = load_scenario(None, [f"traffic.flow={flow}", f"scenario.seed={seed}"])
     r = run_scenario(sc)
     assert r.summary["collisions"] == 0

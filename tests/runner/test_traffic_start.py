@@ -1,11 +1,13 @@
 """The pre-filled start (issue 13) and the road's length (issue 12, item 3).
 
-A run starts on a road filled at t = 0 with the background a long-running flow would have
-(:func:`runner.traffic.steady_background`), settled for a few seconds in SUMO. What must hold:
-SUMO takes every pre-filled vehicle exactly where it was put; the background in the ego's window
-when the actors are placed is the same traffic as after the long warm-up of an empty road (the
-older start, kept as ``start="warmup"``); and every valid duration runs to its end, the rest is
-refused at validation.
+A run starts on a road filled at t = 0 with the background a long-running flow has, settled for
+a few seconds in SUMO. The background comes from a coarse SUMO pre-run of the flows
+(:func:`runner.prerun.sumo_background`, ``start="prefill"``, the default); the Newell model
+(:func:`runner.traffic.steady_background`, ``start="model"``) is kept to compare with. What must
+hold: SUMO takes every pre-filled vehicle exactly where it was put; the background in the ego's
+window when the actors are placed is the same traffic as after the long warm-up of an empty road
+(the older start, kept as ``start="warmup"``, lengthened by ``STEADY_EXTRA``: the steady state);
+and every valid duration runs to its end, the rest is refused at validation.
 """
 
 from __future__ import annotations
@@ -19,9 +21,11 @@ import pytest
 
 from runner.config import ConfigError, load_scenario
 from runner.network import LENGTH
-from runner.simulation import run_scenario, start_traffic
+from runner.prerun import PRERUN_STEP, prerun_time, sumo_background
+from runner.simulation import SUMO_DRIVER_ARGS, run_scenario, start_traffic
 from runner.start import (
     SETTLE_TIME,
+    STEADY_EXTRA,
     ego_start_x,
     longest_duration,
     prefill_end,
@@ -44,7 +48,7 @@ from runner.traffic import (
 )
 from sumo_net import NET_FILE
 
-# --- the generator, without SUMO ----------------------------------------------------------------
+# --- the Newell model (start="model"), without SUMO ----------------------------------------------
 
 
 def fill(seed=1, flow=1200.0, mean=30.0, dev=0.1, x_to=2000.0):
@@ -157,17 +161,84 @@ def test_sumo_inserts_every_prefilled_vehicle_exactly_where_it_was_put(tmp_path,
             assert sim.collisions() == []
 
 
+# --- the pre-run's road (start="prefill") --------------------------------------------------------
+
+
+def prerun(tmp_path, seed=1, *sets, driver="planner"):
+    sc = load_scenario(None, [f"scenario.seed={seed}", *sets])
+    return sc, sumo_background(sc, tmp_path, sumo_args=SUMO_DRIVER_ARGS[driver])
+
+
+@pytest.mark.sumo
+def test_prerun_road_is_a_function_of_the_seed_and_the_traffic(tmp_path):
+    sc, a = prerun(tmp_path, 7)
+    assert a == prerun(tmp_path, 7)[1]
+    assert a != prerun(tmp_path, 8)[1]
+    assert a != prerun(tmp_path, 7, "traffic.flow=1500")[1]
+    # the flows ran on the empty road until their slowest common cars were past the stretch
+    # filled, and STEADY_EXTRA longer, on the pre-run's grid
+    slow = sc.traffic.speed_mean * (1.0 - 2.0 * sc.traffic.speed_dev)
+    t = prerun_time(sc)
+    assert t >= (prefill_end(sc) + 500.0) / slow + STEADY_EXTRA - 1e-9
+    assert t < (prefill_end(sc) + 500.0) / slow + STEADY_EXTRA + PRERUN_STEP
+    assert t / PRERUN_STEP == pytest.approx(round(t / PRERUN_STEP))
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize(
+    "sets",
+    [(), ("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24"),
+     ("traffic.flow=2800", "traffic.speed_mean=38", "traffic.speed_dev=0.3"),
+     ("traffic.flow=1000", "traffic.speed_mean=22", "traffic.speed_dev=0.0")],
+)  # fmt: skip
+def test_sumo_inserts_every_prerun_vehicle_exactly_where_it_was_put(tmp_path, sets):
+    sc, vehicles = prerun(tmp_path, 5, *sets)
+    tr = sc.traffic
+    _, _, lo, hi = speed_factor_params(tr.speed_mean, tr.speed_dev)
+    x_to = prefill_end(sc)
+    assert len(vehicles) > 0.004 * x_to  # at least 4 vehicles a km on the road filled
+    for lane in (0, 1):
+        xs = np.array([v.x for v in vehicles if v.lane == lane])
+        assert np.all(np.diff(xs) < 0)  # front to back, as SUMO inserts them
+        assert xs.min() >= VEHICLE_LENGTH and xs.max() <= x_to
+        assert (-np.diff(xs) - VEHICLE_LENGTH).min() > 0.0  # nobody overlaps
+    for v in vehicles:
+        assert not v.waiting
+        assert lo - 1e-4 <= v.speed_factor <= hi + 1e-4
+        assert 0.0 <= v.speed <= min(v.speed_factor * 36.11, BACKGROUND_MAX_SPEED) + 0.01
+    routes = write_routes(
+        tmp_path / "r.rou.xml", flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
+        speed_dev=tr.speed_dev, end_time=100.0, prefill=vehicles,
+    )  # fmt: skip
+    with SumoAdapter() as sim:
+        sim.start(NET_FILE, routes, step_length=0.05, seed=5, collision_check=True)
+        sim.step()
+        assert [v for v in sim.pending() if v.startswith(PREFILL_PREFIX)] == []
+        for k, v in enumerate(vehicles):
+            st = sim.state(f"{PREFILL_PREFIX}{k}")
+            assert (st.lane, st.x) == (v.lane, pytest.approx(v.x, abs=1e-5))
+            assert st.speed == pytest.approx(v.speed, abs=1e-5)
+        for _ in range(100):  # and drives on without a collision
+            sim.step()
+            assert sim.collisions() == []
+
+
 # --- the same traffic as after the long warm-up ------------------------------------------------
 
 SEEDS = range(1, 201)
 
 
-def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
+#: the starts compared: the pre-filled road against the steady-state warm-up (docs/traffic-start.md,
+#: "Is the warm-up in steady state?")
+STARTS = (("warmup", STEADY_EXTRA), ("prefill", 0.0))
+
+
+def _window(sc, start: str, extra: float, tmp_path) -> tuple[int, float, int, np.ndarray]:
     """(vehicles, sum of speeds, vehicles in the right lane, speeds) within the ego's sensing
     range of its start point, at the instant the actors are placed."""
     half = sensing_range(sc)
     x0 = ego_start_x(sc, start)
-    sim = start_traffic(sc, tmp_path, start=start)
+    sim = start_traffic(sc, tmp_path, start=start, warmup_extra=extra)
     try:
         s = sim._s.vehicle
         rows = [(s.getLaneIndex(v), s.getSpeed(v)) for v in s.getIDList()]
@@ -184,8 +255,8 @@ def _window(sc, start: str, tmp_path) -> tuple[int, float, int, np.ndarray]:
 def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
     """Density, flow, lane shares and speeds in the ego's window (its sensing range, +-150 m
     around its start point) when the actors are placed, over 200 seeds of the default scenario
-    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 7 s) against ``warmup`` (x = 1000 m
-    after 84.45 s). About 30 s of CPU.
+    (1200 veh/h/lane): ``prefill`` (ego at x = 500 m after 7 s) against ``warmup`` lengthened
+    to the steady state (x = 1000 m after 84.45 + 120 s). About 60 s of CPU.
 
     Tolerances. Each run gives one window, and the windows of different seeds are independent,
     so the per-run means of the two starts are compared with the standard error of their
@@ -202,11 +273,11 @@ def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
     and those of a window 7 times longer, which resolves differences of 3 %.
     """
     runs = {}
-    for start in ("warmup", "prefill"):
+    for start, extra in STARTS:
         per_run, speeds = [], []
         for seed in SEEDS:
             sc = load_scenario(None, [f"scenario.seed={seed}"])
-            n, vsum, right, v = _window(sc, start, tmp_path)
+            n, vsum, right, v = _window(sc, start, extra, tmp_path)
             km = 2.0 * sensing_range(sc) / 1000.0
             # density [veh/km] and flow [veh/h], both lanes; Edie's definitions at one instant
             per_run.append((n / km, vsum / km * 3.6, right / n if n else math.nan))
@@ -230,15 +301,19 @@ def test_prefilled_start_is_the_same_traffic_as_the_long_warm_up(tmp_path):
 
 
 DENSE = ("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24")
-DENSE_SEEDS = range(1, 21)
+#: adversarial draw 23's traffic: widely spread desired speeds, where the Newell model's platoons
+#: made the road near the ego denser and slower than SUMO's (docs/traffic-start.md)
+SPREAD = ("traffic.flow=1082", "traffic.speed_mean=28.3", "traffic.speed_dev=0.29")
+DENSE_SEEDS = range(1, 31)
+SPREAD_SEEDS = range(1, 61)
 LANE_HALF = 400.0  # [m] the per-lane window: +-400 m around the ego's start point
 
 
-def _lanes(sc, start: str, tmp_path) -> list[tuple[int, float, float]]:
+def _lanes(sc, start: str, extra: float, tmp_path) -> list[tuple[int, float, float]]:
     """Per lane (right, left): vehicles, mean speed [m/s] and share of bumper gaps under 20 m
     within LANE_HALF of the ego's start point, at the instant the actors are placed."""
     x0 = ego_start_x(sc, start)
-    sim = start_traffic(sc, tmp_path, start=start)
+    sim = start_traffic(sc, tmp_path, start=start, warmup_extra=extra)
     try:
         s = sim._s.vehicle
         rows = [(s.getLaneIndex(v), s.getLanePosition(v), s.getSpeed(v)) for v in s.getIDList()]
@@ -253,39 +328,70 @@ def _lanes(sc, start: str, tmp_path) -> list[tuple[int, float, float]]:
     return out
 
 
-@pytest.mark.sumo
-def test_prefilled_start_is_the_same_traffic_per_lane_in_dense_slow_spread_traffic(tmp_path):
-    """Each lane apart, in dense, slow, widely spread traffic (1730 veh/h/lane, mean desired
-    speed 22.17 m/s, deviation 0.24: an adversarial draw's traffic), 20 seeds: vehicles, mean
-    speed and the share of gaps under 20 m in +-400 m around the ego's start point when the
-    actors are placed, ``prefill`` against ``warmup``. Here SUMO's entry carries less than the
-    demand (a vehicle is inserted only where its desired speed is safe) and LC2013 sorts the
-    lanes by speed (the left lane faster); the pre-filled road must do both. About 60 s of CPU
-    (the warm-up of slow traffic is 241 s).
+def per_lane(traffic, seeds, start: str, extra: float, tmp_path) -> np.ndarray:
+    """One row per seed: :func:`_lanes` of the right, then the left lane, then the vehicles of
+    both lanes."""
+    rows = []
+    for seed in seeds:
+        sc = load_scenario(None, [f"scenario.seed={seed}", *traffic])
+        lanes = _lanes(sc, start, extra, tmp_path)
+        rows.append([m for lane in lanes for m in lane] + [lanes[0][0] + lanes[1][0]])
+    return np.array(rows, dtype=float)
 
-    Tolerances as in the test above: the per-run means within 3 standard errors of their
-    difference, and 3 se itself below 20 % of the warm-up's vehicles, 2 m/s of speed and 0.25
-    of the gap share, so that the test can fail: the model without the entry's limit and the
-    sorting was 8.7 se over in the left lane's vehicles, 7.3 se under in its speed and 8.4 se
-    over in its short gaps (docs/traffic-start.md).
-    """
-    runs = {}
-    for start in ("warmup", "prefill"):
-        rows = []
-        for seed in DENSE_SEEDS:
-            sc = load_scenario(None, [f"scenario.seed={seed}", *DENSE])
-            rows.append([m for lane in _lanes(sc, start, tmp_path) for m in lane])
-        runs[start] = np.array(rows, dtype=float)
-    a, b = runs["warmup"], runs["prefill"]
-    names = ("vehicles", "speed", "short gaps")
-    for col in range(6):
-        lane, name = divmod(col, 3)
+
+#: what per_lane's columns hold, and the largest 3 se that still tells a difference: 20 % of the
+#: warm-up's vehicles, 2 m/s of speed, 0.25 of the gap share
+PER_LANE = (
+    ("right lane", "vehicles"), ("right lane", "speed"), ("right lane", "short gaps"),
+    ("left lane", "vehicles"), ("left lane", "speed"), ("left lane", "short gaps"),
+    ("both lanes", "vehicles"),
+)  # fmt: skip
+RESOLUTION = {
+    "vehicles": lambda mean: 0.2 * mean,
+    "speed": lambda _: 2.0,
+    "short gaps": lambda _: 0.25,
+}
+
+
+def per_lane_offsets(a: np.ndarray, b: np.ndarray) -> list[tuple[str, str, float, float, float]]:
+    """Per column of :func:`per_lane`: (where, what, mean of a, mean of b, se of the difference)."""
+    out = []
+    for col, (where, what) in enumerate(PER_LANE):
         x, y = a[:, col], b[:, col]
         x, y = x[~np.isnan(x)], y[~np.isnan(y)]
         se = math.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
-        what = (f"lane {lane}", names[name], x.mean(), y.mean(), se)
-        assert abs(y.mean() - x.mean()) <= 3.0 * se, what
-        assert 3.0 * se <= (0.2 * x.mean(), 2.0, 0.25)[name], ("too noisy to tell", *what)
+        out.append((where, what, float(x.mean()), float(y.mean()), se))
+    return out
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize(
+    ("traffic", "seeds"), [(DENSE, DENSE_SEEDS), (SPREAD, SPREAD_SEEDS)], ids=["dense", "spread"]
+)
+def test_prefilled_start_is_the_same_traffic_per_lane_in_spread_traffic(tmp_path, traffic, seeds):
+    """Each lane apart, 30 seeds (60 in the sparser spread traffic): vehicles, mean speed and
+    the share of gaps under 20 m in +-400 m around the ego's start point when the actors are
+    placed, and the vehicles of both lanes, ``prefill`` against the steady-state ``warmup``.
+    Two adversarial draws' traffic: dense, slow and widely spread (1730 veh/h/lane, mean desired
+    speed 22.17 m/s, deviation 0.24), where SUMO's entry carries less than the demand (a vehicle
+    is inserted only where its desired speed is safe) and LC2013 sorts the lanes by speed (the
+    left lane faster); and very widely spread (draw 23's: 1082 veh/h/lane, 28.3 m/s, 0.29),
+    where fast cars pass slow ones. About 40 s of CPU each (the steady warm-up of the dense
+    traffic is 361 s).
+
+    Tolerances as in the test above: the per-run means within 3 standard errors of their
+    difference, and 3 se itself below 20 % of the warm-up's vehicles, 2 m/s of speed and 0.25
+    of the gap share, so that the test can fail. It fails for the Newell model of the road
+    (``start="model"``), which has no lane changes: its platoons behind slow cars make the road
+    too dense and slow here, 4.5 se over in both lanes' vehicles and 5.3 se under in the left
+    lane's speed in the spread traffic, 3.6 se under in that speed in the dense
+    (docs/traffic-start.md).
+    """
+    a = per_lane(traffic, seeds, "warmup", STEADY_EXTRA, tmp_path)
+    b = per_lane(traffic, seeds, "prefill", 0.0, tmp_path)
+    for where, what, x, y, se in per_lane_offsets(a, b):
+        assert abs(y - x) <= 3.0 * se, (where, what, x, y, se)
+        assert 3.0 * se <= RESOLUTION[what](x), ("too noisy to tell", where, what, x, y, se)
     # the sorting itself: the left lane is the faster one after either start
     assert b[:, 4].mean() > b[:, 1].mean() + 2.0 and a[:, 4].mean() > a[:, 1].mean() + 2.0
 
