@@ -4,6 +4,7 @@ Run by hand (takes minutes; the figures go into bench/README.md)::
 
     python bench/bench_behaviour.py                      # 200 seeds, flow 1500, 2 workers
     python bench/bench_behaviour.py --seeds 50 --set planner.lon_order=5
+    python bench/bench_behaviour.py --start warmup --warmup-extra 120 --csv ref.csv   # reference
 
 Each seed is one closed-loop SUMO run of the default scenario with ``traffic.flow=1500`` per lane,
 in a pool of worker processes (spawn context, one simulation per process at a time, BLAS and
@@ -35,8 +36,8 @@ def _init_worker() -> None:
     os.environ["MKL_NUM_THREADS"] = "1"
 
 
-def _one(args: tuple[int, list[str]]) -> dict:
-    seed, overrides = args
+def _one(args: tuple[int, list[str], str, float]) -> dict:
+    seed, overrides, start, warmup_extra = args
     import numpy as np
 
     from lcplanner.behaviour import manoeuvre_limits, plan
@@ -54,7 +55,7 @@ def _one(args: tuple[int, list[str]]) -> dict:
 
     sc = load_scenario(None, [f"scenario.seed={seed}", "traffic.flow=1500", *overrides])
     try:
-        r = run_scenario(sc, planner=timed)
+        r = run_scenario(sc, planner=timed, start=start, warmup_extra=warmup_extra)
     except Exception as exc:  # a failed run is reported, not fatal to the benchmark
         return {
             "seed": seed,
@@ -127,11 +128,23 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     ap.add_argument("--csv", help="also write one row per run (seed, status, message, ...) here")
+    ap.add_argument(
+        "--start",
+        choices=("prefill", "model", "warmup"),
+        default="prefill",
+        help="how the road is filled (runner.start; default: the pre-filled road)",
+    )
+    ap.add_argument("--warmup-extra", type=float, default=0.0, metavar="S",
+                    help="with --start warmup: a warm-up S seconds longer; 120 is the steady "
+                    "state (docs/traffic-start.md)")  # fmt: skip
     args = ap.parse_args()
+    if args.warmup_extra and args.start != "warmup":
+        ap.error("--warmup-extra lengthens the warm-up: it needs --start warmup")
     import numpy as np
 
     ctx = mp.get_context("spawn")
-    jobs = [(s, args.overrides) for s in range(args.first_seed, args.first_seed + args.seeds)]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = [(s, args.overrides, args.start, args.warmup_extra) for s in seeds]
     t0 = time.perf_counter()
     with ctx.Pool(args.workers, initializer=_init_worker, maxtasksperchild=20) as pool:
         out = []
@@ -164,7 +177,8 @@ def main() -> None:
         return "PASS" if ok else "FAIL"
 
     print(f"{n} runs (seeds {jobs[0][0]}..{jobs[-1][0]}, flow 1500/lane), {args.workers} workers, "
-          f"{wall:.0f} s wall; overrides: {' '.join(args.overrides) or 'none'}; "
+          f"{wall:.0f} s wall; overrides: {' '.join(args.overrides) or 'none'}; start {args.start}"
+          f"{f' +{args.warmup_extra:g} s' if args.warmup_extra else ''}; "
           f"load average at the end {load[0]:.2f} (1 min), {load[1]:.2f} (5 min), "
           f"{os.cpu_count()} CPUs")  # fmt: skip
     print(f"{'measure':<44} {'value':>12} {'target':>10}  result")
