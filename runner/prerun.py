@@ -58,7 +58,6 @@ def sumo_background(
     folder: Path,
     *,
     sumo_args: Sequence[str] = (),
-    backend: str = "libsumo",
 ) -> list[BackgroundVehicle]:
     """The background vehicles on ``[0, prefill_end(sc)]`` after the scenario's flows have run
     for a long time, from a coarse SUMO pre-run (module docstring).
@@ -72,8 +71,10 @@ def sumo_background(
     sumo_args
         The run's lane-change options (``--lanechange.duration`` or the sublane model's
         ``--lateral-resolution``), so that the pre-run's lanes are sorted by the same model.
-    backend
-        ``"libsumo"`` or ``"traci"``, as the run's.
+
+    The pre-run always runs in this process through libsumo, also for a run through traci
+    (``lcsim run --gui``): a second SUMO process would cost a second start of about 1 s, and
+    the same SUMO gives the same road either way.
 
     Returns
     -------
@@ -90,8 +91,7 @@ def sumo_background(
     )  # fmt: skip
     sim = SumoAdapter()
     sim.start(
-        NET_FILE, routes, step_length=PRERUN_STEP, seed=sc.scenario.seed, backend=backend,
-        extra_args=sumo_args,
+        NET_FILE, routes, step_length=PRERUN_STEP, seed=sc.scenario.seed, extra_args=sumo_args,
     )  # fmt: skip
     try:
         for _ in range(round(duration / PRERUN_STEP)):

@@ -275,7 +275,7 @@ def start_traffic(
     tr = sc.traffic
     prefill: list[BackgroundVehicle] = []
     if start == "prefill" and tr.flow > 0:
-        prefill = sumo_background(sc, folder, sumo_args=SUMO_DRIVER_ARGS[driver], backend=backend)
+        prefill = sumo_background(sc, folder, sumo_args=SUMO_DRIVER_ARGS[driver])
     elif start == "model" and tr.flow > 0:
         prefill = steady_background(
             sc.scenario.seed, flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
