@@ -4,7 +4,7 @@ The default start (``start="prefill"``, docs/traffic-start.md) inserts at t = 0 
 long-running flow has on the road. That state is taken from SUMO: the scenario's flows fill an
 empty road for as long as the steady-state warm-up would (the long warm-up, 120 s longer, which
 the sixth session found to be the steady state ahead of the ego), but with a step of
-:data:`PRERUN_STEP` = 1 s instead of the run's 0.05 s, so 20 times fewer steps; then every
+:data:`PRERUN_STEP` = 0.5 s instead of the run's 0.05 s, so 10 times fewer steps; then every
 vehicle's lane, position, speed and desired speed is read and the road is shifted back by
 :data:`PRERUN_OFFSET`, so that the traffic at the ego's start point is as old as the warm-up's
 at its start point. The run's SUMO inserts these vehicles at t = 0 and drives them
@@ -15,8 +15,10 @@ steady_background`, ``start="model"``) has no lane changes, so in traffic of wid
 desired speeds its platoons grow behind slow cars and the road near the ego is denser and
 slower than after a long warm-up (draw 23's traffic: 32.8 against 27.2 veh/km), and the
 adversarial benchmark completed fewer overtakes on it (116 against 159 of 1,200 draws). SUMO's
-own car following and LC2013 lane changes make the steady state here; a 1 s step changes
-them little (the measured figures are in the docs). The pre-run is a pure function of the
+own car following and LC2013 lane changes make the steady state here. Why 0.5 s: at SUMO's
+default 1 s the 200-seed benchmark's runs kept lane more often than after the steady warm-up
+(no_change 86 against 47 of 400 paired seeds, p = 0.001); at 0.5 s they do not (72 against
+57, p = 0.22); the figures are in the docs. The pre-run is a pure function of the
 scenario's seed, traffic and lane-change options, so a seed gives the same run every time.
 """
 
@@ -37,7 +39,7 @@ from .traffic import VEHICLE_LENGTH, BackgroundVehicle, insertable, write_routes
 if TYPE_CHECKING:
     from .config import Scenario
 
-PRERUN_STEP = 1.0  # [s] the pre-run's step (SUMO's own default step length)
+PRERUN_STEP = 0.5  # [s] the pre-run's step (docs/traffic-start.md: why not SUMO's default 1 s)
 # [m] the pre-run's road is shifted back by this much: its traffic at WARMUP_EGO_X (where the
 # warm-up's ego starts) is the pre-filled road's at EGO_MIN_X
 PRERUN_OFFSET = WARMUP_EGO_X - EGO_MIN_X

@@ -5,7 +5,7 @@ Three starts (``docs/traffic-start.md``):
 - ``"prefill"`` (the default): the background a long-running flow has on the road is inserted
   along it at t = 0, SUMO drives it for :data:`SETTLE_TIME`, and the actors are placed with the
   ego at :func:`ego_start_x`, near the road's start. The background is taken from a coarse
-  SUMO pre-run of the flows (:func:`runner.prerun.sumo_background`, 1 s steps).
+  SUMO pre-run of the flows (:func:`runner.prerun.sumo_background`, 0.5 s steps).
 - ``"model"``: the same, with the background from the Newell model of the flows instead
   (:func:`runner.traffic.steady_background`; the default until the seventh session, kept to
   compare with: it has no lane changes, and in widely spread traffic is denser than SUMO's).
