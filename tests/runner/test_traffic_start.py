@@ -139,7 +139,12 @@ def test_background_type_has_the_values_the_model_assumes(tmp_path):
     ("flow", "mean", "dev"), [(1200, 30, 0.1), (3000, 30, 0.5), (3000, 10, 0.1), (600, 100, 0.2)]
 )
 def test_sumo_inserts_every_prefilled_vehicle_exactly_where_it_was_put(tmp_path, flow, mean, dev):
-    vehicles = fill(5, flow, mean, dev, x_to=4000.0)
+    assert_sumo_inserts_them(tmp_path, fill(5, flow, mean, dev, x_to=4000.0), flow, mean, dev)
+
+
+def assert_sumo_inserts_them(tmp_path, vehicles, flow, mean, dev) -> None:
+    """SUMO inserts every one of ``vehicles`` that is on the road in the first step, at its
+    exact lane, place, speed and speed factor, and drives 5 s on without a collision."""
     on_road = [v for v in vehicles if not v.waiting]
     routes = write_routes(
         tmp_path / "r.rou.xml", flow_per_lane=flow, speed_mean=mean, speed_dev=dev,
@@ -206,21 +211,7 @@ def test_sumo_inserts_every_prerun_vehicle_exactly_where_it_was_put(tmp_path, se
         assert not v.waiting
         assert lo - 1e-4 <= v.speed_factor <= hi + 1e-4
         assert 0.0 <= v.speed <= min(v.speed_factor * 36.11, BACKGROUND_MAX_SPEED) + 0.01
-    routes = write_routes(
-        tmp_path / "r.rou.xml", flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
-        speed_dev=tr.speed_dev, end_time=100.0, prefill=vehicles,
-    )  # fmt: skip
-    with SumoAdapter() as sim:
-        sim.start(NET_FILE, routes, step_length=0.05, seed=5, collision_check=True)
-        sim.step()
-        assert [v for v in sim.pending() if v.startswith(PREFILL_PREFIX)] == []
-        for k, v in enumerate(vehicles):
-            st = sim.state(f"{PREFILL_PREFIX}{k}")
-            assert (st.lane, st.x) == (v.lane, pytest.approx(v.x, abs=1e-5))
-            assert st.speed == pytest.approx(v.speed, abs=1e-5)
-        for _ in range(100):  # and drives on without a collision
-            sim.step()
-            assert sim.collisions() == []
+    assert_sumo_inserts_them(tmp_path, vehicles, tr.flow, tr.speed_mean, tr.speed_dev)
 
 
 # --- the same traffic as after the long warm-up ------------------------------------------------
