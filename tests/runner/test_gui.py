@@ -129,8 +129,12 @@ def test_the_view_follows_the_ego_coloured_by_its_phase(gui_run):
         rows, cols = np.nonzero(np.abs(img - c).max(axis=2) <= 40)
         assert rows.size > 15, f"{f.name}: no pixels of the ego's {phase} colour"
         h, w = img.shape[:2]
-        # the ego's pixels sit at the centre of the view
-        assert abs(cols.mean() - w / 2) < 0.08 * w, f.name
+        # the ego's pixels sit near the centre of the view. Along the road sumo-gui's tracking
+        # lags the ego by as much as its drawing thread falls behind the simulation, which
+        # depends on the machine's load: up to 63 px of the 990 on an idle machine, 157 px
+        # under the test run's load (the ego at 33 m/s, 6 px a metre). Without the tracking the
+        # ego would leave the 160 m view within 3 s; the middle 40 % is the bound
+        assert abs(cols.mean() - w / 2) < 0.2 * w, f.name
         assert abs(rows.mean() - h / 2) < 0.08 * h, f.name
 
 
