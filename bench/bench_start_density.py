@@ -51,8 +51,10 @@ def main() -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 sim = start_traffic(sc, Path(tmp), start=start, warmup_extra=extra)
                 cpu.append(time.process_time() - c0)
-                road = sim.road_state()
-                sim.close()
+                try:
+                    road = sim.road_state()
+                finally:
+                    sim.close()
             near = [(lane, x - x0, v) for lane, x, v, _ in road if -BEHIND <= x - x0 < AHEAD]
             dens.append(len(near) / km)
             flow.append(sum(v for _, _, v in near) / km * 3.6)

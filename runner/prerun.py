@@ -2,8 +2,9 @@
 
 The default start (``start="prefill"``, docs/traffic-start.md) inserts at t = 0 the background a
 long-running flow has on the road. That state is taken from SUMO: the scenario's flows fill an
-empty road for as long as the steady-state warm-up would (the long warm-up, 120 s longer, which
-the sixth session found to be the steady state ahead of the ego), but with a step of
+empty road until the stretch to fill is covered, and then 120 s longer (``STEADY_EXTRA``: the
+sixth session found the warm-up so lengthened to be in steady state ahead of the ego), with a
+step of
 :data:`PRERUN_STEP` = 0.5 s instead of the run's 0.05 s, so 10 times fewer steps; then every
 vehicle's lane, position, speed and desired speed is read and the road is shifted back by
 :data:`PRERUN_OFFSET`, so that the traffic at the ego's start point is as old as the warm-up's
@@ -19,7 +20,11 @@ own car following and LC2013 lane changes make the steady state here. Why 0.5 s:
 default 1 s the 200-seed benchmark's runs kept lane more often than after the steady warm-up
 (no_change 86 against 47 of 400 paired seeds, p = 0.001); at 0.5 s they do not (72 against
 57, p = 0.22); the figures are in the docs. The pre-run is a pure function of the
-scenario's seed, traffic and lane-change options, so a seed gives the same run every time.
+scenario's seed, traffic and lane-change options and of the stretch to fill
+(:func:`runner.start.prefill_end`, which follows from the duration, the speeds, the gaps and
+the sensing range), so a scenario gives the same run every time; scenarios of one seed and
+traffic that fill different stretches get different draws of the same traffic (as the warm-up,
+whose length follows from the duration and the speeds, did).
 """
 
 from __future__ import annotations
@@ -82,8 +87,8 @@ def sumo_background(
     -------
     list[BackgroundVehicle]
         Ordered from the farthest down the road backwards (the order SUMO inserts them in); every
-        follower's speed at most what SUMO's insertion takes as safe behind its leader
-        (:func:`runner.traffic.insertable`).
+        follower's speed at most what SUMO's insertion takes as safe behind its leader, and none
+        beside its leader in the lane (:func:`runner.traffic.insertable`).
     """
     tr = sc.traffic
     duration = prerun_time(sc)
@@ -92,10 +97,11 @@ def sumo_background(
         speed_dev=tr.speed_dev, end_time=duration + PRERUN_STEP,
     )  # fmt: skip
     sim = SumoAdapter()
-    sim.start(
-        NET_FILE, routes, step_length=PRERUN_STEP, seed=sc.scenario.seed, extra_args=sumo_args,
-    )  # fmt: skip
     try:
+        sim.start(
+            NET_FILE, routes, step_length=PRERUN_STEP, seed=sc.scenario.seed,
+            extra_args=sumo_args,
+        )  # fmt: skip
         for _ in range(round(duration / PRERUN_STEP)):
             sim.step()
         road = [BackgroundVehicle(lane, x, v, f) for lane, x, v, f in sim.road_state()]

@@ -191,8 +191,10 @@ def run_scenario(
         an hour-long run would hold some hundred MB of them.
     start
         How the background reaches steady state before the actors are placed
-        (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 and settled for a few
-        seconds, or ``"warmup"``, the older long warm-up of an empty road (kept to compare).
+        (:mod:`runner.start`): ``"prefill"``, a road filled at t = 0 from SUMO's coarse
+        pre-run (:mod:`runner.prerun`) and settled for a few seconds; ``"model"``, the same from
+        the Newell model of the road; or ``"warmup"``, the older long warm-up of an empty road
+        (the last two kept to compare).
     warmup_extra
         [s] with ``start="warmup"``: that much longer a warm-up (:func:`runner.start.warmup_time`).
     collision_check
@@ -258,7 +260,8 @@ def start_traffic(
     folder
         Where the route file is written (it must exist until the simulation is closed).
     start, warmup_extra
-        ``"prefill"`` or ``"warmup"`` (:mod:`runner.start`), and how much longer the warm-up.
+        ``"prefill"``, ``"model"`` or ``"warmup"`` (:mod:`runner.start`), and how much longer
+        the warm-up.
     driver, backend, gui, fcd_file, collision_check
         As for :func:`run_scenario`.
     gui_quit_on_end

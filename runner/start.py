@@ -36,8 +36,9 @@ STARTS = ("prefill", "model", "warmup")
 SETTLE_TIME = 7.0  # [s] SUMO drives the pre-filled background this long before the actors come
 WARMUP_EGO_X = 1000.0  # [m] the ego's front at the start after a warm-up ("warmup")
 EGO_MIN_X = 500.0  # [m] the ego's front at the start, at least, on a pre-filled road
-# [m] the pre-filled road is emulated from an entry this far before the road's start, so that the
-# ego at EGO_MIN_X sees traffic as old as the warm-up's at EGO_MIN_X + EMULATED_UPSTREAM
+# [m] the Newell model's road (start="model") is emulated from an entry this far before the
+# road's start, so that the ego at EGO_MIN_X sees traffic as old as the warm-up's at
+# EGO_MIN_X + EMULATED_UPSTREAM (the pre-run's road is shifted by runner.prerun.PRERUN_OFFSET)
 EMULATED_UPSTREAM = 300.0
 # [m] the ego's rear sensing window (and the target-lane lag's clearing) begins at least this far
 # into the road, so that what the ego sees behind it at the start is pre-filled traffic

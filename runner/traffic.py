@@ -8,8 +8,10 @@ written.
 Background vehicles arrive as a Poisson process on each lane (one ``<flow>`` per lane with
 ``period="exp(rate)"``), depart at the start of the edge at their desired speed, and draw their
 desired speed from a normal distribution clipped at two standard deviations (``speedFactor`` of
-the lane limit). :func:`steady_background` gives the vehicles such a flow has on the road after
-a long time, so that a run can start on a road that is already full (``docs/traffic-start.md``).
+the lane limit). :func:`steady_background` models the vehicles such a flow has on the road after
+a long time (Newell's car following, the lanes drawn by speed: ``start="model"``); the default
+start takes them from SUMO's own pre-run instead (:mod:`runner.prerun`); either way a run starts
+on a road that is already full (``docs/traffic-start.md``).
 """
 
 from __future__ import annotations
@@ -142,8 +144,9 @@ def write_routes(
         SUMO's lane-change model of the ego: ``"LC2013"`` or ``"SL2015"`` (the latter needs
         SUMO's sublane model, ``--lateral-resolution``).
     prefill
-        Background vehicles already on the road at t = 0 (:func:`steady_background`), inserted
-        at their positions and speeds with their own speed factors.
+        Background vehicles already on the road at t = 0 (:func:`runner.prerun.sumo_background`
+        or :func:`steady_background`), inserted at their positions and speeds with their own
+        speed factors.
 
     Returns
     -------
@@ -490,11 +493,19 @@ def _insertion_speed(lead_x: float, x: float, lead_speed: float) -> float:
 def insertable(vehicles: Sequence[BackgroundVehicle]) -> list[BackgroundVehicle]:
     """``vehicles`` (ordered from the farthest down the road backwards), each follower's speed
     lowered where needed to what SUMO's insertion takes as safe behind its leader in its lane
-    (:func:`_insertion_speed`), so that SUMO inserts every one at its exact place."""
+    (:func:`_insertion_speed`), so that SUMO inserts every one at its exact place.
+
+    A follower nearer its leader than SUMO's standstill gap (``BACKGROUND_MIN_GAP``, bumper to
+    bumper) is left out: it drove beside it in the lane (the sublane model of an SL2015 run puts
+    two cars side by side in one lane), and inserted on the lane's centre it would overlap it.
+    SUMO would refuse it, and with it, as it inserts in order, every vehicle behind it in the
+    lane. A pre-run without the sublane model has no such pairs."""
     leaders: dict[int, BackgroundVehicle] = {}
     out = []
     for veh in vehicles:
         lead = leaders.get(veh.lane)
+        if lead is not None and lead.x - VEHICLE_LENGTH - veh.x < BACKGROUND_MIN_GAP:
+            continue
         if lead is not None:
             speed = min(veh.speed, _insertion_speed(lead.x, veh.x, lead.speed))
             if speed != veh.speed:

@@ -21,7 +21,7 @@ import pytest
 
 from runner.config import ConfigError, load_scenario
 from runner.network import LENGTH
-from runner.prerun import PRERUN_STEP, prerun_time, sumo_background
+from runner.prerun import PRERUN_OFFSET, PRERUN_STEP, prerun_time, sumo_background
 from runner.simulation import SUMO_DRIVER_ARGS, run_scenario, start_traffic
 from runner.start import (
     SETTLE_TIME,
@@ -31,6 +31,7 @@ from runner.start import (
     prefill_end,
     sensing_range,
     settle_time,
+    slow_common_speed,
     warmup_time,
 )
 from runner.sumo_adapter import SumoAdapter
@@ -142,16 +143,19 @@ def test_sumo_inserts_every_prefilled_vehicle_exactly_where_it_was_put(tmp_path,
     assert_sumo_inserts_them(tmp_path, fill(5, flow, mean, dev, x_to=4000.0), flow, mean, dev)
 
 
-def assert_sumo_inserts_them(tmp_path, vehicles, flow, mean, dev) -> None:
-    """SUMO inserts every one of ``vehicles`` that is on the road in the first step, at its
-    exact lane, place, speed and speed factor, and drives 5 s on without a collision."""
+def assert_sumo_inserts_them(tmp_path, vehicles, flow, mean, dev, sumo_args=()) -> None:
+    """SUMO (with ``sumo_args``) inserts every one of ``vehicles`` that is on the road in the
+    first step, at its exact lane, place, speed and speed factor, and drives 5 s on without a
+    collision."""
     on_road = [v for v in vehicles if not v.waiting]
     routes = write_routes(
         tmp_path / "r.rou.xml", flow_per_lane=flow, speed_mean=mean, speed_dev=dev,
         end_time=100.0, prefill=vehicles,
     )  # fmt: skip
     with SumoAdapter() as sim:
-        sim.start(NET_FILE, routes, step_length=0.05, seed=5, collision_check=True)
+        sim.start(
+            NET_FILE, routes, step_length=0.05, seed=5, collision_check=True, extra_args=sumo_args
+        )
         sim.step()
         assert [v for v in sim.pending() if v.startswith(PREFILL_PREFIX)] == []
         for k, v in enumerate(on_road):
@@ -180,9 +184,11 @@ def test_prerun_road_is_a_function_of_the_seed_and_the_traffic(tmp_path):
     assert a == prerun(tmp_path, 7)[1]
     assert a != prerun(tmp_path, 8)[1]
     assert a != prerun(tmp_path, 7, "traffic.flow=1500")[1]
-    # the flows ran on the empty road until their slowest common cars were past the stretch
-    # filled, and STEADY_EXTRA longer, on the pre-run's grid
-    slow = sc.traffic.speed_mean * (1.0 - 2.0 * sc.traffic.speed_dev)
+    # the flows ran on the empty road until their slowest common cars (the default's mean
+    # desired speed less two deviations, 24 m/s) were past the stretch filled, shifted by 500 m,
+    # and STEADY_EXTRA longer, on the pre-run's grid
+    slow = 0.8 * sc.traffic.speed_mean
+    assert slow_common_speed(sc) == pytest.approx(slow) and PRERUN_OFFSET == 500.0
     t = prerun_time(sc)
     assert t >= (prefill_end(sc) + 500.0) / slow + STEADY_EXTRA - 1e-9
     assert t < (prefill_end(sc) + 500.0) / slow + STEADY_EXTRA + PRERUN_STEP
@@ -191,13 +197,18 @@ def test_prerun_road_is_a_function_of_the_seed_and_the_traffic(tmp_path):
 
 @pytest.mark.sumo
 @pytest.mark.parametrize(
-    "sets",
-    [(), ("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24"),
-     ("traffic.flow=2800", "traffic.speed_mean=38", "traffic.speed_dev=0.3"),
-     ("traffic.flow=1000", "traffic.speed_mean=22", "traffic.speed_dev=0.0")],
+    ("sets", "driver"),
+    [((), "planner"),
+     (("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24"), "planner"),
+     (("traffic.flow=2800", "traffic.speed_mean=38", "traffic.speed_dev=0.3"), "planner"),
+     (("traffic.flow=1000", "traffic.speed_mean=22", "traffic.speed_dev=0.0"), "planner"),
+     # the sublane model's pre-run has cars side by side in a lane (seeds 1 and 2 of this dense
+     # traffic had 57 and 72 of about 128 refused, with every car behind them, before those
+     # beside their leader were left out)
+     (("traffic.flow=1730", "traffic.speed_mean=22.17", "traffic.speed_dev=0.24"), "sl2015")],
 )  # fmt: skip
-def test_sumo_inserts_every_prerun_vehicle_exactly_where_it_was_put(tmp_path, sets):
-    sc, vehicles = prerun(tmp_path, 5, *sets)
+def test_sumo_inserts_every_prerun_vehicle_exactly_where_it_was_put(tmp_path, sets, driver):
+    sc, vehicles = prerun(tmp_path, 1, *sets, driver=driver)
     tr = sc.traffic
     _, _, lo, hi = speed_factor_params(tr.speed_mean, tr.speed_dev)
     x_to = prefill_end(sc)
@@ -206,12 +217,13 @@ def test_sumo_inserts_every_prerun_vehicle_exactly_where_it_was_put(tmp_path, se
         xs = np.array([v.x for v in vehicles if v.lane == lane])
         assert np.all(np.diff(xs) < 0)  # front to back, as SUMO inserts them
         assert xs.min() >= VEHICLE_LENGTH and xs.max() <= x_to
-        assert (-np.diff(xs) - VEHICLE_LENGTH).min() > 0.0  # nobody overlaps
+        assert (-np.diff(xs) - VEHICLE_LENGTH).min() >= BACKGROUND_MIN_GAP  # nor stands closer
     for v in vehicles:
         assert not v.waiting
         assert lo - 1e-4 <= v.speed_factor <= hi + 1e-4
         assert 0.0 <= v.speed <= min(v.speed_factor * 36.11, BACKGROUND_MAX_SPEED) + 0.01
-    assert_sumo_inserts_them(tmp_path, vehicles, tr.flow, tr.speed_mean, tr.speed_dev)
+    args = SUMO_DRIVER_ARGS[driver]
+    assert_sumo_inserts_them(tmp_path, vehicles, tr.flow, tr.speed_mean, tr.speed_dev, args)
 
 
 # --- the same traffic as after the long warm-up ------------------------------------------------
