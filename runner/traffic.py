@@ -499,7 +499,8 @@ def insertable(vehicles: Sequence[BackgroundVehicle]) -> list[BackgroundVehicle]
     bumper) is left out: it drove beside it in the lane (the sublane model of an SL2015 run puts
     two cars side by side in one lane), and inserted on the lane's centre it would overlap it.
     SUMO would refuse it, and with it, as it inserts in order, every vehicle behind it in the
-    lane. A pre-run without the sublane model has no such pairs."""
+    lane. A pre-run without the sublane model had none in 100 random traffics (5,906 vehicles;
+    docs/traffic-start.md)."""
     leaders: dict[int, BackgroundVehicle] = {}
     out = []
     for veh in vehicles:
