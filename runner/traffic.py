@@ -505,9 +505,9 @@ def insertable(vehicles: Sequence[BackgroundVehicle]) -> list[BackgroundVehicle]
     out = []
     for veh in vehicles:
         lead = leaders.get(veh.lane)
-        if lead is not None and lead.x - VEHICLE_LENGTH - veh.x < BACKGROUND_MIN_GAP:
-            continue
         if lead is not None:
+            if lead.x - VEHICLE_LENGTH - veh.x < BACKGROUND_MIN_GAP:
+                continue
             speed = min(veh.speed, _insertion_speed(lead.x, veh.x, lead.speed))
             if speed != veh.speed:
                 veh = dataclasses.replace(veh, speed=speed)

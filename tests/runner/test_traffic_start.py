@@ -243,12 +243,10 @@ def _window(sc, start: str, extra: float, tmp_path) -> tuple[int, float, int, np
     x0 = ego_start_x(sc, start)
     sim = start_traffic(sc, tmp_path, start=start, warmup_extra=extra)
     try:
-        s = sim._s.vehicle
-        rows = [(s.getLaneIndex(v), s.getSpeed(v)) for v in s.getIDList()]
-        xs = [s.getLanePosition(v) for v in s.getIDList()]
+        road = sim.road_state()
     finally:
         sim.close()
-    seen = [(lane, v) for (lane, v), x in zip(rows, xs, strict=True) if abs(x - x0) <= half]
+    seen = [(lane, v) for lane, x, v, _ in road if abs(x - x0) <= half]
     speeds = np.array([v for _, v in seen])
     right = sum(1 for lane, _ in seen if lane == 0)
     return len(speeds), float(speeds.sum()), right, speeds
@@ -318,8 +316,7 @@ def _lanes(sc, start: str, extra: float, tmp_path) -> list[tuple[int, float, flo
     x0 = ego_start_x(sc, start)
     sim = start_traffic(sc, tmp_path, start=start, warmup_extra=extra)
     try:
-        s = sim._s.vehicle
-        rows = [(s.getLaneIndex(v), s.getLanePosition(v), s.getSpeed(v)) for v in s.getIDList()]
+        rows = [(lane, x, v) for lane, x, v, _ in sim.road_state()]
     finally:
         sim.close()
     out = []
