@@ -1,12 +1,18 @@
-"""Two ``bench/bench_adversarial.py`` CSVs of the same draws compared draw by draw (issue 13's
-equivalence item): for each outcome, the draws where only A or only B has it, and the two-sided
-sign test over those that differ (exact binomial, p = 1/2), with both totals.
+"""Two sets of runs of the same draws compared draw by draw (issue 13's equivalence item): for
+each outcome, the draws where only A or only B has it, and the two-sided sign test over those
+that differ (exact binomial, p = 1/2), with both totals.
 
     nice -n 10 python bench/bench_adversarial.py --workers 2 --n 200 --csv A.csv
     nice -n 10 python bench/bench_adversarial.py --workers 2 --n 200 --start warmup --csv B.csv
     python bench/paired_adversarial.py A.csv B.csv [--list "emergency braking"]
+    python bench/paired_adversarial.py A9.csv,A10.csv,A11.csv B9.csv,B10.csv,B11.csv
+    python bench/paired_adversarial.py bw.csv,bw201.csv b.csv,b201.csv   # bench_behaviour --csv
 
-Figures: bench/README.md, "Fifth session: the start's transients".
+A side is one CSV or several, comma-separated, paired file by file (the sets of several
+``--seed`` values, or of several ``--first-seed`` values); a draw is its row's ``index``
+(``bench_adversarial.py``) or ``seed`` (``bench_behaviour.py``). An outcome whose column a CSV
+lacks counts as absent. Figures: bench/README.md, "Fifth session: the start's transients" and
+"Seventh session".
 """
 
 from __future__ import annotations
@@ -19,9 +25,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 
-def _rows(path: Path) -> dict[int, dict[str, str]]:
-    with path.open(newline="") as f:
-        return {int(r["index"]): r for r in csv.DictReader(f)}
+def _rows(paths: str) -> dict[tuple[int, int], dict[str, str]]:
+    """The rows of the comma-separated CSVs, by (file's place in the list, draw)."""
+    out: dict[tuple[int, int], dict[str, str]] = {}
+    for k, path in enumerate(Path(p) for p in paths.split(",")):
+        with path.open(newline="") as f:
+            for r in csv.DictReader(f):
+                out[(k, int(r["index"] if "index" in r else r["seed"]))] = r
+    return out
 
 
 def sign_test(a: int, b: int) -> float:
@@ -40,6 +51,8 @@ def _true(v: str | None) -> bool:
 OUTCOMES: dict[str, Callable[[dict[str, str]], bool]] = {
     "drove a change to its end": lambda r: _true(r.get("changed_lane")),
     "completed": lambda r: r["status"] == "completed",
+    "changed (the status)": lambda r: r["status"] == "changed",
+    "no_change": lambda r: r["status"] == "no_change",
     "passed B": lambda r: (r.get("time_to_pass_s") or "") not in ("", "nan"),
     "emergency braking": lambda r: int(float(r.get("emergency_brakes") or 0)) > 0,
     "collisions": lambda r: r["status"] == "collision",
@@ -51,10 +64,12 @@ OUTCOMES: dict[str, Callable[[dict[str, str]], bool]] = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("a", type=Path)
-    ap.add_argument("b", type=Path)
+    ap.add_argument("a", help="CSV, or CSVs separated by commas")
+    ap.add_argument("b", help="as many CSVs as for a, in the same order")
     ap.add_argument("--list", default="", help="print the draws of this outcome that differ")
     args = ap.parse_args()
+    if args.a.count(",") != args.b.count(","):
+        ap.error("a and b need as many CSVs each")
     a, b = _rows(args.a), _rows(args.b)
     idx = sorted(set(a) & set(b))
     print(f"{len(idx)} paired draws; A = {args.a}, B = {args.b}")
