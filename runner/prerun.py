@@ -90,6 +90,15 @@ def sumo_background(
         follower's speed at most what SUMO's insertion takes as safe behind its leader, and none
         beside its leader in the lane (:func:`runner.traffic.insertable`).
     """
+    return insertable(prerun_road(sc, folder, sumo_args=sumo_args))
+
+
+def prerun_road(
+    sc: Scenario, folder: Path, *, sumo_args: Sequence[str] = ()
+) -> list[BackgroundVehicle]:
+    """The pre-run's road as SUMO left it, shifted by :data:`PRERUN_OFFSET` and cut to
+    ``[0, prefill_end(sc)]``, ordered as :func:`sumo_background` returns it, before
+    :func:`runner.traffic.insertable` (``bench/prerun_gaps.py`` counts what that changes)."""
     tr = sc.traffic
     duration = prerun_time(sc)
     routes = write_routes(
@@ -116,4 +125,4 @@ def sumo_background(
         if VEHICLE_LENGTH <= veh.x - PRERUN_OFFSET <= x_to
     ]
     out.sort(key=lambda veh: (-veh.x, veh.lane))
-    return insertable(out)
+    return out
