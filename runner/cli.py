@@ -7,6 +7,7 @@ Exit status: 0 success; 2 bad input (file, key, value, option), with one line
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import importlib.util
 import os
@@ -116,5 +117,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+def console() -> typing.NoReturn:
+    """The ``lcsim`` console script (and ``python -m runner.cli``): :func:`main`, then exit.
+
+    Before the interpreter's teardown the collector is frozen (:func:`gc.freeze`): the
+    collections over every live object that the teardown would run, with matplotlib loaded and a
+    figure drawn, took 0.1 s of a ``lcsim compare`` (against 0.02 s frozen), and nothing is left
+    for them to do. Every output file is closed by then; the ``atexit`` handlers (the workers'
+    forkserver is stopped by one) run as before. Only here, not in :func:`main`, which tests
+    call in their own process.
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
