@@ -74,10 +74,15 @@ def new_figure(width: float, height: float, **kwargs) -> Figure:
     return Figure(figsize=(width, height), layout="constrained", **kwargs)
 
 
-def save(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` as PNG without version or date metadata (reproducible bytes)."""
+def save(fig: Figure, path: Path, *, compress_level: int = 6) -> Path:
+    """Write ``fig`` as PNG without version or date metadata (reproducible bytes).
+
+    ``compress_level``: zlib's, 1 (fastest) to 9; 6 is Pillow's default. ``lcsim compare``
+    writes its chart, drawn after its runs, at 1: 0.03 s less for a file 7 % larger.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", metadata={"Software": None})
+    fig.savefig(path, format="png", metadata={"Software": None},
+                pil_kwargs={"compress_level": compress_level})  # fmt: skip
     return path
 
 

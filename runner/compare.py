@@ -241,6 +241,12 @@ def chart_frame() -> ChartFrame:
     for ax in axes[: len(METRICS) + 2]:
         ax.xaxis.get_major_ticks(TICKS_AHEAD)
         ax.yaxis.get_major_ticks(len(DRIVERS))
+        # no axis labels: placed once here, so drawing does not measure every sibling's tick
+        # labels to place them (the y axis is shared by all the panels)
+        ax.xaxis.set_label_coords(0.5, -0.1)
+        ax.yaxis.set_label_coords(-0.1, 0.5)
+        # the rows are drivers, named in the first column: no tick marks to draw on y
+        ax.tick_params(axis="y", left=False)
     for ax in grid[:, 0]:
         ax.tick_params(axis="y", labelsize=7)
     return ChartFrame(fig, axes)
@@ -440,7 +446,8 @@ def main(args: argparse.Namespace) -> int:
     from .charts import save, style
 
     with style():
-        png = save(chart(rows, title, frame[0] if frame else None), out / "compare.png")
+        png = save(chart(rows, title, frame[0] if frame else None), out / "compare.png",
+                   compress_level=1)  # fmt: skip
     if not args.quiet:
         print(medians_table(rows))
         print(f"wrote {csv}, {png}")
