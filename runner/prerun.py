@@ -29,9 +29,10 @@ whose length follows from the duration and the speeds, did).
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -48,6 +49,16 @@ PRERUN_STEP = 0.5  # [s] the pre-run's step (docs/traffic-start.md: why not SUMO
 # [m] the pre-run's road is shifted back by this much: its traffic at WARMUP_EGO_X (where the
 # warm-up's ego starts) is the pre-filled road's at EGO_MIN_X
 PRERUN_OFFSET = WARMUP_EGO_X - EGO_MIN_X
+
+
+#: how many pre-run roads a process keeps (:func:`prerun_road`): each is a few hundred vehicles
+MEMO_SIZE = 64
+_memo: collections.OrderedDict[Hashable, tuple[BackgroundVehicle, ...]] = collections.OrderedDict()
+
+
+def clear_memo() -> None:
+    """Forget the pre-run roads this process keeps (the next :func:`prerun_road` runs SUMO)."""
+    _memo.clear()
 
 
 def prerun_time(sc: Scenario) -> float:
@@ -98,9 +109,23 @@ def prerun_road(
 ) -> list[BackgroundVehicle]:
     """The pre-run's road as SUMO left it, shifted by :data:`PRERUN_OFFSET` and cut to
     ``[0, prefill_end(sc)]``, ordered as :func:`sumo_background` returns it, before
-    :func:`runner.traffic.insertable` (``bench/prerun_gaps.py`` counts what that changes)."""
+    :func:`runner.traffic.insertable` (``bench/prerun_gaps.py`` counts what that changes).
+
+    The road is a pure function of the values in the key below, so a process keeps the last
+    :data:`MEMO_SIZE` roads it ran and gives the next run of the same seed and traffic the
+    road it kept: the same vehicles, without SUMO (a sweep of planner settings over seeds, the
+    six planner drivers and LC2013 of ``lcsim compare``; 40 ms of the 0.2 s of CPU of a
+    default run).
+    """
     tr = sc.traffic
     duration = prerun_time(sc)
+    x_to = prefill_end(sc)
+    flow = tr.flow if isinstance(tr.flow, (int, float)) else tuple(tr.flow)
+    key = (sc.scenario.seed, flow, tr.speed_mean, tr.speed_dev, duration, x_to, tuple(sumo_args))
+    kept = _memo.get(key)
+    if kept is not None:
+        _memo.move_to_end(key)
+        return list(kept)
     routes = write_routes(
         folder / "prerun.rou.xml", flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
         speed_dev=tr.speed_dev, end_time=duration + PRERUN_STEP,
@@ -118,11 +143,13 @@ def prerun_road(
         sim.abort()
         raise
     sim.close()
-    x_to = prefill_end(sc)
     out = [
         dataclasses.replace(veh, x=veh.x - PRERUN_OFFSET)
         for veh in road
         if VEHICLE_LENGTH <= veh.x - PRERUN_OFFSET <= x_to
     ]
     out.sort(key=lambda veh: (-veh.x, veh.lane))
+    _memo[key] = tuple(out)
+    while len(_memo) > MEMO_SIZE:
+        _memo.popitem(last=False)
     return out

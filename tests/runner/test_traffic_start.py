@@ -21,7 +21,16 @@ import pytest
 
 from runner.config import ConfigError, load_scenario
 from runner.network import LENGTH
-from runner.prerun import PRERUN_OFFSET, PRERUN_STEP, prerun_time, sumo_background
+from runner.prerun import (
+    MEMO_SIZE,
+    PRERUN_OFFSET,
+    PRERUN_STEP,
+    clear_memo,
+    prerun_road,
+    prerun_time,
+    sumo_background,
+)
+from runner.results import TRACE_COLUMNS, write_columns
 from runner.simulation import SUMO_DRIVER_ARGS, run_scenario, start_traffic
 from runner.start import (
     SETTLE_TIME,
@@ -43,6 +52,7 @@ from runner.traffic import (
     BACKGROUND_TYPE,
     PREFILL_PREFIX,
     VEHICLE_LENGTH,
+    insertable,
     speed_factor_params,
     steady_background,
     write_routes,
@@ -174,7 +184,9 @@ def assert_sumo_inserts_them(tmp_path, vehicles, flow, mean, dev, sumo_args=()) 
 
 
 def prerun(tmp_path, seed=1, *sets, driver="planner"):
+    """The scenario and its pre-run's road, from SUMO (not a road this process kept)."""
     sc = load_scenario(None, [f"scenario.seed={seed}", *sets])
+    clear_memo()
     return sc, sumo_background(sc, tmp_path, sumo_args=SUMO_DRIVER_ARGS[driver])
 
 
@@ -193,6 +205,44 @@ def test_prerun_road_is_a_function_of_the_seed_and_the_traffic(tmp_path):
     assert t >= (prefill_end(sc) + 500.0) / slow + STEADY_EXTRA - 1e-9
     assert t < (prefill_end(sc) + 500.0) / slow + STEADY_EXTRA + PRERUN_STEP
     assert t / PRERUN_STEP == pytest.approx(round(t / PRERUN_STEP))
+
+
+@pytest.mark.sumo
+def test_a_kept_prerun_road_is_the_road_sumo_gives_and_the_run_is_the_same(tmp_path, monkeypatch):
+    # the second run of a seed and traffic takes the road this process kept, with no pre-run
+    sc, road = prerun(tmp_path, 5)
+
+    def road_of(sc, folder, driver="planner"):
+        return prerun_road(sc, folder, sumo_args=SUMO_DRIVER_ARGS[driver])
+
+    clear_memo()
+    fresh = run_scenario(sc)  # runs the pre-run
+    kept = road_of(sc, tmp_path / "none")  # kept: no folder to write a route file in
+    assert kept == road_of(sc, tmp_path) and insertable(kept) == road
+    again = run_scenario(sc)
+    assert {**fresh.summary, "wall_s": 0} == {**again.summary, "wall_s": 0}
+    trace_csv = [
+        write_columns(tmp_path / f"{i}.csv", {c: r.trace[c] for c in TRACE_COLUMNS}).read_bytes()
+        for i, r in enumerate((fresh, again))
+    ]
+    assert trace_csv[0] == trace_csv[1]
+    # another seed, traffic or lane-change model is not a road kept
+    for sets, driver in ((("scenario.seed=6",), "planner"), (("traffic.flow=1500",), "planner"),
+                         ((), "sl2015")):  # fmt: skip
+        other = load_scenario(None, ["scenario.seed=5", *sets])
+        assert road_of(other, tmp_path, driver) != kept
+    # and no more than MEMO_SIZE roads are kept: the oldest is run again (its route file
+    # written)
+    assert MEMO_SIZE >= 16
+    monkeypatch.setattr("runner.prerun.MEMO_SIZE", 3)
+    road_of(sc, tmp_path / "none")  # the newest
+    for seed in (100, 101):
+        road_of(load_scenario(None, [f"scenario.seed={seed}"]), tmp_path)
+    assert road_of(sc, tmp_path / "none") == kept  # kept still, now the newest
+    for seed in (102, 103, 104):
+        road_of(load_scenario(None, [f"scenario.seed={seed}"]), tmp_path)
+    with pytest.raises(FileNotFoundError):
+        road_of(sc, tmp_path / "none")
 
 
 @pytest.mark.sumo
