@@ -33,6 +33,7 @@ def main() -> None:
     args = ap.parse_args()
     from runner import simulation
     from runner.config import load_scenario
+    from runner.prerun import clear_memo
 
     path = args.other / "runner" / "sumo_adapter.py"
     if not path.is_file():
@@ -53,6 +54,7 @@ def main() -> None:
     def run(name: str, seed: int):
         simulation.SumoAdapter = adapters[name]
         sc = load_scenario(None, [f"scenario.seed={seed}"])
+        clear_memo()  # each run pre-runs its traffic: the other adapter's run kept the road
         c0 = time.process_time()
         result = simulation.run_scenario(sc)
         cpu = time.process_time() - c0

@@ -49,10 +49,16 @@ def timed_start(*args, **kwargs):
 
 adapter.SumoAdapter.step = timed_step
 simulation.start_traffic = timed_start
+try:
+    from runner.prerun import clear_memo
+except ImportError:  # a revision before the eighth session keeps no pre-run roads
+    def clear_memo():
+        pass
 simulation.run_scenario(load_scenario(None))
 print("ready", flush=True)
 for line in sys.stdin:
     sc = load_scenario(None, [f"scenario.seed={int(line)}"])
+    clear_memo()  # each run pre-runs its traffic, also when --repeat brings a seed back
     spent["step"] = spent["start"] = 0.0
     t = cpu()
     simulation.run_scenario(sc)

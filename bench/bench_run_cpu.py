@@ -25,15 +25,20 @@ def main() -> None:
     args = ap.parse_args()
     from runner import simulation
     from runner.config import load_scenario
+    from runner.prerun import clear_memo
 
     simulation.run_scenario(load_scenario(None))
     simulation.run_scenario(load_scenario(None), driver="lc2013", measure=False)
     planner, alone = [], []
     for seed in range(1, args.seeds + 1):
         sc = load_scenario(None, [f"scenario.seed={seed}"])
+        # each run pre-runs its traffic: the SUMO-alone run would otherwise take the road the
+        # planner's run of the seed left kept (runner.prerun.MEMO_SIZE)
+        clear_memo()
         c0 = time.process_time()
         simulation.run_scenario(sc)
         planner.append(time.process_time() - c0)
+        clear_memo()
         c0 = time.process_time()
         simulation.run_scenario(sc, driver="lc2013", measure=False)
         alone.append(time.process_time() - c0)

@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 
 from runner.config import load_scenario
+from runner.prerun import clear_memo
 from runner.sweep import parse_sweep, run_sweep, simulate
 
 MEMORY_DIR_ENV = "LCSIM_BENCH_MEMORY_DIR"
@@ -143,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.repeat):
             t0 = time.perf_counter()
             for seed in range(1, args.runs + 1):
+                clear_memo()  # each run pre-runs its traffic, as the sweeps' runs of new seeds
                 simulate(default.with_values({"scenario.seed": seed}))
             bare.append(time.perf_counter() - t0)
         bare_total = min(bare)

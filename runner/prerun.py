@@ -31,10 +31,13 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import hashlib
 import math
 from collections.abc import Hashable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from sumo_net import NET_FILE
 
@@ -51,9 +54,13 @@ PRERUN_STEP = 0.5  # [s] the pre-run's step (docs/traffic-start.md: why not SUMO
 PRERUN_OFFSET = WARMUP_EGO_X - EGO_MIN_X
 
 
-#: how many pre-run roads a process keeps (:func:`prerun_road`): each is a few hundred vehicles
-MEMO_SIZE = 64
-_memo: collections.OrderedDict[Hashable, tuple[BackgroundVehicle, ...]] = collections.OrderedDict()
+#: how many pre-run roads a process keeps (:func:`prerun_road`), the least recently used
+#: forgotten first: each is 32 bytes a vehicle (lane, x, speed, speed factor), 2 kB for the
+#: default scenario's, so 256 take well under 1 MB. A sweep whose seeds vary fastest reuses a
+#: road when a worker meets its seed again while it is kept: with more than about 256 seeds to
+#: a worker nothing is reused
+MEMO_SIZE = 256
+_memo: collections.OrderedDict[Hashable, np.ndarray] = collections.OrderedDict()
 
 
 def clear_memo() -> None:
@@ -111,25 +118,31 @@ def prerun_road(
     ``[0, prefill_end(sc)]``, ordered as :func:`sumo_background` returns it, before
     :func:`runner.traffic.insertable` (``bench/prerun_gaps.py`` counts what that changes).
 
-    The road is a pure function of the values in the key below, so a process keeps the last
-    :data:`MEMO_SIZE` roads it ran and gives the next run of the same seed and traffic the
-    road it kept: the same vehicles, without SUMO (a sweep of planner settings over seeds, the
-    six planner drivers and LC2013 of ``lcsim compare``; 40 ms of the 0.2 s of CPU of a
-    default run).
+    The road is a pure function of what SUMO is given (the route file, the seed, the
+    options), how long it runs and the stretch cut, so a process keeps the last
+    :data:`MEMO_SIZE` roads it ran under that key and gives the next run of the same seed and
+    traffic the road it kept: the same vehicles, without SUMO (a sweep of planner settings
+    over seeds, the six planner drivers and LC2013 of ``lcsim compare``; 40 ms of the 0.2 s
+    of CPU of a default run). The network is the package's own (``sumo_net``), the same for
+    every run.
     """
     tr = sc.traffic
     duration = prerun_time(sc)
     x_to = prefill_end(sc)
-    flow = tr.flow if isinstance(tr.flow, (int, float)) else tuple(tr.flow)
-    key = (sc.scenario.seed, flow, tr.speed_mean, tr.speed_dev, duration, x_to, tuple(sumo_args))
-    kept = _memo.get(key)
-    if kept is not None:
-        _memo.move_to_end(key)
-        return list(kept)
     routes = write_routes(
         folder / "prerun.rou.xml", flow_per_lane=tr.flow, speed_mean=tr.speed_mean,
         speed_dev=tr.speed_dev, end_time=duration + PRERUN_STEP,
     )  # fmt: skip
+    # the key: everything SUMO is given (the route file, whatever it holds, the seed, the
+    # options), how long it runs, and the stretch cut from its road
+    key = (
+        hashlib.sha256(routes.read_bytes()).digest(),
+        sc.scenario.seed, tuple(sumo_args), duration, x_to,
+    )  # fmt: skip
+    kept = _memo.get(key)
+    if kept is not None:
+        _memo.move_to_end(key)
+        return [BackgroundVehicle(int(lane), x, v, f) for lane, x, v, f in kept.tolist()]
     sim = SumoAdapter()
     try:
         sim.start(
@@ -149,7 +162,9 @@ def prerun_road(
         if VEHICLE_LENGTH <= veh.x - PRERUN_OFFSET <= x_to
     ]
     out.sort(key=lambda veh: (-veh.x, veh.lane))
-    _memo[key] = tuple(out)
+    _memo[key] = np.array(
+        [(veh.lane, veh.x, veh.speed, veh.speed_factor) for veh in out], dtype=np.float64
+    ).reshape(-1, 4)
     while len(_memo) > MEMO_SIZE:
         _memo.popitem(last=False)
     return out

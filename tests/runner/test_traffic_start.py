@@ -210,39 +210,58 @@ def test_prerun_road_is_a_function_of_the_seed_and_the_traffic(tmp_path):
 @pytest.mark.sumo
 def test_a_kept_prerun_road_is_the_road_sumo_gives_and_the_run_is_the_same(tmp_path, monkeypatch):
     # the second run of a seed and traffic takes the road this process kept, with no pre-run
+    starts = []
+
+    class Counted(SumoAdapter):
+        def start(self, *args, **kwargs):
+            starts.append(kwargs["step_length"])
+            return super().start(*args, **kwargs)
+
+    monkeypatch.setattr("runner.prerun.SumoAdapter", Counted)
+
+    def road_of(sc, driver="planner"):
+        return prerun_road(sc, tmp_path, sumo_args=SUMO_DRIVER_ARGS[driver])
+
     sc, road = prerun(tmp_path, 5)
-
-    def road_of(sc, folder, driver="planner"):
-        return prerun_road(sc, folder, sumo_args=SUMO_DRIVER_ARGS[driver])
-
     clear_memo()
     fresh = run_scenario(sc)  # runs the pre-run
-    kept = road_of(sc, tmp_path / "none")  # kept: no folder to write a route file in
-    assert kept == road_of(sc, tmp_path) and insertable(kept) == road
+    assert starts == [PRERUN_STEP, PRERUN_STEP]  # prerun()'s and the run's
+    kept = road_of(sc)
     again = run_scenario(sc)
+    assert len(starts) == 2 and insertable(kept) == road  # both took the road kept
     assert {**fresh.summary, "wall_s": 0} == {**again.summary, "wall_s": 0}
     trace_csv = [
         write_columns(tmp_path / f"{i}.csv", {c: r.trace[c] for c in TRACE_COLUMNS}).read_bytes()
         for i, r in enumerate((fresh, again))
     ]
     assert trace_csv[0] == trace_csv[1]
-    # another seed, traffic or lane-change model is not a road kept
-    for sets, driver in ((("scenario.seed=6",), "planner"), (("traffic.flow=1500",), "planner"),
-                         ((), "sl2015")):  # fmt: skip
+    # what another seed, traffic, length or lane-change model gives with sc's road kept is
+    # that scenario's own road, as SUMO gives it after the memo is cleared
+    for sets, driver in [
+        (("scenario.seed=6",), "planner"),
+        (("traffic.flow=1500",), "planner"),
+        (("traffic.speed_mean=27",), "planner"),
+        (("traffic.speed_dev=0.15",), "planner"),
+        (("scenario.duration=45",), "planner"),  # another stretch to fill and pre-run length
+        ((), "sl2015"),  # the sublane model's pre-run
+    ]:
         other = load_scenario(None, ["scenario.seed=5", *sets])
-        assert road_of(other, tmp_path, driver) != kept
-    # and no more than MEMO_SIZE roads are kept: the oldest is run again (its route file
-    # written)
-    assert MEMO_SIZE >= 16
+        road_of(sc)
+        n = len(starts)
+        got = road_of(other, driver)
+        assert len(starts) == n + 1, sets  # not taken for sc's
+        clear_memo()
+        assert got == road_of(other, driver) != kept, sets
+    # no more than MEMO_SIZE roads are kept: the least recently used is run again
+    assert MEMO_SIZE >= 64
     monkeypatch.setattr("runner.prerun.MEMO_SIZE", 3)
-    road_of(sc, tmp_path / "none")  # the newest
-    for seed in (100, 101):
-        road_of(load_scenario(None, [f"scenario.seed={seed}"]), tmp_path)
-    assert road_of(sc, tmp_path / "none") == kept  # kept still, now the newest
+    for seed in (5, 100, 101, 5):  # 5 the newest of three
+        road_of(load_scenario(None, [f"scenario.seed={seed}"]))
+    n = len(starts)
+    assert road_of(sc) == kept and len(starts) == n
     for seed in (102, 103, 104):
-        road_of(load_scenario(None, [f"scenario.seed={seed}"]), tmp_path)
-    with pytest.raises(FileNotFoundError):
-        road_of(sc, tmp_path / "none")
+        road_of(load_scenario(None, [f"scenario.seed={seed}"]))
+    assert road_of(sc) == kept and len(starts) == n + 4
 
 
 @pytest.mark.sumo
