@@ -199,6 +199,8 @@ def _most_common_rule(sub: list[dict[str, Any]]) -> str:
 #: tick objects made per panel in advance (:func:`chart_frame`): at least as many as the x axes'
 #: locators give at this size (6 to 8), so drawing makes none
 TICKS_AHEAD = 10
+#: the chart's grid of panels: the metrics, then runs by status and collisions
+PANEL_ROWS, PANEL_COLUMNS = 3, 5
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -221,13 +223,14 @@ def chart_frame() -> ChartFrame:
     """
     import matplotlib
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullLocator
 
     with matplotlib.rc_context({"axes.titley": 1.0}):
         fig = Figure(figsize=(14.5, 7.6))
         fig.subplots_adjust(
             left=0.085, right=0.99, top=0.89, bottom=0.055, wspace=0.12, hspace=0.32
         )
-        grid = fig.subplots(3, 5, sharey=True)
+        grid = fig.subplots(PANEL_ROWS, PANEL_COLUMNS)
     axes = grid.ravel()
     for ax, (col, name, unit) in zip(axes, METRICS, strict=False):
         ax.set_title(f"{name} [{unit}]", fontsize=8.5)
@@ -238,14 +241,17 @@ def chart_frame() -> ChartFrame:
     axes[len(METRICS) + 1].set_title("collisions (sum over seeds)", fontsize=8.5)
     for ax in axes[len(METRICS) + 2 :]:
         ax.set_axis_off()
+    named = set(grid[:, 0])  # the panels of the first column name the drivers
     for ax in axes[: len(METRICS) + 2]:
         ax.xaxis.get_major_ticks(TICKS_AHEAD)
-        ax.yaxis.get_major_ticks(len(DRIVERS))
-        # no axis labels: placed once here, so drawing does not measure every sibling's tick
-        # labels to place them (the y axis is shared by all the panels)
+        if ax in named:
+            ax.yaxis.get_major_ticks(len(DRIVERS))
+        else:  # the same rows as the first column's, unnamed: no y ticks at all
+            ax.yaxis.set_major_locator(NullLocator())
+        # no axis labels: placed once here, so drawing does not measure the tick labels
         ax.xaxis.set_label_coords(0.5, -0.1)
         ax.yaxis.set_label_coords(-0.1, 0.5)
-        # the rows are drivers, named in the first column: no tick marks to draw on y
+        # the rows are drivers: no tick marks to draw on y
         ax.tick_params(axis="y", left=False)
     for ax in grid[:, 0]:
         ax.tick_params(axis="y", labelsize=7)
@@ -315,12 +321,14 @@ def chart(rows: list[dict[str, Any]], title: str, frame: ChartFrame | None = Non
         ax.annotate(f"{n:g}", (n, ypos[lab]), xytext=(3, 0), textcoords="offset points",
                     va="center", fontsize=7)  # fmt: skip
     ax.set_xlim(0, max(1.0, 1.2 * max(coll, default=0)))
-    # each planner driver with the free parameter's rule it used most (issue 10); the y axis is
-    # shared, so its ticks are set once and labelled in the first column
+    # each planner driver with the free parameter's rule it used most (issue 10), named in the
+    # first column; every panel has the same rows
     rule = {lab: _most_common_rule(sub) for lab, sub in groups.items()}
     ticks = [f"{lab}\n{rule[lab]}" if rule[lab] else lab for lab in labels]
-    axes[0].set_yticks(range(len(labels)), ticks)
-    axes[0].set_ylim(len(labels) - 0.5, -0.5)
+    for ax in axes[: len(METRICS) + 2]:
+        ax.set_ylim(len(labels) - 0.5, -0.5)
+    for ax in axes[::PANEL_COLUMNS]:  # the first column
+        ax.set_yticks(range(len(labels)), ticks)
     n_seeds = len({r["seed"] for r in rows})
     fig.suptitle(
         f"{title}: this planner (x(t) order 4/5/6 × y(t) order 5/7) against SUMO's LC2013 and "
