@@ -26,7 +26,7 @@ def main() -> None:
     from runner.config import load_scenario
     from runner.prerun import prerun_road
     from runner.simulation import SUMO_DRIVER_ARGS
-    from runner.traffic import BACKGROUND_MIN_GAP, VEHICLE_LENGTH
+    from runner.traffic import BACKGROUND_MIN_GAP, insertable
 
     rng = np.random.default_rng(5)
     vehicles = close = traffics = 0
@@ -40,14 +40,7 @@ def main() -> None:
         sc = load_scenario(None, sets)
         with tempfile.TemporaryDirectory() as tmp:
             road = prerun_road(sc, Path(tmp), sumo_args=SUMO_DRIVER_ARGS[args.driver])
-        leaders: dict = {}
-        here = 0
-        for v in road:
-            lead = leaders.get(v.lane)
-            if lead is not None and lead.x - VEHICLE_LENGTH - v.x < BACKGROUND_MIN_GAP:
-                here += 1
-            else:
-                leaders[v.lane] = v
+        here = len(road) - len(insertable(road))  # the cars it leaves out
         vehicles += len(road)
         close += here
         traffics += here > 0
