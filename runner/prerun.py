@@ -122,9 +122,9 @@ def prerun_road(
     options), how long it runs and the stretch cut, so a process keeps the last
     :data:`MEMO_SIZE` roads it ran under that key and gives the next run of the same seed and
     traffic the road it kept: the same vehicles, without SUMO (a sweep of planner settings
-    over seeds, the six planner drivers and LC2013 of ``lcsim compare``; 40 ms of the 0.2 s
-    of CPU of a default run). The network is the package's own (``sumo_net``), the same for
-    every run.
+    over seeds, the six planner drivers and LC2013 of ``lcsim compare``; the pre-run was
+    44 ms of the 0.2 s of CPU of a default run in the seventh session). The network is the
+    package's own (``sumo_net``), the same for every run.
     """
     tr = sc.traffic
     duration = prerun_time(sc)
