@@ -45,7 +45,7 @@ def test_a_b_faster_than_the_passing_lane_is_not_overtaken_into_it():
     assert_not_stuck(r)
     # no change out while the passing lane's lead, slower than B, is ahead of the ego
     t = np.asarray(r.trace["time"], float)
-    start = r.summary["lc_start_s"]
+    start = r.summary["planned_lc_start_s"]
     gaps = np.asarray(r.trace["gap_target_lead"], float)
     if start is not None and not np.isnan(start):
         at = int(np.searchsorted(t, start))
@@ -61,7 +61,7 @@ def test_the_pass_is_given_up_when_the_passing_lane_brakes_to_a_stand():
         "target.lead_speed=30", "target.lead_accel=-2.0",
     )  # fmt: skip
     assert r.summary["collisions"] == 0
-    assert r.summary["lc_start_s"] == pytest.approx(0.0, abs=0.1)  # the overtake started
+    assert r.summary["planned_lc_start_s"] == pytest.approx(0.0, abs=0.1)  # overtake started
     phases = [p for i, p in enumerate(r.trace["phase"]) if i == 0 or p != r.trace["phase"][i - 1]]
     # the change back ended behind B (KEEP_LANE, not DONE): the pass was given up
     assert ["change", "pass", "change_back", "keep_lane"] == phases[:4], phases

@@ -45,7 +45,10 @@ def test_default_and_dense_runs_x_dd_continuous_across_every_phase_change(flow, 
     assert s["emergency_brakes"] == 0
     phases = r.trace["phase"]
     changes = {(a, b) for a, b in zip(phases[:-1], phases[1:], strict=True) if a != b}
-    assert ("change", "pass") in changes and ("change_back", "done") in changes, s["message"]
+    # through a change out and a change back (ended in DONE, or behind B in KEEP_LANE where the
+    # pass was given up for a slower passing lane: issue 26, rule 7), every one continuous in x''
+    backs = {b for a, b in changes if a == "change_back"}
+    assert ("change", "pass") in changes and backs & {"done", "keep_lane"}, s["message"]
     assert jerk_jumps(sc, r) == []
     assert s["max_lon_jerk"] <= sc.planner.lon_jerk_max + 1e-6  # it describes the planner
     lon = np.asarray(r.trace["lon_acc"], float)
