@@ -42,7 +42,7 @@ def _one(args: tuple[int, list[str], str, float]) -> dict:
 
     from lcplanner.behaviour import manoeuvre_limits, plan
     from runner.config import load_scenario
-    from runner.sim.simulation import run_scenario
+    from runner.sim.simulation import Variant, run_variant
 
     cpu: list[float] = []
 
@@ -55,7 +55,7 @@ def _one(args: tuple[int, list[str], str, float]) -> dict:
 
     sc = load_scenario(None, [f"scenario.seed={seed}", "traffic.flow=1500", *overrides])
     try:
-        r = run_scenario(sc, planner=timed, start=start, warmup_extra=warmup_extra)
+        r = run_variant(sc, Variant(start=start, warmup_extra=warmup_extra), planner=timed)
     except Exception as exc:  # a failed run is reported, not fatal to the benchmark
         return {
             "seed": seed,
@@ -106,6 +106,7 @@ def _one(args: tuple[int, list[str], str, float]) -> dict:
         "status": s["status"],
         "message": s["message"],
         "collisions": int(s["collisions"]),
+        "preventable": s.get("preventable") is True,
         "min_ttc": float(s["min_ttc_s"]),
         "bad_plans": bad_plans,
         "bad_rows": bad_rows,
@@ -158,6 +159,7 @@ def main() -> None:
     n = len(out)
     status = collections.Counter(o["status"] for o in out)
     collisions = sum(o.get("collisions", 0) for o in out)
+    preventable = sum(bool(o.get("preventable")) for o in out)
     bad_plans = sum(len(o.get("bad_plans", ())) for o in out)
     bad_rows = sum(o.get("bad_rows", 0) for o in out)
     hard = [o for o in out if o.get("hard_brake_rows", 0)]
@@ -184,6 +186,8 @@ def main() -> None:
     print(f"{'measure':<44} {'value':>12} {'target':>10}  result")
     rows = [
         ("collisions", f"{collisions}", "0", verdict(collisions == 0)),
+        ("collisions the CCHDM avoids (preventable)", f"{preventable}", "0",
+         verdict(preventable == 0)),
         ("manoeuvres whose trajectory fails its limits", f"{bad_plans}", "0",
          verdict(not bad_plans)),
         ("executed manoeuvre rows beyond the limits", f"{bad_rows}", "0", verdict(not bad_rows)),
