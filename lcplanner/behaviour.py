@@ -23,7 +23,7 @@ from .clearance import (
     profile,
     remaining_clearance,
 )
-from .kinematics import brake_to_stop_at, time_to_gap
+from .kinematics import time_to_gap
 from .longitudinal import (
     PULL_OUT_GAP,
     LonCommand,
@@ -50,6 +50,7 @@ from .safety import check_lane, required_gap
 from .tuning import TUNING
 
 _ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
+RETURN_SPEED_STEP = 2.5  # [m/s] between the end speeds a return from the passing lane tries
 _ACC_ZERO = 1e-6  # [m/s^2] x'' this close to 0 lets a change (x''(0) = 0) start without a jump
 # the constants of rules 8 and 9, from the one validated table (lcplanner.tuning)
 PULL_OUT_SPEED = TUNING.pull_out_speed
@@ -102,15 +103,23 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
         out.state.phase in _ACTING and out.state.manoeuvre is not None
     ):
         return out
-    # giving up a pass (rule 7): stop with room to pull out where the lane comes to a stand,
-    # and fall in behind B (the home lane's vehicles ahead, as if the ego were there already)
+    # giving up a pass (rule 7): where the ego can get ahead of B (it is faster, or B is
+    # behind it already) it drives on behind its lane's lead and returns ahead of B; a B that
+    # does not pass on the right (SUMO's, and European drivers) slows down with an ego braking
+    # alongside it, so an ego that brakes to fall in behind a slower B never gets behind it.
+    # Where it cannot, it falls in behind B (the home lane's vehicles ahead, as if it were
+    # there already) and stops with room to pull out where its lane comes to a stand
     b = _by_id(obs.neighbours, out.state.overtaken) if out.state.phase is Phase.PASS else None
     giving_up = out.state.phase is Phase.PASS and _slower_lane(obs, b, params) is not None
+    b_beside = (
+        b is not None and b.lane == obs.home_lane and b.x > obs.ego.rear
+    )  # B ahead of or alongside the ego
+    behind = giving_up and b_beside and b is not None and b.speed >= obs.ego.speed
     cmd = longitudinal_command(
         obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
-        stop_short=giving_up,
+        stop_short=giving_up and (behind or not b_beside),
     )  # fmt: skip
-    if giving_up and b is not None and b.lane == obs.home_lane and b.x > obs.ego.rear:
+    if behind:
         there = dataclasses.replace(obs.ego, y=obs.road.center(obs.home_lane))
         behind_b = longitudinal_command(
             dataclasses.replace(obs, ego=there), params, obs.target_speed,
@@ -350,8 +359,7 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
         # brakes on behind the slower lead it leaves until the bodies are clear sideways)
         v_home = lane_speed(obs, home, params.t_max, params)[0]
         v_pass = lane_speed(obs, ego.lane, params.t_max, params)[0]
-        speeds = (v_home, ego.speed, max(v_pass, MIN_CHANGE_SPEED + 0.5))
-        choice = give_up(obs, home, speeds, params)
+        choice = give_up(obs, home, _return_speeds(ego.speed, v_home, v_pass), params)
     else:
         easing = _ease(obs, state, params, f"pass: {where}; {gaps.describe()}")
         if easing is not None:
@@ -373,6 +381,19 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
         infeasible=False,
     )
     return Plan(new, f"change back to lane {home}: {where}; {gaps.describe()}; {choice.reason}")
+
+
+def _return_speeds(v_now: float, v_home: float, v_pass: float) -> tuple[float, ...]:
+    """End speeds of a return from the passing lane (rule 7), highest first: the home lane's,
+    every ``RETURN_SPEED_STEP`` from there down to the present speed, the present speed, and
+    the passing lane's (at least ``MIN_CHANGE_SPEED + 0.5``). An ego braking behind a slow
+    passing-lane lead often has a return only at an end speed between its own and the home
+    lane's: ahead of a B that closes in from behind, or clear of a lead standing ahead."""
+    floor = max(v_pass, MIN_CHANGE_SPEED + 0.5)
+    steps = max(0, math.ceil((v_home - v_now) / RETURN_SPEED_STEP))
+    between = [v_home - k * RETURN_SPEED_STEP for k in range(1, steps)]
+    out = [v_home, *(v for v in between if v > v_now), v_now, floor]
+    return tuple(dict.fromkeys(v for v in out if v >= floor))
 
 
 def _slower_lane(obs: Observation, b: VehicleState | None, params: PlannerParams) -> str | None:
@@ -583,8 +604,11 @@ def lane_speed(
 
     The lane's lead (within sensing range) binds where the ego, driving at v_t, would reach
     the gap it must keep behind it (:func:`~lcplanner.safety.required_gap`) within
-    ``horizon``; its speed is then the one it has when the ego reaches it, its present
-    deceleration held (to a stop at most), as the clearance check predicts a braking leader.
+    ``horizon``; its speed is then its present speed. Its present deceleration is not held:
+    SUMO's cars brake for a step or two (dawdling, following) all the time in dense traffic,
+    and a lane judged by that braking held to a stop looked slower than it was, so that passes
+    were given up and started again every few seconds (issue 26). A lead that brakes for long
+    shows it in its speed.
     """
     vt = obs.target_speed
     lead = leader(obs, lane, params)
@@ -594,7 +618,7 @@ def lane_speed(
     t_reach = time_to_gap(lead.rear - obs.ego.x - need, vt - lead.speed)
     if t_reach > horizon:
         return vt, None
-    return brake_to_stop_at(lead.speed, min(lead.acc, 0.0), t_reach)[1], lead
+    return lead.speed, lead
 
 
 def _pass_time(obs: Observation, b: VehicleState, speed: float, params: PlannerParams) -> float:
