@@ -23,6 +23,7 @@ from .clearance import (
     profile,
     remaining_clearance,
 )
+from .failsafe import EMERGENCY_JERK, FailSafe, check, check_plan
 from .kinematics import time_to_gap
 from .longitudinal import (
     PULL_OUT_GAP,
@@ -94,7 +95,59 @@ def plan(observation: Observation, state: PlannerState, params: PlannerParams) -
         out = _passing(observation, state, params)
     else:
         out = _new_plan(state, "done: no further manoeuvre")
-    return _with_longitudinal(observation, out, params)
+    return _keep_invariant(observation, state, _with_longitudinal(observation, out, params), params)
+
+
+def _keep_invariant(
+    obs: Observation, state: PlannerState, out: Plan, params: PlannerParams
+) -> Plan:
+    """The fail-safe invariant (lcplanner.failsafe) outside the re-check of a manoeuvre being
+    driven (``_acting`` keeps it there): a change or return is started, and a longitudinal
+    command driven, only if from its next step the ego can still brake to a stop clear of
+    everyone ahead under the prediction's bounds. A change that cannot is not started (and
+    not tried again before ``retry_interval``); a command that cannot is replaced by the
+    mildest braking that can, or, where none can, by braking at ``a_emergency`` (the least
+    impact speed)."""
+    if out.state.phase in _ACTING and out.longitudinal is None:
+        if out.state.manoeuvre is None:
+            return out
+        if state.phase in _ACTING:  # the re-check of the manoeuvre being driven has kept it
+            return out if out.fail_safe is not None else _checked(obs, out, params)
+        out = _checked(obs, out, params)
+        if _kept(out):
+            return out
+        fs = out.fail_safe
+        assert fs is not None
+        refused = _refuse(
+            state, f"{out.reason}; not started: {fs.text()}",
+            hold_until=obs.time + params.retry_interval,
+        )  # fmt: skip
+        out = _with_longitudinal(obs, refused, params)
+    cmd = out.longitudinal
+    if cmd is None:
+        return out
+    fs = check(obs, None, cmd, params)
+    if fs.ok:
+        return dataclasses.replace(out, fail_safe=fs)
+    ego = obs.ego
+    harder = (
+        (params.a_min, params.lon_jerk_max, LonMode.FOLLOW),
+        (params.a_min, EMERGENCY_JERK, LonMode.EMERGENCY),
+        (0.5 * (params.a_min + params.a_emergency), EMERGENCY_JERK, LonMode.EMERGENCY),
+        (params.a_emergency, EMERGENCY_JERK, LonMode.EMERGENCY),
+    )
+    for a_target, jerk, mode in harder:
+        if a_target > cmd.a_target and a_target != params.a_emergency:
+            continue  # no milder than the command itself
+        braking = LonCommand(
+            obs.time, ego.x, ego.speed, ego.acc, a_target, jerk, mode, fs.binding, cmd.a_wanted
+        )
+        kept = check(obs, None, braking, params)
+        if kept.ok or a_target == params.a_emergency:
+            reason = f"{out.reason}; keeping a fail-safe continuation ({fs.text()})"
+            plan = _lon_plan(_new_plan(out.state, reason, out.emergency), braking)
+            return dataclasses.replace(plan, fail_safe=kept)
+    return out  # unreachable: the last of ``harder`` is always taken
 
 
 def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Plan:
@@ -454,14 +507,30 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         if adj is not None:  # no better end from here: not again before retry_interval
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
     hands_over_badly = handover is not None and not handover[2]
+    # a plan that is still clear goes on where it keeps the fail-safe invariant (from its next
+    # step the ego can still brake to a stop clear of everyone ahead: lcplanner.failsafe);
+    # one that does not is answered like a plan that has become unsafe
+    lost: FailSafe | None = None
     if not hands_over_badly and nobody_near(obs, man, prof, params):  # the common case
-        return _clear(obs, state, params, f"{label}: remaining plan clear (nobody near)", None)
+        out = _checked(
+            obs,
+            _clear(obs, state, params, f"{label}: remaining plan clear (nobody near)", None),
+            params,
+        )
+        if _kept(out):
+            return out
+        lost = out.fail_safe
     traffic = Traffic.of(obs, params)
     clear, who, path = remaining_clearance(obs, man, prof, traffic, params)
-    if clear > 0.0 and not hands_over_badly:
+    if clear > 0.0 and not hands_over_badly and lost is None:
         why = f"{label}: remaining plan clear ({clear_text(clear)})"
-        return _clear(obs, state, params, why, traffic)
-    if clear > 0.0 and handover is not None:
+        out = _checked(obs, _clear(obs, state, params, why, traffic), params)
+        if _kept(out):
+            return out
+        lost = out.fail_safe
+    if clear > 0.0 and lost is not None:
+        who = lost.text()
+    elif clear > 0.0 and handover is not None:
         who = (
             f"it would end needing {handover[0]:.1f} m/s^2 of braking for {handover[1]!r} "
             f"(braking ahead), beyond braking within a_min = {params.a_min:g} m/s^2"
@@ -472,7 +541,10 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     cur = f"{who} ({clear_text(clear)}{_contact_text(contact)})"
     back_to = man.from_lane
     alt = _abort_option(obs, state, man, traffic, params)
-    pick, kinds = respond(obs, man, alt.manoeuvre, traffic, params, alt.others)
+    pick, kinds = respond(
+        obs, man, alt.manoeuvre, traffic, params, alt.others,
+        accept=lambda o: check(obs, o.manoeuvre or man, None, params).ok,
+    )  # fmt: skip
     others = "; ".join(o.describe() for o in kinds if o is not pick)
     if pick.manoeuvre is None:
         why = alt.reason if alt.manoeuvre is None else others or "no alternative"
@@ -503,6 +575,16 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
         last_abort=reason,
     )
     return Plan(new, reason, emergency=pick.emergency)
+
+
+def _checked(obs: Observation, out: Plan, params: PlannerParams) -> Plan:
+    """``out`` with its fail-safe check (:func:`lcplanner.failsafe.check_plan`) recorded."""
+    return dataclasses.replace(out, fail_safe=check_plan(obs, out, params))
+
+
+def _kept(out: Plan) -> bool:
+    """Whether ``out`` keeps the fail-safe invariant (its recorded check passed)."""
+    return out.fail_safe is not None and out.fail_safe.ok
 
 
 def reached(obs: Observation, man: Manoeuvre) -> bool:

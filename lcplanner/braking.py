@@ -532,6 +532,7 @@ def respond(
     traffic: Traffic,
     params: PlannerParams,
     other_aborts: tuple[Manoeuvre, ...] = (),
+    accept: Callable[[Option], bool] | None = None,
 ) -> tuple[Option, list[Option]]:
     """The best alternative to the manoeuvre being driven, and the best option of each kind.
 
@@ -551,6 +552,10 @@ def respond(
     other_aborts
         More lateral profiles back to the lane being left (the quickest abort,
         ``Choice.others`` of :func:`~lcplanner.replans.abort_candidate`), weighed like ``abort``.
+    accept
+        The fail-safe invariant (:mod:`lcplanner.failsafe`): whether an option leaves a
+        fail-safe continuation from its next step. A safe option must pass it; where none
+        does, the choice is made as without it.
 
     Returns
     -------
@@ -612,20 +617,36 @@ def respond(
                 )  # fmt: skip
         return out
 
+    kept: dict[int, bool] = {}
+
+    def passes(o: Option) -> bool:  # the fail-safe invariant, asked once per option
+        if accept is None:
+            return True
+        if id(o) not in kept:
+            kept[id(o)] = accept(o)
+        return kept[id(o)]
+
     options = build(params.a_min, False)
-    best = _best(options, params.follow_decel)
+    best = _best(options, params.follow_decel, passes)
     shown = _best_of_kinds(options)
-    if best is not None and (best.safe or _clear_ahead(best, params)):
+    if best is not None and (best.safe or _clear_ahead(best, params)) and passes(best):
         return best, shown
     # the best within a_min runs into a vehicle ahead, or passes one that brakes (harder than
     # follow_decel) closer than lateral_margin, body to body: its predicted motion leaves no
-    # margin there (the ego passed a B braking to a stop by millimetres). Emergency braking
-    # where that is safe, else where it is better by Option.key
+    # margin there (the ego passed a B braking to a stop by millimetres); or it leaves no
+    # fail-safe continuation (``accept``). Emergency braking where that is safe (and keeps
+    # the invariant), else where it is better by Option.key
     emergency = build(params.a_emergency, True)
     shown += _best_of_kinds(emergency)
-    safe = [o for o in emergency if o.safe]
+    safe = [o for o in emergency if o.safe and passes(o)]
     if safe:
         return _best(safe, params.follow_decel) or best, shown  # type: ignore[return-value]
+    if accept is not None:  # nothing keeps the invariant: the order without it (least harm)
+        if best is not None and (best.safe or _clear_ahead(best, params)):
+            return best, shown
+        safe = [o for o in emergency if o.safe]
+        if safe:
+            return _best(safe, params.follow_decel) or best, shown  # type: ignore[return-value]
     # nothing safe: an emergency braking clear of every vehicle ahead (no contact, and
     # lateral_margin to those braking) goes before a best within a_min that passes a braking
     # vehicle closer than that, whatever their clearances to the safety areas: a stop short of
@@ -649,7 +670,9 @@ def _clear_ahead(o: Option, params: PlannerParams) -> bool:
     return math.isinf(o.contact) and o.brake_gap > params.lateral_margin
 
 
-def _best(options: list[Option], comfortable: float) -> Option | None:
+def _best(
+    options: list[Option], comfortable: float, passes: Callable[[Option], bool] | None = None
+) -> Option | None:
     """The option to drive: among the safe ones the mildest braking, where every braking up to
     ``comfortable`` [m/s^2] (follow_decel) ties (so a safe change that goes on with a gentle
     slow-down is not given up for an abort that needs none), then continue before abort, the
@@ -658,7 +681,8 @@ def _best(options: list[Option], comfortable: float) -> Option | None:
     clear of every safety-critical area; ranking the slow-downs by clearance instead took the
     hardest one within ``comfortable``: 1.5 m/s^2 held to the change's end, 27.8 -> 21 m/s for
     a B braking for a moment, in 30 of 200 runs at flow 1500, most of which then never got
-    ahead of B."""
+    ahead of B. With ``passes`` (the fail-safe invariant), the first safe option in that order
+    that passes it, else the first safe one."""
     if not options:
         return None
     safe = [o for o in options if o.safe]
@@ -672,7 +696,12 @@ def _best(options: list[Option], comfortable: float) -> Option | None:
         def kept(o: Option) -> float:
             return -math.floor(o.end_speed / SPEED_STEP) if o.slowed else 0.0
 
-        return min(safe, key=lambda o: (level(o), o.abort, o.slowed, kept(o), -o.clearance))
+        ranked = sorted(safe, key=lambda o: (level(o), o.abort, o.slowed, kept(o), -o.clearance))
+        if passes is not None:
+            for o in ranked:
+                if passes(o):
+                    return o
+        return ranked[0]
     # none safe: by Option.key; the current plan (listed first) wins ties
     return max(options, key=lambda o: o.key)
 

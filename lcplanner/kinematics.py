@@ -11,6 +11,9 @@ motion asks it.
 - **Braking to a speed** (:func:`brake_to_speed`): the same down to a floor speed, then that
   speed (the tails of the re-check's slow-downs, :mod:`lcplanner.braking`).
 - **Time to a gap** (:func:`time_to_gap`): how long a closing speed takes to close a gap.
+- **Contact while braking** (:func:`touches`): whether an ego braking at a ramp and hold
+  reaches a leader braking to a stop (exact, plain floats): the controller's braking within
+  a_min and the fail-safe check (:mod:`lcplanner.failsafe`).
 - :func:`stop_time` and :func:`quadratic_roots`, the ramp's stand and the roots it needs.
 
 Plain floats and numpy only; the scalar and array forms are tested against each other
@@ -165,6 +168,50 @@ def time_to_gap(gap: float, closing: float) -> float:
     return gap / closing if closing > 0.0 else math.inf
 
 
+def touches(
+    gap: float, v0: float, a0: float, a_min: float, j: float, v_l: float, a_l: float, t_se: float
+) -> bool:
+    """Does the ego, braking within a_min from (v0, a0) and standing at ``t_se``, touch a leader
+    ``gap`` ahead at ``v_l`` keeping ``min(a_l, 0)`` until it stops?
+
+    Exact, in plain floats: the gap is smallest where the relative speed changes sign or at a
+    breakpoint of either profile (the end of the ego's ramp, either stop), so it is evaluated
+    there only.
+    """
+    a_l = min(a_l, 0.0)
+    v_l = max(v_l, 0.0)
+    t_sl = v_l / -a_l if a_l < 0.0 else math.inf
+    t_r = abs(a_min - a0) / j
+    sgn = math.copysign(1.0, a_min - a0) if a_min != a0 else 0.0
+    sj = sgn * j
+    v_r = v0 + a0 * t_r + 0.5 * sj * t_r * t_r
+    s_r = v0 * t_r + 0.5 * a0 * t_r * t_r + sj * t_r**3 / 6.0
+    cuts = sorted({0.0, t_se, *(t for t in (t_r, t_sl) if 0.0 < t < t_se)})
+    times = list(cuts)
+    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        # relative speed v_l(t) - v_e(t) = c2 t^2 + c1 t + c0 on (lo, hi)
+        c2, c1, c0 = 0.0, 0.0, 0.0
+        if mid < t_sl:
+            c1, c0 = a_l, v_l
+        if mid < t_r:
+            c2, c1, c0 = -0.5 * sj, c1 - a0, c0 - v0
+        else:
+            c1, c0 = c1 - a_min, c0 - (v_r - a_min * t_r)
+        times.extend(t for t in quadratic_roots(c2, c1, c0) if lo < t < hi)
+    for t in times:  # all within [0, t_se]: the ego's profile before its stop
+        te = min(t, t_sl)
+        s_lead = v_l * te + 0.5 * a_l * te * te
+        if t <= t_r:
+            s_ego = v0 * t + 0.5 * a0 * t * t + sj * t**3 / 6.0
+        else:
+            th = t - t_r
+            s_ego = s_r + v_r * th + 0.5 * a_min * th * th
+        if gap + s_lead - s_ego < 0.0:
+            return True
+    return False
+
+
 __all__ = [
     "brake_to_speed",
     "brake_to_stop",
@@ -174,4 +221,5 @@ __all__ = [
     "ramp_hold_at",
     "stop_time",
     "time_to_gap",
+    "touches",
 ]

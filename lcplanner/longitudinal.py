@@ -49,6 +49,7 @@ from .kinematics import quadratic_roots as _quadratic_roots
 from .kinematics import ramp_hold as _ramp_hold
 from .kinematics import ramp_hold_at as _profile
 from .kinematics import stop_time as _stop_time
+from .kinematics import touches as _touches
 from .observation import Observation, VehicleState, builder
 from .params import PlannerParams
 from .tuning import TUNING
@@ -479,50 +480,6 @@ def _clear_of(gap: float, v_lead: float, a_lead: float, reach: float, t_reach: f
     v_l, a_l = max(v_lead, 0.0), min(a_lead, 0.0)
     te = min(t_reach, v_l / -a_l) if a_l < 0.0 else t_reach
     return gap >= 1.0 and gap + v_l * te + 0.5 * a_l * te * te - reach >= 1.0
-
-
-def _touches(
-    gap: float, v0: float, a0: float, a_min: float, j: float, v_l: float, a_l: float, t_se: float
-) -> bool:
-    """Does the ego, braking within a_min from (v0, a0) and standing at ``t_se``, touch a leader
-    ``gap`` ahead at ``v_l`` keeping ``min(a_l, 0)`` until it stops?
-
-    Exact, in plain floats: the gap is smallest where the relative speed changes sign or at a
-    breakpoint of either profile (the end of the ego's ramp, either stop), so it is evaluated
-    there only.
-    """
-    a_l = min(a_l, 0.0)
-    v_l = max(v_l, 0.0)
-    t_sl = v_l / -a_l if a_l < 0.0 else math.inf
-    t_r = abs(a_min - a0) / j
-    sgn = math.copysign(1.0, a_min - a0) if a_min != a0 else 0.0
-    sj = sgn * j
-    v_r = v0 + a0 * t_r + 0.5 * sj * t_r * t_r
-    s_r = v0 * t_r + 0.5 * a0 * t_r * t_r + sj * t_r**3 / 6.0
-    cuts = sorted({0.0, t_se, *(t for t in (t_r, t_sl) if 0.0 < t < t_se)})
-    times = list(cuts)
-    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
-        mid = 0.5 * (lo + hi)
-        # relative speed v_l(t) - v_e(t) = c2 t^2 + c1 t + c0 on (lo, hi)
-        c2, c1, c0 = 0.0, 0.0, 0.0
-        if mid < t_sl:
-            c1, c0 = a_l, v_l
-        if mid < t_r:
-            c2, c1, c0 = -0.5 * sj, c1 - a0, c0 - v0
-        else:
-            c1, c0 = c1 - a_min, c0 - (v_r - a_min * t_r)
-        times.extend(t for t in _quadratic_roots(c2, c1, c0) if lo < t < hi)
-    for t in times:  # all within [0, t_se]: the ego's profile before its stop
-        te = min(t, t_sl)
-        s_lead = v_l * te + 0.5 * a_l * te * te
-        if t <= t_r:
-            s_ego = v0 * t + 0.5 * a0 * t * t + sj * t**3 / 6.0
-        else:
-            th = t - t_r
-            s_ego = s_r + v_r * th + 0.5 * a_min * th * th
-        if gap + s_lead - s_ego < 0.0:
-            return True
-    return False
 
 
 def _free(v: float, v_des: float, a: float, b: float) -> float:

@@ -339,6 +339,24 @@ class PlannerState:
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
+class FailSafe:
+    """Whether a fail-safe continuation exists from one state, and what binds it."""
+
+    ok: bool
+    lane: int  # the end lane of the clear continuation (or of the last one tried)
+    binding: str = ""  # id of the vehicle that voids it, or binds it most ('' none)
+    stop_gap: float = math.inf  # [m] to ``binding`` when both stand (negative: contact)
+    stop_time: float = 0.0  # [s] until the ego stands on the continuation
+
+    def text(self) -> str:
+        """One line for people, derived from the fields."""
+        if self.ok:
+            who = f", {self.stop_gap:.1f} m behind {self.binding!r}" if self.binding else ""
+            return f"fail-safe: stops in lane {self.lane} in {self.stop_time:.1f} s{who}"
+        return f"no fail-safe continuation: {self.binding!r} in lane {self.lane}'s way"
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
 class Plan:
     """The planner's answer for one step.
 
@@ -357,3 +375,6 @@ class Plan:
     reason: str = ""
     emergency: bool = False
     longitudinal: LonCommand | None = None
+    # the fail-safe invariant of what this plan drives (lcplanner.failsafe): data, for tests
+    # and the trace; None from a planner that does not check it
+    fail_safe: FailSafe | None = None

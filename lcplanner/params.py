@@ -125,6 +125,11 @@ class PlannerParams:
     - ``t_step``, ``check_dt``, ``lateral_margin``, ``prediction``, ``retry_interval``,
       ``clearance_buffer``, ``abort_t_min``: engineering choices of this project, each explained
       in its field; none comes from the paper, which checks one trajectory of a fixed scenario.
+    - ``failsafe_decel``, ``failsafe_lat_speed`` (:mod:`lcplanner.failsafe`, the invariant of
+      Pek and Althoff 2020): how others may behave, for the check that a trajectory leaves the
+      ego a way to stop clear. 8 m/s^2 is ``a_emergency``'s full braking of a passenger car
+      (a vehicle ahead may brake as hard as the ego can); 1 m/s is of the order of a lane
+      change's peak lateral speed (UN R157's cut-in tests go from 0.5 to 1.5 m/s).
     - ``a6_span``, ``cost_w_acc``, ``cost_w_time`` (``mode = "optimal"``): the paper's future work
       (optimising a6 and T) made concrete; see docs/planner.md for the cost.
     """
@@ -239,6 +244,22 @@ class PlannerParams:
     )
     abort_t_min: float = param(
         2.0, "[s] shortest duration of an abort back to the lane centre", lo=0.5, hi=30.0
+    )
+    failsafe_decel: float = param(
+        8.0,
+        "[m/s^2] the fail-safe check's bound: a vehicle ahead may brake this hard (or harder "
+        "where it already does), to a stop",
+        lo=0.0,
+        hi=20.0,
+        lo_open=True,
+    )
+    failsafe_lat_speed: float = param(
+        1.0,
+        "[m/s] the fail-safe check's bound: a vehicle moving sideways towards the ego's lanes "
+        "does so at least this fast (or faster where it already does)",
+        lo=0.0,
+        hi=5.0,
+        lo_open=True,
     )
     a6_span: float = param(
         0.01, "[m/s^6] 'optimal' searches a6 in [-a6_span, a6_span]", lo=0.0, hi=0.1

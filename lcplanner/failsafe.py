@@ -1,0 +1,243 @@
+"""The fail-safe invariant (issue 26; docs/planner.md, "The invariant").
+
+A trajectory is adopted only if from its next step a *fail-safe continuation* exists (Pek and
+Althoff, "Fail-safe motion planning for online verification of autonomous vehicles using convex
+optimization", IEEE T-RO 2020; Magdici and Althoff, "Fail-safe motion planning of autonomous
+vehicles", ITSC 2016): braking to a stop, x'' ramping to ``a_emergency`` at
+:data:`EMERGENCY_JERK` and held until the ego stands, in a lane it can reach, clear of every
+vehicle ahead of or alongside the ego in the lanes its body occupies on the way, under the
+prediction's bounds on how the others may behave:
+
+- a vehicle ahead may brake as hard as ``failsafe_decel`` (or harder, where it already does),
+  to a stop;
+- a vehicle moving sideways towards the ego's lanes (a cut-in) keeps moving so, at least at
+  ``failsafe_lat_speed``, and counts from the instant its body can reach them;
+- vehicles behind keep their own duty of a safe distance (bounded by the lag rule the gap
+  acceptance applies, UN R79), so a follower closing in does not void the invariant.
+
+*In a lane it can reach*: the continuation's lateral part is a path y(t) into one lane: for a
+lane change under way its own y(t) on to the lane it heads to, or the quickest way back
+(a quintic to the centre of the lane it leaves in ``abort_t_min``, from its lateral state);
+in a lane, that lane (its y kept). A vehicle matters while its body overlaps the ego's
+sideways (a neighbour moving sideways keeps moving so, at least at ``failsafe_lat_speed``,
+until the centre of the lane it moves into). The continuation exists where one path is clear.
+
+The continuation is sampled every 0.05 s (bodies 10 m long together cannot pass through each
+other between two samples below 200 m/s); the kinematics are :mod:`lcplanner.kinematics`'s.
+The record :class:`FailSafe` is data (its ``text()`` is derived).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .kinematics import brake_to_stop, ramp_hold, ramp_hold_at, stop_time
+from .longitudinal import LonCommand
+from .observation import EgoState, FailSafe, Manoeuvre, Observation, Plan, Road, VehicleState
+from .params import PlannerParams
+from .tuning import TUNING
+
+EMERGENCY_JERK = TUNING.emergency_jerk  # [m/s^3] how fast the continuation's braking builds up
+_LAT_MOVING = 0.05  # [m/s] a neighbour moving sideways slower than this keeps its y
+_SAMPLE = 0.05  # [s] the continuation is sampled this often
+
+FloatArray = NDArray[np.float64]
+#: y(tau) [m] of the ego on a continuation, tau [s] from its start
+LateralPath = Callable[[FloatArray], FloatArray]
+
+
+def _lateral(y0: float, v0: float, a0: float, y1: float, T: float) -> LateralPath:
+    """y(tau) of the quintic from (y0, y0', y0'') to (y1, 0, 0) in ``T`` [s], then y1."""
+    h = y1 - y0
+    c3 = (20.0 * h - 12.0 * v0 * T - 3.0 * a0 * T * T) / (2.0 * T**3)
+    c4 = (-30.0 * h + 16.0 * v0 * T + 3.0 * a0 * T * T) / (2.0 * T**4)
+    c5 = (12.0 * h - 6.0 * v0 * T - a0 * T * T) / (2.0 * T**5)
+
+    def y(tau: FloatArray) -> FloatArray:
+        t = np.minimum(tau, T)
+        return y0 + t * (v0 + t * (0.5 * a0 + t * (c3 + t * (c4 + t * c5))))
+
+    return y
+
+
+def to_lane(ego: EgoState, road: Road, lane: int, params: PlannerParams) -> LateralPath:
+    """The continuation's lateral path into ``lane``: where the ego is in it and not moving
+    sideways, its y; otherwise the quintic to the lane's centre in ``abort_t_min`` (an
+    abort's quickest duration) from its lateral state."""
+    goal = road.center(lane)
+    if abs(ego.lat_speed) < _LAT_MOVING and abs(ego.y - goal) <= 0.5 * road.lane_width:
+        y = ego.y
+        return lambda tau: np.full(np.shape(tau), y)
+    return _lateral(ego.y, ego.lat_speed, ego.lat_acc, goal, params.abort_t_min)
+
+
+def _neighbour_y(v: VehicleState, road: Road, params: PlannerParams, tau: FloatArray) -> FloatArray:
+    """y(tau) of a neighbour: a vehicle moving sideways (a lane change under way, a cut-in)
+    keeps moving so, at least at ``failsafe_lat_speed``, until it reaches the centre of the
+    lane it moves into; every other keeps its y."""
+    if abs(v.lat_speed) < _LAT_MOVING:
+        return np.full(tau.shape, v.y)
+    sign = math.copysign(1.0, v.lat_speed)
+    goal = road.center(road.lane_at(v.y + sign * 0.5 * road.lane_width))
+    if (goal - v.y) * sign <= 0.0:  # already at (or past) the centre it moves to
+        return np.full(tau.shape, v.y)
+    speed = max(abs(v.lat_speed), params.failsafe_lat_speed)
+    return v.y + sign * np.minimum(speed * tau, abs(goal - v.y))
+
+
+def fail_safe(
+    ego: EgoState,
+    neighbours: tuple[VehicleState, ...],
+    road: Road,
+    params: PlannerParams,
+    paths: tuple[tuple[int, LateralPath], ...] = (),
+) -> FailSafe:
+    """Whether a fail-safe continuation exists from ``ego`` among ``neighbours``.
+
+    ``paths``: the continuation's lateral paths to try, in order, each with the lane it ends
+    in (default: :func:`to_lane` of the ego's lane). The answer is the first clear one, or
+    the last tried. The ego brakes at ``a_emergency`` (x'' ramping there at
+    :data:`EMERGENCY_JERK`) to a stop; a vehicle ahead of or alongside it (its front beyond
+    the ego's rear) brakes at ``failsafe_decel`` (or harder where it does) to a stop; where
+    their bodies overlap sideways (sampled every 0.05 s) they must not overlap along the road.
+    """
+    a_em = params.a_emergency
+    v0, a0 = max(ego.speed, 0.0), ego.acc
+    t_stop = stop_time(v0, a0, a_em, EMERGENCY_JERK)
+    d_stop = ramp_hold_at(v0, a0, a_em, EMERGENCY_JERK, t_stop, t_stop)[0]
+    # the vehicles that can matter: ahead of or alongside the ego, and not beyond where it
+    # stands (no vehicle moves backwards)
+    near = [v for v in neighbours if v.x > ego.rear and v.rear < ego.x + d_stop]
+    if not paths:
+        paths = ((ego.lane, to_lane(ego, road, ego.lane, params)),)
+    out = FailSafe(True, paths[0][0], stop_time=t_stop)
+    if not near:
+        return out
+    tau = np.append(np.arange(0.0, t_stop, _SAMPLE), t_stop)
+    s = ramp_hold(v0, a0, a_em, EMERGENCY_JERK, tau)[0]
+    front, rear = ego.x + s, ego.rear + s
+    for lane, path in paths:
+        y_e = path(tau)
+        binding, least, ok = "", math.inf, True
+        for v in near:
+            beside = np.abs(y_e - _neighbour_y(v, road, params, tau)) < 0.5 * (ego.width + v.width)
+            if not beside.any():
+                continue
+            a_l = min(-params.failsafe_decel, v.acc)
+            v_l = max(v.speed, 0.0)
+            moved = brake_to_stop(0.0, v_l, a_l, tau)[0]
+            gap = np.where(beside, v.rear + moved - front, np.inf)
+            overlap = beside & (front >= v.rear + moved) & (rear <= v.x + moved)
+            g = float(gap.min())
+            if overlap.any():
+                ok, binding, least = False, v.id, g
+                break
+            if g < least:
+                binding, least = v.id, g
+        out = FailSafe(ok, lane, binding, least, t_stop)
+        if ok:
+            return out
+    return out
+
+
+def next_state(
+    obs: Observation,
+    man: Manoeuvre | None,
+    cmd: LonCommand | None,
+    params: PlannerParams,
+) -> tuple[EgoState, tuple[tuple[int, LateralPath], ...]]:
+    """The ego's state ``check_dt`` after ``obs`` driving the manoeuvre ``man`` (or, where it
+    is None, the longitudinal command ``cmd`` in its lane), and the continuation's lateral
+    paths from there: a manoeuvre's own y(t) on to the lane it heads to, then the quickest way
+    back to the lane it leaves; in a lane, that lane."""
+    ego, dt = obs.ego, params.check_dt
+    if man is not None:
+        return on_manoeuvre(obs, man, obs.time + dt, params)
+    if cmd is not None:
+        x, v, a = cmd.state_at(obs.time + dt)
+    else:  # left to the simulator's car following: its present motion
+        x, v, a = ego.x + ego.speed * dt, ego.speed, ego.acc
+    nxt = dataclasses.replace(ego, x=x, speed=v, acc=a)
+    return nxt, ((ego.lane, to_lane(nxt, obs.road, ego.lane, params)),)
+
+
+def on_manoeuvre(
+    obs: Observation, man: Manoeuvre, time: float, params: PlannerParams
+) -> tuple[EgoState, tuple[tuple[int, LateralPath], ...]]:
+    """The ego's state on ``man`` at ``time`` and the continuation's lateral paths from there:
+    the manoeuvre's own y(t) on to the lane it heads to, then the quickest way back to the
+    lane it leaves."""
+    traj, T = man.trajectory, man.trajectory.duration
+    s = min(max(time - man.t0, 0.0), T)
+    ego = dataclasses.replace(
+        obs.ego,
+        x=man.x0 + float(traj.lon(s)),
+        y=man.y0 + float(traj.lat(s)),
+        speed=float(traj.lon(s, deriv=1)),
+        acc=float(traj.lon(s, deriv=2)),
+        lat_speed=float(traj.lat(s, deriv=1)),
+        lat_acc=float(traj.lat(s, deriv=2)),
+    )
+    y0 = man.y0
+
+    def onward(tau: FloatArray) -> FloatArray:
+        return y0 + np.asarray(traj.lat(np.minimum(s + tau, T)), float)
+
+    back = to_lane(ego, obs.road, man.from_lane, params)
+    return ego, ((man.to_lane, onward), (man.from_lane, back))
+
+
+def holds(obs: Observation, man: Manoeuvre | None, params: PlannerParams) -> FailSafe:
+    """Whether a fail-safe continuation exists now, from the state of ``obs`` (on ``man``
+    where a manoeuvre is driven, else in the ego's lane): the invariant's precondition."""
+    if man is None:
+        return fail_safe(obs.ego, obs.neighbours, obs.road, params)
+    ego, paths = on_manoeuvre(obs, man, obs.time, params)
+    return fail_safe(ego, obs.neighbours, obs.road, params, paths)
+
+
+def advanced(vehicles: tuple[VehicleState, ...], dt: float) -> tuple[VehicleState, ...]:
+    """The neighbours ``dt`` later, each keeping its acceleration (to a stop) and lateral
+    speed."""
+    out = []
+    for v in vehicles:
+        te = min(dt, v.speed / -v.acc) if v.acc < 0.0 else dt
+        dx = v.speed * te + 0.5 * v.acc * te * te
+        speed = max(v.speed + v.acc * te, 0.0)
+        out.append(dataclasses.replace(v, x=v.x + dx, y=v.y + v.lat_speed * dt, speed=speed))
+    return tuple(out)
+
+
+def check(
+    obs: Observation, man: Manoeuvre | None, cmd: LonCommand | None, params: PlannerParams
+) -> FailSafe:
+    """The invariant for driving ``man`` (or ``cmd``, where ``man`` is None): a fail-safe
+    continuation from the next step (``check_dt`` on, the neighbours predicted there as they
+    move now)."""
+    ego, paths = next_state(obs, man, cmd, params)
+    return fail_safe(ego, advanced(obs.neighbours, params.check_dt), obs.road, params, paths)
+
+
+def check_plan(obs: Observation, plan: Plan, params: PlannerParams) -> FailSafe:
+    """:func:`check` of what ``plan`` drives: its manoeuvre while one is driven, else its
+    longitudinal command."""
+    man = plan.state.manoeuvre if plan.longitudinal is None else None
+    return check(obs, man, plan.longitudinal, params)
+
+
+__all__ = [
+    "EMERGENCY_JERK",
+    "FailSafe",
+    "advanced",
+    "check",
+    "check_plan",
+    "fail_safe",
+    "holds",
+    "on_manoeuvre",
+    "next_state",
+]
