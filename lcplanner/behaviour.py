@@ -168,8 +168,11 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
         b is not None and b.lane == obs.home_lane and b.x > obs.ego.rear
     )  # B ahead of or alongside the ego
     behind = giving_up and b_beside and b is not None and b.speed >= obs.ego.speed
+    v_des = obs.target_speed
+    if out.state.phase is Phase.PASS and not giving_up and b is not None and not b_beside:
+        v_des = _merge_speed(obs, b, params)
     cmd = longitudinal_command(
-        obs, params, obs.target_speed, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
+        obs, params, v_des, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
         stop_short=giving_up and (behind or not b_beside),
     )  # fmt: skip
     if behind:
@@ -181,6 +184,22 @@ def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Pl
         if not cmd.emergency and not behind_b.emergency and behind_b.a_target < cmd.a_target:
             cmd = behind_b
     return _lon_plan(out, cmd)
+
+
+def _merge_speed(obs: Observation, b: VehicleState, params: PlannerParams) -> float:
+    """Rule 7, returning: [m/s] the desired speed of an ego past B whose return waits for the
+    home lane's lead gap. The gap a lead needs grows with the ego's speed (the time gap), so
+    an ego passing the home lane's vehicles at v_t finds few gaps long enough; it drives at
+    the speed of the home lane's vehicle ahead of it (not below B's, which then keeps its
+    distance behind), and the gap it waits for comes to it at the speed difference. Where the
+    lag gap or nobody binds, v_t."""
+    gaps = check_lane(obs, obs.home_lane, params)
+    if gaps.ok or gaps.alongside or not gaps.lag.ok or gaps.lead.ok:
+        return obs.target_speed
+    lead = leader(obs, obs.home_lane, params)
+    if lead is None:
+        return obs.target_speed
+    return min(obs.target_speed, max(lead.speed, b.speed))
 
 
 def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
