@@ -35,9 +35,9 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
     from runner.config import load_scenario
+    from runner.road import VEHICLE_LENGTH, ego_start_x
     from runner.sim.simulation import start_traffic
-    from runner.sim.start import STEADY_EXTRA, ego_start_x
-    from runner.sim.traffic import VEHICLE_LENGTH
+    from runner.sim.start import STEADY_EXTRA
 
     km = (BEHIND + AHEAD) / 1000.0
     print(f"{args.seeds} seeds; overrides: {' '.join(args.overrides) or 'none'}")

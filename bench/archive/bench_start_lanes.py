@@ -34,9 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from runner.config import load_scenario
+from runner.road import STARTS, VEHICLE_LENGTH, ego_start_x
 from runner.sim.simulation import ACTOR_IDS, _Loop, start_traffic
-from runner.sim.start import STARTS, ego_start_x
-from runner.sim.traffic import VEHICLE_LENGTH
 
 
 def probe(overrides: list[str], seeds: range, start: str, half: float) -> dict[str, str]:

@@ -14,8 +14,8 @@ import math
 from typing import Any
 
 from runner.config import Scenario
-from runner.road import CLEAR_AHEAD, SCRIPTED_MAX_SPEED, VEHICLE_LENGTH
-from runner.sim.network import N_LANES, lane_center_y
+from runner.road import CLEAR_AHEAD, N_LANES, SCRIPTED_MAX_SPEED, VEHICLE_LENGTH
+from runner.sim.network import lane_center_y
 from runner.sim.traffic import ACTOR_TYPE, EGO_TYPE, LEAD_TYPE
 
 EGO_ID = "ego"

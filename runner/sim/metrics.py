@@ -23,9 +23,9 @@ from lcplanner.params import PlannerParams
 from lcplanner.safety import braking_to_avoid
 from runner.config import Scenario
 from runner.results import SUMMARY_COLUMNS
+from runner.road import N_LANES, VEHICLE_LENGTH
 from runner.sim.actors import LEAD_ID
-from runner.sim.network import N_LANES, lane_center_y
-from runner.sim.traffic import VEHICLE_LENGTH
+from runner.sim.network import lane_center_y
 
 _STATUS_TEXT = {
     "completed": "overtook B and returned to the home lane",

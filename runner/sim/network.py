@@ -14,7 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from runner.road import LANE_WIDTH, LENGTH, N_LANES, SPEED_LIMIT  # noqa: F401
+from runner.road import LANE_WIDTH, N_LANES
 from sumo_net import NET_DIR
 
 EDGE_ID = "highway"

@@ -39,10 +39,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from runner.road import EGO_MIN_X, WARMUP_EGO_X
+from runner.road import EGO_MIN_X, VEHICLE_LENGTH, WARMUP_EGO_X
 from runner.sim.start import STEADY_EXTRA, prefill_end, slow_common_speed
 from runner.sim.sumo_adapter import SumoAdapter
-from runner.sim.traffic import VEHICLE_LENGTH, BackgroundVehicle, insertable, write_routes
+from runner.sim.traffic import BackgroundVehicle, insertable, write_routes
 from sumo_net import NET_FILE
 
 if TYPE_CHECKING:

@@ -46,9 +46,10 @@ from lcplanner.observation import (
 from lcplanner.params import PlannerParams
 from runner.config import Scenario
 from runner.results import TRACE_COLUMNS
+from runner.road import LANE_WIDTH, N_LANES
 from runner.sim.actors import EGO_ID, ActorScript, is_scripted, path_ids
 from runner.sim.metrics import judge, start_unavoidable, summary_row, trace_gaps
-from runner.sim.network import LANE_WIDTH, N_LANES, lane_center_y
+from runner.sim.network import lane_center_y
 from runner.sim.safety_monitor import SafetyMonitor
 from runner.sim.setup import (
     DRIVERS,

@@ -26,8 +26,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from runner.road import CONTROLLED_MAX_SPEED, VEHICLE_LENGTH, VEHICLE_WIDTH  # noqa: F401
-from runner.sim.network import EDGE_ID, N_LANES, ROUTE_ID, SPEED_LIMIT
+from runner.road import CONTROLLED_MAX_SPEED, N_LANES, SPEED_LIMIT, VEHICLE_LENGTH, VEHICLE_WIDTH
+from runner.sim.network import EDGE_ID, ROUTE_ID
 
 EGO_TYPE = "ego"
 LEAD_TYPE = "lead"

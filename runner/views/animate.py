@@ -40,7 +40,8 @@ from lcplanner.observation import (
 from lcplanner.trajectory import LaneChangeTrajectory
 from runner.config import ConfigError, Scenario, load_scenario
 from runner.results import COEFF_WIDTH, check_out_file, out_path
-from runner.sim.network import LANE_WIDTH, N_LANES, lane_center_y
+from runner.road import LANE_WIDTH, N_LANES
+from runner.sim.network import lane_center_y
 from runner.views.charts import NEIGHBOUR, PHASE_COLOURS, PLAN
 
 FORMATS = (".gif", ".mp4")

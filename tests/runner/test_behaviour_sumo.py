@@ -15,9 +15,9 @@ from lcplanner.behaviour import manoeuvre_limits
 from lcplanner.observation import DecisionKind, Eq9Failure
 from lcplanner.safety import required_gap
 from runner.config import load_scenario
+from runner.road import VEHICLE_LENGTH
 from runner.sim.network import lane_center_y
 from runner.sim.simulation import run_scenario
-from runner.sim.traffic import VEHICLE_LENGTH
 
 pytestmark = pytest.mark.sumo
 

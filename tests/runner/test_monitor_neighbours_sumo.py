@@ -14,8 +14,9 @@ import pytest
 
 from lcplanner.neighbours import lane_neighbours
 from runner.config import load_scenario
+from runner.road import LANE_WIDTH
 from runner.sim.actors import EGO_ID
-from runner.sim.network import LANE_WIDTH, lane_center_y
+from runner.sim.network import lane_center_y
 from runner.sim.safety_monitor import SafetyMonitor
 from runner.sim.simulation import run_scenario
 

@@ -6,8 +6,9 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+from runner.road import LANE_WIDTH, LENGTH, N_LANES, SPEED_LIMIT
 from runner.sim import network
-from runner.sim.network import EDGE_ID, LANE_WIDTH, LENGTH, N_LANES, SPEED_LIMIT, lane_center_y
+from runner.sim.network import EDGE_ID, lane_center_y
 from sumo_net import NET_FILE
 
 

@@ -12,7 +12,8 @@ import pytest
 
 from runner.config import load_scenario
 from runner.results import write_neighbours
-from runner.sim.network import LANE_WIDTH, lane_center_y
+from runner.road import LANE_WIDTH
+from runner.sim.network import lane_center_y
 from runner.sim.simulation import run_scenario
 
 KMH = 1.0 / 3.6

@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 import runner
-from runner.sim.network import SPEED_LIMIT, lane_center_y
+from runner.road import SPEED_LIMIT
+from runner.sim.network import lane_center_y
 from runner.sim.sumo_adapter import SumoAdapter, rear_point
 from runner.sim.traffic import write_routes
 from sumo_net import NET_FILE

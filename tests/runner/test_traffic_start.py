@@ -21,8 +21,7 @@ import pytest
 
 from runner.config import ConfigError, load_scenario
 from runner.results import TRACE_COLUMNS, write_columns
-from runner.road import ego_start_x, longest_duration, sensing_range
-from runner.sim.network import LENGTH
+from runner.road import LENGTH, VEHICLE_LENGTH, ego_start_x, longest_duration, sensing_range
 from runner.sim.prerun import (
     MEMO_SIZE,
     PRERUN_OFFSET,
@@ -50,7 +49,6 @@ from runner.sim.traffic import (
     BACKGROUND_TAU,
     BACKGROUND_TYPE,
     PREFILL_PREFIX,
-    VEHICLE_LENGTH,
     insertable,
     speed_factor_params,
     steady_background,
