@@ -3,16 +3,13 @@
 Conventions of the values returned (checked in ``tests/runner/test_sumo_adapter.py`` and
 ``docs/sumo-probes.md``):
 
-- States are ``lcplanner.observation.VehicleState``, so they go straight into an observation.
-- ``x, y`` is SUMO's vehicle position, the centre of the **front bumper**; the rear bumper
-  centre is ``length`` behind it along the heading.
-- ``heading`` is the direction of travel in radians from +x, counterclockwise (to the left is
-  positive); SUMO's own angle is navigational degrees (0 = north, clockwise).
+- States are ``lcplanner.observation.VehicleState``, for an observation as they are; what
+  ``x, y`` and ``heading`` are: :mod:`runner.sim.sumo_values`, which builds them.
 - ``lane`` is the lane SUMO has the vehicle on: the lane that contains the front bumper centre. A
   vehicle moved with :meth:`SumoAdapter.move_to_xy` belongs to one lane only, even while it
   straddles the lane line, and SUMO checks collisions only within that lane, so a straddling
   vehicle's overlap with the other lane goes unreported: the runner needs its own overlap check.
-- Gaps are bumper to bumper (SUMO's ``getLeader`` subtracts the follower's minGap; added back here).
+- Gaps are bumper to bumper (SUMO's ``getLeader`` subtracts the follower's minGap; added back).
 
 libsumo allows one simulation per process: use one adapter at a time and always :meth:`close`
 it (the adapter is a context manager).
@@ -22,21 +19,19 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import operator
 import os
 import subprocess
-import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import traci.constants as tc
 
-from lcplanner.observation import VehicleState, builder
+from lcplanner.observation import VehicleState
 from runner.sim.network import EDGE_ID, ROUTE_ID, lane_center_y
-from runner.sim.sumo_process import GuiUnavailable, SumoStartError, command_line
+from runner.sim.sumo_process import SumoOptions, kill, launch, num, start_failure
+from runner.sim.sumo_values import ContextStates, Reading, min_ttc, state_of, sumo_angle
 
-BACKENDS = ("libsumo", "traci")
 GUI_VIEW = "View #0"  # sumo-gui's main view
 
 
@@ -45,17 +40,7 @@ _DEFAULT_SPEED_MODE = 31
 
 #: the variables subscribed to every step; a vehicle's length and width, fixed by its type, are
 #: read once per vehicle instead (SumoAdapter._size): fewer values for SUMO to hand over each step
-_STATE_VARS = (
-    tc.VAR_POSITION,
-    tc.VAR_SPEED,
-    tc.VAR_ACCELERATION,
-    tc.VAR_ANGLE,
-    tc.VAR_LANE_INDEX,
-)
-
-
-def _num(x: float) -> str:
-    return repr(float(x))
+_STATE_VARS = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE, tc.VAR_LANE_INDEX)
 
 
 class SumoAdapter:
@@ -76,34 +61,29 @@ class SumoAdapter:
         self._sumo: Any = None
         self._proc: subprocess.Popen | None = None  # the SUMO process of the traci backend
         self._keep_gui = False
-        self._step_length = 0.0
-        self._collision_check = False  # whether SUMO checks for collisions (start())
+        self._options = SumoOptions(step_length=1.0, seed=0)  # of the last start()
+        self._reset(0, 0)
+
+    def _reset(self, now_ms: int, step_ms: int) -> None:
+        """Forget every vehicle: a new simulation starts at ``now_ms`` with steps of
+        ``step_ms``."""
+        # SUMO's time and step in its own unit, integer milliseconds: time is counted here
+        # instead of asked for (twice a step); SUMO's getTime is exactly ms / 1000
+        self._now_ms = now_ms
+        self._step_ms = step_ms
         self._min_gap: dict[str, float] = {}
         self._context: dict[str, float] = {}
         self._subscribed: set[str] = set()
         self._driven: set[str] = set()  # vehicles given their speed by drive_to (speed mode 0)
         self._sizes: dict[str, tuple[float, float]] = {}  # (length, width) [m] by id
-        # SUMO's time and step in its own unit, integer milliseconds: time is counted here
-        # instead of asked for (twice a step); SUMO's getTime is exactly ms / 1000
-        self._now_ms = 0
-        self._step_ms = 0
+        self._around = ContextStates()
 
     # ------------------------------------------------------------------ life cycle
     def start(
         self,
         net_file: str | os.PathLike[str],
         route_file: str | os.PathLike[str],
-        *,
-        step_length: float,
-        seed: int,
-        backend: str = "libsumo",
-        gui: bool = False,
-        fcd_file: str | os.PathLike[str] | None = None,
-        ssm_vehicle: str | None = None,
-        ssm_range: float = 100.0,
-        extra_args: Sequence[str] = (),
-        gui_quit_on_end: bool = True,
-        collision_check: bool = False,
+        **options: Any,
     ) -> None:
         """Start SUMO on the network and route file.
 
@@ -111,75 +91,26 @@ class SumoAdapter:
         ----------
         net_file, route_file
             SUMO network and route files.
-        step_length
-            [s] simulation step.
-        seed
-            SUMO's random seed; the same seed gives the same run with either backend.
-        backend
-            ``"libsumo"`` (in-process, fast) or ``"traci"`` (a SUMO subprocess; needed for the GUI).
-        gui
-            Run ``sumo-gui`` (only with ``backend="traci"``).
-        fcd_file
-            If given, write floating car data (x, y, angle, speed, lane, posLat) of every
-            vehicle to this file.
-        ssm_vehicle
-            Id of the vehicle (added later) whose SSM device is read with :meth:`ssm_min_ttc`;
-            given, the SSM measures are configured. The device itself comes from the vehicle's
-            type (``<param key="has.ssm.device" value="true"/>``, as the route file's ``ego``
-            type has it), not from ``--device.ssm.explicit``: libsumo keeps the explicit ids of
-            the first simulation of a process for all later ones.
-        ssm_range
-            [m] detection range of the SSM device.
-        extra_args
-            Further SUMO command line arguments, appended last.
-        collision_check
-            Let SUMO check for collisions (contact only: ``--collision.action warn
-            --collision.mingap-factor 0``), read with :meth:`collisions`. Off by default
-            (``--collision.action none``): the check is about half of SUMO's step in this
-            project's traffic, it changes nothing in the traffic (a "warn" collision only
-            records), and the runner's own overlap check finds every contact SUMO finds and the
-            ones across the lane line that SUMO misses (docs/sumo-probes.md).
-        gui_quit_on_end
-            With ``gui``: close the window when the run ends; False leaves it open
-            (:meth:`close` then returns without waiting for it).
+        **options
+            The fields of :class:`runner.sim.sumo_process.SumoOptions`: ``step_length`` [s]
+            and ``seed`` (required), ``backend``, ``gui``, ``fcd_file``, ``ssm_vehicle``,
+            ``ssm_range``, ``extra_args``, ``gui_quit_on_end``, ``collision_check``.
         """
         if self._sumo is not None:
             raise RuntimeError("this adapter is already running a simulation; close() it first")
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if gui and backend != "traci":
-            raise ValueError("gui=True needs backend='traci' (the PyPI libsumo has no GUI)")
-        if step_length <= 0.0:
-            raise ValueError(f"step_length must be > 0 s, got {step_length}")
-        args = command_line(
-            net_file, route_file, step_length=step_length, seed=seed, gui=gui,
-            fcd_file=fcd_file, ssm_vehicle=ssm_vehicle, ssm_range=ssm_range,
-            extra_args=extra_args, gui_quit_on_end=gui_quit_on_end,
-            collision_check=collision_check,
-        )  # fmt: skip
-        if backend == "libsumo":
+        opts = SumoOptions(**options)
+        args = opts.command_line(net_file, route_file)
+        if opts.backend == "libsumo":
             import libsumo
 
             libsumo.start(args)
             self._sumo = libsumo
         else:
-            self._sumo, self._proc = _start_traci(args, gui)
-            self._keep_gui = gui and not gui_quit_on_end
-        self._step_length = float(step_length)
-        self._collision_check = bool(collision_check)
-        self._now_ms = round(self._sumo.simulation.getTime() * 1000.0)
-        self._step_ms = round(self._sumo.simulation.getDeltaT() * 1000.0)  # as SUMO rounded it
-        self._min_gap = {}
-        self._context = {}
-        self._subscribed = set()
-        self._driven = set()
-        self._sizes = {}
-        # y of every vehicle in the ego's context at the last two step times, for their lateral
-        # speed from y one step apart (a --lanechange.duration change moves a car sideways at
-        # 1.2 m/s; its angle shows only part of that). SUMO's own VAR_SPEED_LAT reports the same
-        # speed: reading it would be simpler, but rounds differently, so it would change results
-        self._y_now: tuple[float, dict[str, float]] = (math.nan, {})
-        self._y_before: tuple[float, dict[str, float]] = (math.nan, {})
+            self._sumo, self._proc = _start_traci(args, opts.gui)
+            self._keep_gui = opts.gui and not opts.gui_quit_on_end
+        self._options = opts
+        now_ms = round(self._sumo.simulation.getTime() * 1000.0)
+        self._reset(now_ms, round(self._sumo.simulation.getDeltaT() * 1000.0))  # as SUMO rounded
 
     def close(self) -> None:
         """End the simulation (does nothing if none is running).
@@ -187,17 +118,13 @@ class SumoAdapter:
         A sumo-gui started with ``gui_quit_on_end=False`` keeps its window open: this returns
         at once and the window stays until the user closes it.
         """
-        if self._sumo is None:
-            return
-        sumo, self._sumo = self._sumo, None
-        proc, self._proc = self._proc, None
+        proc, sumo = self._detach()
         if proc is None:
-            sumo.close()
             return
         try:
             sumo.close(wait=not self._keep_gui)
         except Exception:
-            _kill(proc)
+            kill(proc)
             raise
 
     def abort(self) -> None:
@@ -206,16 +133,23 @@ class SumoAdapter:
         An interrupt (Ctrl-C) can land in the middle of a traci message, after which the
         connection cannot be used: the SUMO process is killed instead of being asked to close.
         """
-        if self._sumo is None:
+        proc, sumo = self._detach()
+        if proc is None:
             return
+        kill(proc)
+        with contextlib.suppress(Exception):
+            sumo._socket.close()
+
+    def _detach(self) -> tuple[subprocess.Popen | None, Any]:
+        """Forget the simulation: traci's process and connection for the caller to end, or
+        ``(None, libsumo)`` closed here, or ``(None, None)`` if none runs."""
+        if self._sumo is None:
+            return None, None
         sumo, self._sumo = self._sumo, None
         proc, self._proc = self._proc, None
         if proc is None:
             sumo.close()
-            return
-        _kill(proc)
-        with contextlib.suppress(Exception):
-            sumo._socket.close()
+        return proc, sumo
 
     def __enter__(self) -> SumoAdapter:
         return self
@@ -244,7 +178,7 @@ class SumoAdapter:
     @property
     def step_length(self) -> float:
         """[s] simulation step."""
-        return self._step_length
+        return float(self._options.step_length)
 
     # ------------------------------------------------------------------ vehicles in and out
     def add_vehicle(
@@ -289,14 +223,9 @@ class SumoAdapter:
         s = self._s
         self._sizes.pop(veh_id, None)  # an id may come back with another type
         s.vehicle.add(
-            veh_id,
-            ROUTE_ID,
-            typeID=type_id,
-            depart="now",
-            departLane=str(int(lane)),
-            departPos=_num(pos),
-            departSpeed=_num(speed),
-        )
+            veh_id, ROUTE_ID, typeID=type_id, depart="now", departLane=str(int(lane)),
+            departPos=num(pos), departSpeed=num(speed),
+        )  # fmt: skip
         if max_speed is not None:
             s.vehicle.setMaxSpeed(veh_id, float(max_speed))
         if not lane_changes:
@@ -319,13 +248,8 @@ class SumoAdapter:
         return tuple(self._s.simulation.getPendingVehicles())
 
     def remove_pending(self, prefix: str = "") -> list[str]:
-        """Withdraw the vehicles (whose id starts with ``prefix``) still waiting for insertion.
-
-        Returns
-        -------
-        list[str]
-            Their ids.
-        """
+        """Withdraw the vehicles (whose id starts with ``prefix``) still waiting for insertion;
+        their ids."""
         gone = [v for v in self.pending() if v.startswith(prefix)]
         for veh_id in gone:
             self._s.vehicle.remove(veh_id, tc.REMOVE_VAPORIZED)
@@ -364,21 +288,12 @@ class SumoAdapter:
             The removed ids. They are gone at once: the space is free for insertion on the
             next step.
         """
-        s = self._s
-        keep_set = set(keep)
-        removed = []
+        v = self._s.vehicle
         lane_set = None if lanes is None else {int(lane) for lane in lanes}
-        for veh_id in s.vehicle.getIDList():
-            if veh_id in keep_set:
-                continue
-            if lane_set is not None and s.vehicle.getLaneIndex(veh_id) not in lane_set:
-                continue
-            x_front = s.vehicle.getPosition(veh_id)[0]
-            x_back = x_front - s.vehicle.getLength(veh_id)
-            if x_front >= x_from and x_back <= x_to:
-                s.vehicle.remove(veh_id, tc.REMOVE_VAPORIZED)
-                self._sizes.pop(veh_id, None)
-                removed.append(veh_id)
+        removed = self._in_window(
+            x_from, x_to, keep, lambda i: lane_set is None or v.getLaneIndex(i) in lane_set
+        )
+        self.remove(removed)
         return removed
 
     def moving_into(
@@ -388,21 +303,29 @@ class SumoAdapter:
         and that move sideways towards ``lane`` (SUMO's lateral speed above 0.01 m/s towards
         it: a lane change under way, ``--lanechange.duration`` or the sublane model)."""
         v = self._s.vehicle
-        keep_set = set(keep)
-        out = []
-        for veh_id in v.getIDList():
-            if veh_id in keep_set:
-                continue
+
+        def towards(veh_id: str) -> bool:
             own = v.getLaneIndex(veh_id)
-            if own == lane:
-                continue
-            towards = 1.0 if lane > own else -1.0  # lane indices grow to the left
-            if towards * v.getLateralSpeed(veh_id) <= 0.01:
+            sign = 1.0 if lane > own else -1.0  # lane indices grow to the left
+            return own != lane and sign * v.getLateralSpeed(veh_id) > 0.01
+
+        return self._in_window(x_from, x_to, keep, towards)
+
+    def _in_window(
+        self, x_from: float, x_to: float, keep: Iterable[str], wanted: Callable[[str], bool]
+    ) -> list[str]:
+        """Ids of the vehicles but ``keep`` that are ``wanted`` and whose body overlaps
+        ``x_from <= x <= x_to`` [m], in SUMO's order of ids."""
+        v = self._s.vehicle
+        keep_set = set(keep)
+        found = []
+        for veh_id in v.getIDList():
+            if veh_id in keep_set or not wanted(veh_id):
                 continue
             x_front = v.getPosition(veh_id)[0]
             if x_front >= x_from and x_front - v.getLength(veh_id) <= x_to:
-                out.append(veh_id)
-        return out
+                found.append(veh_id)
+        return found
 
     def remove(self, veh_ids: Iterable[str]) -> None:
         """Remove these vehicles from the road (gone at once)."""
@@ -436,25 +359,21 @@ class SumoAdapter:
         placeholder numbers for one still waiting to be inserted). The first call subscribes to
         the vehicle's variables, so that later calls read them in one go.
         """
-        s = self._s
+        v = self._s.vehicle
         if veh_id in self._subscribed:
-            values = s.vehicle.getSubscriptionResults(veh_id)
+            values = v.getSubscriptionResults(veh_id)
             if values and values[_LANE] >= 0:
-                return _state_from(veh_id, values, self._sizes.get(veh_id) or self._size(veh_id))
-        v = s.vehicle
+                return state_of(veh_id, _VALUES(values), self._size(veh_id))
         lane = v.getLaneIndex(veh_id)
         if lane < 0:
             raise ValueError(f"vehicle {veh_id!r} is not on the road (not inserted yet?)")
-        values = {
-            tc.VAR_POSITION: v.getPosition(veh_id),
-            tc.VAR_SPEED: v.getSpeed(veh_id),
-            tc.VAR_ACCELERATION: v.getAcceleration(veh_id),
-            tc.VAR_ANGLE: v.getAngle(veh_id),
-            tc.VAR_LANE_INDEX: lane,
-        }
+        reading: Reading = (
+            v.getPosition(veh_id), v.getSpeed(veh_id), v.getAcceleration(veh_id),
+            v.getAngle(veh_id), lane,
+        )  # fmt: skip
         v.subscribe(veh_id, list(_STATE_VARS))
         self._subscribed.add(veh_id)
-        return _state_from(veh_id, values, self._size(veh_id))
+        return state_of(veh_id, reading, self._size(veh_id))
 
     def _size(self, veh_id: str) -> tuple[float, float]:
         """[m] the vehicle's (length, width), read from SUMO on the first call for its id."""
@@ -495,35 +414,8 @@ class SumoAdapter:
         results = s.vehicle.getContextSubscriptionResults(ego_id)
         if not results:
             return None, ()
-        sizes, new, values = self._sizes, _new_state, _VALUES
-        now = self._now_ms / 1000.0
-        if now != self._y_now[0]:
-            self._y_before, self._y_now = self._y_now, (now, {})
-        t_before, y_before = self._y_before
-        y_now = self._y_now[1]
-        dt = now - t_before  # NaN before the second step: no lateral speed yet
-        moved = dt > 0.0
-        ego = None
-        states = []
-        for vid, vals in results.items():
-            (x, y), speed, acc, angle, lane = values(vals)
-            y_now[vid] = y
-            lat = 0.0
-            if moved:
-                y0 = y_before.get(vid)
-                if y0 is not None:
-                    lat = (y - y0) / dt
-                    if not -_LAT_SPEED_MAX <= lat <= _LAT_SPEED_MAX:
-                        lat = 0.0  # a jump (insertion, a moved vehicle), not a lane change
-            length, width = sizes.get(vid) or self._size(vid)
-            # as _state_from, inline: some ten a step
-            state = new(vid, x, y, speed, acc, length, width, lane, (90.0 - angle) * _DEG, lat)
-            if vid == ego_id:
-                ego = state if lane >= 0 else None
-            else:
-                states.append(state)
-        states.sort(key=_X)
-        return ego, tuple(states)
+        readings = ((vid, _VALUES(vals)) for vid, vals in results.items())
+        return self._around.states(self._now_ms / 1000.0, ego_id, readings, self._sizes, self._size)
 
     def lat_offset(self, veh_id: str) -> float:
         """[m] the front bumper centre's offset from the centre of its lane, + = left."""
@@ -531,32 +423,31 @@ class SumoAdapter:
 
     def leader(self, veh_id: str, max_dist: float = 200.0) -> tuple[str, float] | None:
         """Nearest vehicle ahead in the same lane and the bumper-to-bumper gap [m] to it."""
-        found = self._s.vehicle.getLeader(veh_id, float(max_dist))
-        if not found or not found[0]:
-            return None
-        return found[0], float(found[1]) + self._own_min_gap(veh_id)
+        return self._bumper_gap(self._s.vehicle.getLeader(veh_id, float(max_dist)), veh_id)
 
     def follower(self, veh_id: str, max_dist: float = 200.0) -> tuple[str, float] | None:
         """Nearest vehicle behind in the same lane and the bumper-to-bumper gap [m] to it."""
-        found = self._s.vehicle.getFollower(veh_id, float(max_dist))
+        return self._bumper_gap(self._s.vehicle.getFollower(veh_id, float(max_dist)), None)
+
+    def _bumper_gap(self, found: Any, follower: str | None) -> tuple[str, float] | None:
+        """SUMO's ``(id, gap)`` of a leader or follower (``follower`` None: the one found), with
+        the follower's minGap, which SUMO subtracts, added back."""
         if not found or not found[0]:
             return None
-        return found[0], float(found[1]) + self._own_min_gap(found[0])
-
-    def _own_min_gap(self, veh_id: str) -> float:
-        if veh_id not in self._min_gap:
-            self._min_gap[veh_id] = float(self._s.vehicle.getMinGap(veh_id))
-        return self._min_gap[veh_id]
+        follower = found[0] if follower is None else follower
+        if follower not in self._min_gap:
+            self._min_gap[follower] = float(self._s.vehicle.getMinGap(follower))
+        return found[0], float(found[1]) + self._min_gap[follower]
 
     @property
     def collision_check(self) -> bool:
         """Whether SUMO checks for collisions (``start(..., collision_check=True)``)."""
-        return self._collision_check
+        return bool(self._options.collision_check)
 
     def collisions(self) -> list[tuple[str, str]]:
         """``(collider, victim)`` pairs SUMO detected during the last step (same lane only);
         always empty unless started with ``collision_check=True``."""
-        if not self._collision_check:
+        if not self._options.collision_check:
             return []
         return [(c.collider, c.victim) for c in self._s.simulation.getCollisions()]
 
@@ -566,11 +457,7 @@ class SumoAdapter:
         ``math.inf`` if it has seen no conflict yet. SUMO rounds it to 0.01 s and ignores
         lateral conflicts with the neighbouring lane. Needs ``start(..., ssm_vehicle=veh_id)``.
         """
-        text = self._s.vehicle.getParameter(veh_id, "device.ssm.minTTC")
-        try:
-            return float(text)
-        except ValueError:  # "" before the first conflict
-            return math.inf
+        return min_ttc(self._s.vehicle.getParameter(veh_id, "device.ssm.minTTC"))
 
     # ------------------------------------------------------------------ commands
     def move_to_xy(self, veh_id: str, x: float, y: float, heading: float = 0.0) -> None:
@@ -589,8 +476,7 @@ class SumoAdapter:
             [rad] direction of travel from +x, counterclockwise; SUMO draws the vehicle and
             checks same-lane collisions with it.
         """
-        angle = 90.0 - math.degrees(heading)
-        self._s.vehicle.moveToXY(veh_id, EDGE_ID, -1, float(x), float(y), angle, 2)
+        self._s.vehicle.moveToXY(veh_id, EDGE_ID, -1, float(x), float(y), sumo_angle(heading), 2)
 
     def drive_to(self, veh_id: str, x: float, y: float, heading: float, speed: float) -> None:
         """:meth:`move_to_xy`, and SUMO is given the speed [m/s] the vehicle has there
@@ -687,68 +573,28 @@ class SumoAdapter:
 
 
 def _start_traci(args: list[str], gui: bool) -> tuple[Any, subprocess.Popen]:
-    """Start SUMO as a subprocess and connect traci to it.
-
-    SUMO gets a session of its own, so that Ctrl-C in the terminal reaches only lcsim (which
-    then ends SUMO itself) instead of killing SUMO in the middle of a traci message. traci's
-    connection retries print to stdout; they are swallowed. If SUMO ends before accepting the
-    connection (sumo-gui without a display does so at once), this raises at once with SUMO's
-    own first line of complaint.
+    """Start SUMO as a subprocess (:func:`runner.sim.sumo_process.launch`) and connect traci to
+    it. traci's connection retries print to stdout; they are swallowed. If SUMO ends before
+    accepting the connection (sumo-gui without a display does so at once), this raises at once
+    with SUMO's own first line of complaint.
     """
     import traci
 
     port = traci.getFreeSocketPort()
-    err = tempfile.TemporaryFile()
-    proc = subprocess.Popen(
-        [*args, "--remote-port", str(port)],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
-    )  # fmt: skip
+    proc, err = launch(args, port)
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             conn = traci.connect(port, numRetries=60, proc=proc)
     except BaseException as e:
-        _kill(proc)
-        err.seek(0)
-        said = [ln.strip() for ln in err.read().decode(errors="replace").splitlines()]
-        said = [ln for ln in said if ln and not ln.startswith("Fontconfig")]
-        what = said[0] if said else f"{type(e).__name__}: {e}"
+        kill(proc)
         if not isinstance(e, Exception):
             raise
-        if gui:
-            raise GuiUnavailable(f"sumo-gui could not start: {what}") from None
-        raise SumoStartError(f"SUMO could not start: {what}") from None
+        raise start_failure(err, e, gui) from None
     finally:
         err.close()
     return conn, proc
 
 
-def _kill(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.kill()
-    proc.wait()
-
-
-def rear_point(state: VehicleState) -> tuple[float, float]:
-    """[m] ``(x, y)`` of the rear bumper centre, ``length`` behind the front along the heading."""
-    return (
-        state.x - state.length * math.cos(state.heading),
-        state.y - state.length * math.sin(state.heading),
-    )
-
-
-def _state_from(veh_id: str, values: dict[int, Any], size: tuple[float, float]) -> VehicleState:
-    x, y = values[_POS]
-    return _new_state(
-        veh_id, x, y, values[_SPEED], values[_ACC], size[0], size[1], values[_LANE],
-        (90.0 - values[_ANGLE]) * _DEG,
-    )  # fmt: skip
-
-
-_POS, _SPEED, _ACC, _ANGLE = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_ANGLE
 _LANE = tc.VAR_LANE_INDEX
-#: one subscription result's (position, speed, acceleration, angle, lane index), in one call
-_VALUES = operator.itemgetter(_POS, _SPEED, _ACC, _ANGLE, _LANE)
-_LAT_SPEED_MAX = 4.0  # [m/s] faster sideways is a jump (SUMO's lane changes move at 1.2 m/s)
-_DEG = math.pi / 180.0
-_new_state = builder(VehicleState)  # some ten a step: the fast constructor
-_X = operator.attrgetter("x")
+#: one subscription result's reading (runner.sim.sumo_values.Reading), in one call
+_VALUES = operator.itemgetter(*_STATE_VARS)

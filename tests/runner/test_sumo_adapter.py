@@ -16,7 +16,8 @@ import pytest
 import runner
 from runner.road import SPEED_LIMIT
 from runner.sim.network import lane_center_y
-from runner.sim.sumo_adapter import SumoAdapter, rear_point
+from runner.sim.sumo_adapter import SumoAdapter
+from runner.sim.sumo_values import rear_point
 from runner.sim.traffic import write_routes
 from sumo_net import NET_FILE
 
