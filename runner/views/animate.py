@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +42,8 @@ from runner.results import COEFF_WIDTH, check_out_file, out_path
 from runner.road import LANE_WIDTH, N_LANES
 from runner.sim.network import lane_center_y
 from runner.views.charts import NEIGHBOUR, PHASE_COLOURS, PLAN
+from runner.views.video import writer
 
-FORMATS = (".gif", ".mp4")
 BEHIND = 150.0  # [m] of road shown behind the ego's front (the sensing range)
 AHEAD = 160.0  # [m] ... and ahead of it (the planned path of a change is about 150 m long)
 LATERAL_STRETCH = 2.0  # y is drawn this many times larger than x
@@ -455,7 +454,7 @@ def animate(
         The number of frames written.
     """
     kind = out.suffix.lower()
-    writer = _writer(kind)  # before any work: a missing extra fails at once
+    write = writer(kind, _colours())  # before any work: a missing extra fails at once
     run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
     # the run starts at t = 0; its trace's first row is the end of the first step, which the
     # frames before it show
@@ -474,7 +473,7 @@ def animate(
     bar = tqdm(
         frames, total=len(rows), unit="frame", desc="lcsim animate", disable=progress_off(progress)
     )
-    writer(out, bar, fps, painter.size)
+    write(out, bar, fps, painter.size)
     return len(rows)
 
 
@@ -483,75 +482,16 @@ def progress_off(progress: bool | None) -> bool | None:
     return None if progress is None else not progress
 
 
-def _writer(kind: str):
-    if kind == ".gif":
-        return _write_gif
-    if kind == ".mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise ConfigError(
-                "--out *.mp4 needs the video extra: pip install 'lcsim[video]' (imageio-ffmpeg)",
-                key="--out",
-            ) from None
-        return _write_mp4
-    raise ConfigError(f"--out: the file must end in {' or '.join(FORMATS)}", key="--out")
-
-
-def _write_gif(out: Path, frames, fps: float, size: tuple[int, int]) -> None:
-    from PIL import Image
-
-    palette = _palette()
-    it = iter(frames)
-    first = next(it).quantize(palette=palette, dither=Image.Dither.NONE)
-    rest = (f.quantize(palette=palette, dither=Image.Dither.NONE) for f in it)
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
-        first.save(
-            tmp, format="GIF", save_all=True, append_images=rest, duration=round(1000.0 / fps),
-            loop=0, optimize=False, disposal=1,
-        )  # fmt: skip
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _palette():
-    """One fixed palette for every frame (so a colour is the same in every frame): the colours
-    drawn, the areas over road and verge, and grey ramps for text edges."""
-    from PIL import Image
-
+def _colours() -> list[tuple[int, int, int]]:
+    """The colours a frame draws (a GIF's palette): the solid ones, the areas over road and
+    verge."""
     solid = [ROAD, VERGE, MARKING, BACKGROUND_CAR, OUTLINE, TEXT, rgb(PLAN)]
     solid += [rgb(c) for c in ROLE_COLOURS.values()] + [rgb(c) for c in PHASE_COLOURS.values()]
     a = AREA_ALPHA / 255.0
     for base in (ROAD, VERGE, MARKING, BACKGROUND_CAR, rgb(PLAN)):
         solid.append(tuple(round(b * (1 - a) + c * a) for b, c in zip(base, AREA, strict=True)))
     solid.append(tuple(round(b * 0.22 + c * 0.78) for b, c in zip(ROAD, AREA, strict=True)))
-    ramp = [(g, g, g) for g in range(0, 256, 8)]
-    colours = list(dict.fromkeys([*solid, *ramp]))[:256]
-    flat = [c for col in colours for c in col]
-    flat += [0] * (768 - len(flat))
-    pal = Image.new("P", (1, 1))
-    pal.putpalette(flat)
-    return pal
-
-
-def _write_mp4(out: Path, frames, fps: float, size: tuple[int, int]) -> None:
-    import imageio_ffmpeg
-
-    tmp = out.with_name(f".{out.name}.tmp.mp4")
-    try:
-        w = imageio_ffmpeg.write_frames(
-            str(tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=7,
-            macro_block_size=16, ffmpeg_log_level="error",
-        )  # fmt: skip
-        w.send(None)
-        for f in frames:
-            w.send(np.asarray(f, dtype=np.uint8).tobytes())
-        w.close()
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    return solid
 
 
 # --- the command --------------------------------------------------------------------------------
@@ -600,7 +540,7 @@ def main(args: argparse.Namespace) -> int:
         if v is not None and not math.isfinite(v):
             raise ConfigError(f"--{name} {v}: must be a finite time in s", key=f"--{name}")
     out: Path = args.out
-    _writer(out.suffix.lower())
+    writer(out.suffix.lower(), ())
     if out.is_dir():
         raise ConfigError(f"--out {out}: is a folder, not a file", key="--out")
     run = read_run(args.run_dir)  # bad input is refused before anything is made
