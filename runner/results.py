@@ -12,7 +12,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -102,6 +102,17 @@ def cell(value: Any) -> str:
 def counted(n: int, noun: str) -> str:
     """``"1 seed"``, ``"3 seeds"``: ``n`` and the noun, plural unless ``n`` is 1."""
     return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+def add_command(
+    subparsers: Any, name: str, main: Callable[[argparse.Namespace], int], **texts: str
+) -> argparse.ArgumentParser:
+    """Register the ``lcsim`` subcommand ``name`` on argparse ``subparsers`` with its ``help``,
+    ``description``, ``epilog`` (and ``usage``) ``texts`` and ``main`` as its handler
+    (``args.func``); its options are added to the parser returned."""
+    p: argparse.ArgumentParser = subparsers.add_parser(name, **texts)
+    p.set_defaults(func=main)
+    return p
 
 
 def out_path(text: str) -> Path:

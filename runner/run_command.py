@@ -12,15 +12,24 @@ from pathlib import Path
 from typing import Any
 
 from runner.config import REFERENCE_DRIVERS, ConfigError, check_input_file, load_scenario
-from runner.results import SUMMARY_COLUMNS, make_out_dir, out_path, write_rows, write_run_folder
+from runner.results import (
+    SUMMARY_COLUMNS,
+    add_command,
+    make_out_dir,
+    out_path,
+    write_rows,
+    write_run_folder,
+)
 
 DEFAULT_OUT = Path("results/run")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim run``."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "run",
+        main,
         help="one closed-loop SUMO run of a scenario (default: the paper's scenario)",
         description=(
             "Run one scenario in SUMO with the ego driven by the behaviour planner and write "
@@ -104,7 +113,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--set scenario.reference=NAME (default: the scenario's, cchdm)",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.set_defaults(func=main)
     return p
 
 

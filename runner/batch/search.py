@@ -55,7 +55,7 @@ from runner.batch.results_file import BatchReport, ResultsFile
 from runner.batch.sweep import run_reported
 from runner.batch.sweep_file import Run, errors_of, parse_sweep, sample_value, unknown_top
 from runner.config import ConfigError, Scenario, key_spec, read_toml, show_value
-from runner.results import SUMMARY_COLUMNS, check_out_file
+from runner.results import SUMMARY_COLUMNS, add_command, check_out_file
 from runner.results import cell as _cell
 
 if TYPE_CHECKING:
@@ -557,8 +557,10 @@ def _report(
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim search`` on argparse ``subparsers``; its ``func`` is :func:`main`."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "search",
+        main,
         help="search the [random] ranges of a sweep-like file for critical scenarios",
         description=(
             "Search the logical scenario given by the [random] ranges of a sweep-like file for "
@@ -590,7 +592,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         p, resume_help="re-tell the rows already in FILE.csv to the optimiser, then go on"
     )
     p.add_argument("--run-function", type=run_function, default=simulate, help=argparse.SUPPRESS)
-    p.set_defaults(func=main)
     return p
 
 

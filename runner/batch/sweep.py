@@ -45,7 +45,7 @@ from runner.batch.pool import (
 from runner.batch.results_file import BatchReport, ResultsFile
 from runner.batch.sweep_file import MAX_RUNS, Run, Sweep, load_sweep, parse_sweep
 from runner.config import ConfigError
-from runner.results import STATUSES, SUMMARY_COLUMNS, check_out_file, counted, out_path
+from runner.results import STATUSES, SUMMARY_COLUMNS, add_command, check_out_file, counted, out_path
 from runner.results import cell as _cell
 
 if TYPE_CHECKING:
@@ -178,8 +178,10 @@ def _report(sweep: Sweep, results: ResultsFile, ran: int, interrupted: bool) -> 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim sweep`` on argparse ``subparsers``; its ``func`` is :func:`main`."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "sweep",
+        main,
         # Written out: argparse would show --out as optional, and it is required but with --dry-run.
         usage="%(prog)s SWEEP.toml (--out FILE.csv | --dry-run) [--workers N]\n"
         "       [--scheduler ADDRESS|local] [--resume | --overwrite] [--timeout S] [--no-progress]",
@@ -221,7 +223,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     # For tests and benchmarks: another MODULE:FUNCTION taking a Scenario, returning a row.
     p.add_argument("--run-function", type=run_function, default=simulate, help=argparse.SUPPRESS)
-    p.set_defaults(func=main)
     return p
 
 

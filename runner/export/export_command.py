@@ -8,15 +8,17 @@ from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
-from ..results import make_out_dir, out_path
+from ..results import add_command, make_out_dir, out_path
 
 FORMATS = ("openscenario", "commonroad")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim export``."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "export",
+        main,
         help="a finished run as OpenSCENARIO 1.2 + OpenDRIVE 1.7, or as a CommonRoad scenario",
         description=(
             "Write one finished run (a folder written by lcsim run) in an exchange format: "
@@ -40,7 +42,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="leave out the background vehicles (the scenario's actors are always written)",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.set_defaults(func=main)
     return p
 
 

@@ -38,7 +38,7 @@ from lcplanner.observation import (
 )
 from lcplanner.trajectory import LaneChangeTrajectory
 from runner.config import ConfigError, Scenario, load_scenario
-from runner.results import COEFF_WIDTH, check_out_file, out_path
+from runner.results import COEFF_WIDTH, add_command, check_out_file, out_path
 from runner.road import LANE_WIDTH, N_LANES
 from runner.sim.network import lane_center_y
 from runner.views.charts import NEIGHBOUR, PHASE_COLOURS, PLAN
@@ -499,8 +499,10 @@ def _colours() -> list[tuple[int, int, int]]:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim animate``."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "animate",
+        main,
         help="a bird's-eye animation (GIF or MP4) of a finished lcsim run",
         description=(
             "Animate the run in RUN_DIR (the folder lcsim run wrote): the camera follows the "
@@ -523,7 +525,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--end", type=float, metavar="S", help="last run time shown [s]")
     p.add_argument("--width", type=int, default=960, metavar="PX", help="frame width (default 960)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, nothing printed")
-    p.set_defaults(func=main)
     return p
 
 

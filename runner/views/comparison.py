@@ -33,7 +33,7 @@ from runner.batch.compare import (
 )
 from runner.batch.options import cpu_count, positive_int, positive_seconds, run_function
 from runner.config import ConfigError, key_spec
-from runner.results import STATUSES, counted, make_out_dir, out_path, write_rows
+from runner.results import STATUSES, add_command, counted, make_out_dir, out_path, write_rows
 
 #: tick objects made per panel in advance (:func:`chart_frame`): at least as many as the x axes'
 #: locators give at this size (6 to 8), so drawing makes none
@@ -189,8 +189,10 @@ def chart(rows: list[dict[str, Any]], title: str, frame: ChartFrame | None = Non
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim compare``."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "compare",
+        main,
         help="this planner (6 order combinations) against R157's reference drivers (CCHDM, FSM) "
         "and SUMO's LC2013 and SL2015: CSV + chart",
         description=(
@@ -218,7 +220,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     # For tests and benchmarks: another MODULE:FUNCTION taking (kind, Scenario), returning a row.
     p.add_argument("--run-function", type=run_function, default=drive, help=argparse.SUPPRESS)
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.set_defaults(func=main)
     return p
 
 

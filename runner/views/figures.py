@@ -42,7 +42,7 @@ from lcplanner import (
     plan_lane_change,
 )
 from runner.config import ConfigError, Scenario, load_scenario
-from runner.results import out_path
+from runner.results import add_command, out_path
 from runner.views import charts, order_study
 from runner.views.charts import EGO, NEIGHBOUR, PLAN, limit_line, new_figure, save, style
 from runner.views.sumo_run import fig_sumo_run
@@ -515,8 +515,10 @@ def write_figures(
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim figures``."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "figures",
+        main,
         help="the paper's figures 3 to 9 from the planner, a SUMO run against its plan, and the "
         "order study (PNG)",
         description=(
@@ -535,7 +537,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="override one key of the default scenario (repeatable)")  # fmt: skip
     p.add_argument("--no-sumo", action="store_true", help="only the planner figures (no SUMO run)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success (no progress)")
-    p.set_defaults(func=main)
     return p
 
 

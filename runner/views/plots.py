@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from runner.config import ConfigError, check_input_file
-from runner.results import STATUSES, counted, out_path
+from runner.results import STATUSES, add_command, counted, out_path
 from runner.views import catalogue, charts
 from runner.views.charts import STATUS_COLOURS, new_figure, save, style
 
@@ -292,8 +292,10 @@ def write_plots(csv: Path, out: Path) -> list[Path]:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``lcsim plot``."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "plot",
+        main,
         help="charts of a sweep's summary CSV (heatmaps, status, metrics against a key)",
         description=(
             "Read a sweep's summary CSV (lcsim sweep --out FILE.csv) and draw: for two or more "
@@ -306,7 +308,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("csv", type=Path, metavar="SWEEP.csv", help="a sweep summary CSV")
     p.add_argument("--out", type=out_path, default=DEFAULT_OUT, metavar="DIR",
                    help=f"output folder (default: {DEFAULT_OUT}/)")  # fmt: skip
-    p.set_defaults(func=main)
     return p
 
 
