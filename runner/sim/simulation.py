@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import inspect
 import math
 import tempfile
 import time as wallclock
@@ -192,21 +193,19 @@ def run_scenario(
     )  # fmt: skip
 
 
-def run_variant(
-    sc: Scenario,
-    variant: Variant,
-    *,
-    planner: Planner | None = None,
-    backend: str = "libsumo",
-    gui: bool = False,
-    view: Any = None,
-    fcd_file: str | Path | None = None,
-    keep_seen: bool = False,
-    verdict: bool = True,
-) -> RunResult:
+def run_variant(sc: Scenario, variant: Variant, **options: Any) -> RunResult:
     """:func:`run_scenario` done another way (:class:`Variant`: another start, SUMO's own
     collision check, SUMO alone without the loop): the benchmarks' and the studies' runs. The
-    reference driver's run that judges a collision is done the same way."""
+    reference driver's run that judges a collision is done the same way.
+
+    ``options`` are :func:`run_scenario`'s keywords, checked and completed by its signature.
+    """
+    given = _RUN_SCENARIO.bind(sc, **options)
+    given.apply_defaults()
+    planner, backend, gui, view, fcd_file, keep_seen, verdict = (
+        given.arguments[k]
+        for k in ("planner", "backend", "gui", "view", "fcd_file", "keep_seen", "verdict")
+    )
     driver = sc.ego.driver
     if not variant.measure and driver not in SUMO_DRIVERS:
         raise ValueError("measure=False needs a SUMO driver: the others need observations")
@@ -249,6 +248,9 @@ def run_variant(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
         tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
     )  # fmt: skip
+
+
+_RUN_SCENARIO = inspect.signature(run_scenario)
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
