@@ -169,6 +169,25 @@ def _paper_a6_note(s: Setup) -> str:
     )
 
 
+def _a6_family(s: Setup) -> list[tuple[Any, Any, str, str]]:
+    """The 6th-order trajectories of the a6 family (with the 5th-order y(t)): per a6 its
+    samples, its colour (:func:`_a6_colours`), its line style (dashed where it breaks a limit)
+    and its label."""
+    out = []
+    for a6, c in zip(s.a6_family, _a6_colours(s.a6_family), strict=True):
+        traj = s.trajectory(6, 5, a6)
+        breaks = _breaks(traj, s.limits)
+        out.append((traj.sample(DT), c, "--" if breaks else "-", _a6_label(a6) + breaks))
+    return out
+
+
+def _lat_limits(ax, s: Setup) -> None:
+    """Dotted lines at the comfort limit of |y''|, if there is one."""
+    if s.limits.lat_acc_max is not None:
+        for v in (s.limits.lat_acc_max, -s.limits.lat_acc_max):
+            ax.axhline(v, color="#7f7f7f", ls=":", lw=0.9)
+
+
 def _acc_limits(ax, s: Setup, fa: bool = True) -> None:
     limit_line(
         ax,
@@ -176,9 +195,7 @@ def _acc_limits(ax, s: Setup, fa: bool = True) -> None:
         f"$a_{{max}}$ = {s.limits.a_max:g} m/s²" + (" (x'', $f_a$)" if fa else ""),
     )
     limit_line(ax, s.limits.a_min, f"$a_{{min}}$ = {s.limits.a_min:g} m/s² (x'')")
-    if s.limits.lat_acc_max is not None:
-        for v in (s.limits.lat_acc_max, -s.limits.lat_acc_max):
-            ax.axhline(v, color="#7f7f7f", ls=":", lw=0.9)
+    _lat_limits(ax, s)
 
 
 def fig3(s: Setup):
@@ -211,13 +228,8 @@ def fig4(s: Setup):
     """Fig. 4: the same for the 6th-order x(t), as a family of a6."""
     fig = new_figure(6.4, 5.6)
     top, bottom = fig.subplots(2, 1, sharex=True)
-    colours = _a6_colours(s.a6_family)
     lat = None
-    for a6, c in zip(s.a6_family, colours, strict=True):
-        traj = s.trajectory(6, 5, a6)
-        k = traj.sample(DT)
-        label = _a6_label(a6) + _breaks(traj, s.limits)
-        ls = "-" if not _breaks(traj, s.limits) else "--"
+    for k, c, ls, label in _a6_family(s):
         top.plot(k.t, k.ax, color=c, ls=ls, label=label)
         bottom.plot(k.t, k.fa, color=c, ls=ls)
         lat = k
@@ -225,9 +237,7 @@ def fig4(s: Setup):
     bottom.plot(lat.t, lat.ay, color=PLAN, lw=2.0, label="lateral y''(t), the same for every $a_6$")
     _acc_limits(top, s, fa=False)
     limit_line(bottom, s.limits.a_max, f"$a_{{max}}$ = {s.limits.a_max:g} m/s² ($f_a$)")
-    if s.limits.lat_acc_max is not None:
-        for v in (s.limits.lat_acc_max, -s.limits.lat_acc_max):
-            bottom.axhline(v, color="#7f7f7f", ls=":", lw=0.9)
+    _lat_limits(bottom, s)
     top.set_ylabel("longitudinal x'' [m/s²]")
     bottom.set_ylabel("$f_a$ (eq. 11), lateral y'' [m/s²]")
     bottom.set_xlabel("time since the start of the lane change t [s]")
@@ -305,13 +315,8 @@ def fig6(s: Setup):
     """Fig. 6: the path y(x) of the 6th-order x(t), a family of a6, with a zoom on the middle."""
     fig = new_figure(6.4, 5.4)
     top, bottom = fig.subplots(2, 1)
-    colours = _a6_colours(s.a6_family)
     end = 0.0
-    for a6, c in zip(s.a6_family, colours, strict=True):
-        traj = s.trajectory(6, 5, a6)
-        k = traj.sample(DT)
-        ls = "--" if _breaks(traj, s.limits) else "-"
-        label = _a6_label(a6) + _breaks(traj, s.limits)
+    for k, c, ls, label in _a6_family(s):
         top.plot(k.x, k.y, color=c, ls=ls, lw=1.2)
         bottom.plot(k.x, k.y, color=c, ls=ls, label=label)
         end = float(k.x[-1])
@@ -383,16 +388,11 @@ def fig8(s: Setup):
     """Fig. 8: longitudinal displacement x(t) of the 6th-order trajectory, and the effect of a6."""
     fig = new_figure(6.4, 5.2)
     top, bottom = fig.subplots(2, 1, sharex=True)
-    colours = _a6_colours(s.a6_family)
     base = s.trajectory(6, 5).sample(DT)
-    for a6, c in zip(s.a6_family, colours, strict=True):
-        traj = s.trajectory(6, 5, a6)
-        k = traj.sample(DT)
-        ls = "--" if _breaks(traj, s.limits) else "-"
+    family = _a6_family(s)
+    for k, c, ls, label in family:
         top.plot(k.t, k.x, color=c, ls=ls, lw=1.2)
-        bottom.plot(
-            k.t, k.x - base.x, color=c, ls=ls, label=_a6_label(a6) + _breaks(traj, s.limits)
-        )
+        bottom.plot(k.t, k.x - base.x, color=c, ls=ls, label=label)
     t = base.t
     top.plot(t, s.vi * t, color="#999999", ls=":", lw=1.0, label=f"constant $v_i$ = {s.vi:.2f} m/s")
     b_rear = s.Dr + s.vB * t
@@ -407,7 +407,7 @@ def fig8(s: Setup):
         lw=1.0,
         label=f"rear of B − $D_s$ ({s.Ds:g} m)",
     )
-    top.plot([], [], color=colours[len(colours) // 2], label="ego x(t) for the $a_6$ of (b)")
+    top.plot([], [], color=family[len(family) // 2][1], label="ego x(t) for the $a_6$ of (b)")
     top.set_ylabel("longitudinal displacement x [m]")
     top.legend(loc="upper left", fontsize=7.5)
     bottom.set_ylabel("x(t) − x(t; $a_6$ = 0) [m]")
