@@ -67,16 +67,11 @@ def library() -> Any:
 
 
 def write_commonroad(run: RunRecord, out: Path, background: bool = True) -> tuple[Path, ...]:
-    """Write ``out/scenario.xml``, ``out/solution.xml`` and ``out/obstacles.csv`` for one run.
+    """Write ``out/scenario.xml``, ``out/solution.xml`` and ``out/obstacles.csv`` for one run
+    into the folder ``out`` (created); the files written.
 
-    Parameters
-    ----------
-    run
-        The run folder, read (:func:`runner.export.run_folder.read_run`).
-    out
-        The folder to write in (created).
-    background
-        Whether the background vehicles seen within the sensing range are exported.
+    ``run`` is a run folder read by :func:`runner.export.run_folder.read_run`. The background
+    vehicles seen within the sensing range are obstacles too unless ``background`` is False.
     """
     library()
     from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile

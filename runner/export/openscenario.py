@@ -93,21 +93,12 @@ def schema_dir() -> Path:
 
 
 def write_openscenario(run: RunRecord, out: Path, background: bool = True) -> tuple[Path, Path]:
-    """Write ``out/scenario.xosc`` and ``out/road.xodr`` for one run.
+    """Write ``out/scenario.xosc`` and ``out/road.xodr`` for one run into the folder ``out``
+    (created); the two paths, in that order.
 
-    Parameters
-    ----------
-    run
-        The run folder, read (:func:`runner.export.run_folder.read_run`).
-    out
-        The folder to write in (created).
-    background
-        Whether the background vehicles seen within the sensing range are exported.
-
-    Returns
-    -------
-    tuple[Path, Path]
-        The ``.xosc`` and the ``.xodr`` written.
+    ``run`` is a run folder read by :func:`runner.export.run_folder.read_run`. The background
+    vehicles seen within the sensing range are written too, as recorded trajectories, unless
+    ``background`` is False.
     """
     xosc, xodr = library()
     out.mkdir(parents=True, exist_ok=True)
