@@ -11,6 +11,8 @@ from __future__ import annotations
 import fcntl
 import os
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 #: Folder of the kill counter (set by the test); no kill where it is unset.
@@ -44,6 +46,19 @@ def failing_landscape_run(scenario):
     if scenario.target.lead_speed > 31.0:
         raise RuntimeError("made to fail")
     return landscape_run(scenario)
+
+
+def killed_search(search_file: Path, out: Path, kill_at: int, run_function: str) -> None:
+    """``python -m runner.batch.search SEARCH --out OUT`` on 2 workers, run by ``run_function``
+    (a killing one of this module) that kills the search with SIGKILL at its ``kill_at``-th run
+    (counted in ``out``'s folder); asserts that it died so."""
+    env = {**os.environ, KILL_DIR_ENV: str(out.parent), KILL_AT_ENV: str(kill_at),
+           "PYTHONPATH": str(Path(__file__).parent)}  # fmt: skip
+    command = [sys.executable, "-m", "runner.batch.search", str(search_file), "--out", str(out),
+               "--workers", "2", "--no-progress", "--run-function", run_function]  # fmt: skip
+    proc = subprocess.run(command, env=env, start_new_session=True, capture_output=True,
+                          timeout=300)  # fmt: skip
+    assert proc.returncode == -9, proc.stderr.decode()
 
 
 def _count() -> int | None:

@@ -6,16 +6,13 @@ the search in real SUMO is in ``test_search_sumo.py``.
 
 from __future__ import annotations
 
-import csv
 import io
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from search_support import KILL_AT_ENV, KILL_DIR_ENV, landscape_run
+from batch_support import read_rows, without_wall
+from search_support import killed_search, landscape_run
 
 from runner.batch.search import (
     Criticality,
@@ -58,15 +55,6 @@ def quiet(search, out, **kw):
     kw.setdefault("run_fn", landscape_run)
     kw.setdefault("workers", 2)
     return run_search(search, out, progress=False, stream=io.StringIO(), **kw)
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def without_wall(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 
 # --- the file -------------------------------------------------------------------------------------
@@ -347,14 +335,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(search, tm
     full, cut = tmp_path / "full.csv", tmp_path / "cut.csv"
     quiet(search, full)
     # Killed by its own 19th run (in the third batch of 8): a crash at a fixed point.
-    env = {**os.environ, KILL_DIR_ENV: str(tmp_path), KILL_AT_ENV: "19",
-           "PYTHONPATH": str(Path(__file__).parent)}  # fmt: skip
-    command = [sys.executable, "-m", "runner.batch.search", str(search.path), "--out", str(cut),
-               "--workers", "2", "--no-progress",
-               "--run-function", "search_support:killing_landscape_run"]  # fmt: skip
-    proc = subprocess.run(command, env=env, start_new_session=True, capture_output=True,
-                          timeout=300)  # fmt: skip
-    assert proc.returncode == -9, proc.stderr.decode()
+    killed_search(search.path, cut, 19, "search_support:killing_landscape_run")
     partial = read_rows(cut)
     assert 16 <= len(partial) < 40  # two batches told, the third cut short
     assert not critical_paths(cut, 1)[0].exists()

@@ -3,14 +3,11 @@
 
 from __future__ import annotations
 
-import csv
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from search_support import KILL_AT_ENV, KILL_DIR_ENV
+from batch_support import batch_file, read_rows, without_wall
+from search_support import killed_search
 
 from runner.batch.search import Criticality, critical_paths
 from runner.cli import main as lcsim
@@ -37,22 +34,9 @@ seed = 11
 KEYS = ["ego.speed", "target.lead_gap", "target.lead_speed", "target.lead_accel"]
 
 
-def read_rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def without_wall(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
-
-
 @pytest.fixture(scope="module")
 def search_file(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("search")
-    (folder / "base.toml").write_text(BASE)
-    path = folder / "search.toml"
-    path.write_text(SEARCH)
-    return path
+    return batch_file(tmp_path_factory.mktemp("search"), "search.toml", BASE, SEARCH)
 
 
 @pytest.fixture(scope="module")
@@ -98,14 +82,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_search(
 ):
     cut = tmp_path / "cut.csv"
     # Killed by its own 5th run, in the second batch (runs 3 to 5).
-    env = {**os.environ, KILL_DIR_ENV: str(tmp_path), KILL_AT_ENV: "5",
-           "PYTHONPATH": str(Path(__file__).parent)}  # fmt: skip
-    command = [sys.executable, "-m", "runner.batch.search", str(search_file), "--out", str(cut),
-               "--workers", "2", "--no-progress",
-               "--run-function", "search_support:killing_simulate"]  # fmt: skip
-    proc = subprocess.run(command, env=env, start_new_session=True, capture_output=True,
-                          timeout=300)  # fmt: skip
-    assert proc.returncode == -9, proc.stderr.decode()
+    killed_search(search_file, cut, 5, "search_support:killing_simulate")
     partial = read_rows(cut)
     assert 3 <= len(partial) < 6
     code = lcsim(["search", str(search_file), "--out", str(cut), "--workers", "2",

@@ -7,7 +7,6 @@ worker processes import them); the tests in real SUMO are in ``test_sweep_sumo.p
 from __future__ import annotations
 
 import argparse
-import csv
 import io
 import os
 import shutil
@@ -19,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from batch_support import kill_when_written, read_rows, without_wall
 from terminal_support import foreground, sigint_state
 
 from runner.batch.results_file import fingerprint_path
@@ -102,15 +102,6 @@ def write(path: Path, text: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(textwrap.dedent(text), encoding="utf-8")
     return path
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
-
-
-def without_wall(rows):
-    return [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
 
 
 def sweep_error(tmp_path: Path, text: str) -> str:
@@ -408,19 +399,9 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted_sweep(tmp_path):
                           "--workers", "2",
                           "--run-function", f"{__name__}:stalling_run"])  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
-    proc = subprocess.Popen(command, env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 60
-        # runs 0 to 2 (lead.gap 20, seeds 1 to 3) are written, then both workers stall in run 3
-        # and 4: killed part-way however fast or slow the machine is
-        while time.monotonic() < deadline:
-            if cut.exists() and len(cut.read_text().splitlines()) >= 4:
-                break
-            time.sleep(0.05)
-        os.killpg(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
+    # runs 0 to 2 (lead.gap 20, seeds 1 to 3) are written, then both workers stall in run 3
+    # and 4: killed part-way however fast or slow the machine is
+    kill_when_written(command, env, cut, 4, timeout=60)
     partial = read_rows(cut)
     assert sorted(r["run_id"] for r in partial) == ["0", "1", "2"]  # in the order they finished
     report = quiet_run(sweep, cut, resume=True, workers=2, run_fn=fake_run)

@@ -7,7 +7,6 @@ driven by SUMO's LC2013 model), so the sweep machinery is checked against SUMO e
 
 from __future__ import annotations
 
-import csv
 import importlib
 import os
 import signal
@@ -17,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from batch_support import batch_file, kill_when_written, read_rows, without_wall
 
 import runner.sim.setup
 import runner.sim.simulation
@@ -91,11 +91,7 @@ RUN_FUNCTIONS = {
 
 @pytest.fixture(scope="module")
 def sweep_file(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("sweep")
-    (folder / "base.toml").write_text(BASE)
-    path = folder / "sweep.toml"
-    path.write_text(SWEEP)
-    return path
+    return batch_file(tmp_path_factory.mktemp("sweep"), "sweep.toml", BASE, SWEEP)
 
 
 @pytest.fixture(scope="module", params=sorted(RUN_FUNCTIONS))
@@ -114,15 +110,6 @@ def reference(sweep_file, run_function, tmp_path_factory) -> Path:
 def sweep(path: Path, out: Path, run_function: str, *options: str) -> int:
     return lcsim(["sweep", str(path), "--out", str(out), "--no-progress",
                   "--run-function", run_function, *options])  # fmt: skip
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def without_wall(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 
 def test_eight_runs_on_two_workers_have_the_contract_columns(reference):
@@ -163,17 +150,7 @@ def test_sigkill_part_way_then_resume_equals_the_uninterrupted(sweep_file, run_f
     command = [sys.executable, "-m", "runner.cli", "sweep", str(sweep_file), "--out", str(out),
                "--workers", "2", "--no-progress",
                "--run-function", f"{__name__}:sumo_stalling"]  # fmt: skip
-    proc = subprocess.Popen(command, env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if out.exists() and len(out.read_text().splitlines()) >= 5:  # header + runs 0-3
-                break
-            time.sleep(0.02)
-        os.killpg(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
+    kill_when_written(command, env, out, 5, timeout=120)  # header + runs 0-3
     done = read_rows(out)
     assert sorted(r["run_id"] for r in done) == ["0", "1", "2", "3"], "not killed part-way"
     assert sweep(sweep_file, out, run_function, "--workers", "2", "--resume") == 0

@@ -8,26 +8,18 @@ import pytest
 from export_support import BRAKING, CONSTANT_SPEED, CUT_IN, CUT_OUT, DEFAULT, make_run
 
 
-@pytest.fixture(scope="session")
-def default_run(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("default_run"), DEFAULT)
+def _run_folder(name: str, settings: tuple[str, ...]):
+    """The session fixture ``name``: the folder of an ``lcsim run`` with these ``--set``s."""
+
+    @pytest.fixture(scope="session", name=name)
+    def run_folder(tmp_path_factory) -> Path:
+        return make_run(tmp_path_factory.mktemp(name), settings)
+
+    return run_folder
 
 
-@pytest.fixture(scope="session")
-def braking_run(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("braking_run"), BRAKING)
-
-
-@pytest.fixture(scope="session")
-def constant_speed_run(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("constant_speed_run"), CONSTANT_SPEED)
-
-
-@pytest.fixture(scope="session")
-def cut_in_run(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("cut_in_run"), CUT_IN)
-
-
-@pytest.fixture(scope="session")
-def cut_out_run(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("cut_out_run"), CUT_OUT)
+default_run = _run_folder("default_run", DEFAULT)
+braking_run = _run_folder("braking_run", BRAKING)
+constant_speed_run = _run_folder("constant_speed_run", CONSTANT_SPEED)
+cut_in_run = _run_folder("cut_in_run", CUT_IN)
+cut_out_run = _run_folder("cut_out_run", CUT_OUT)

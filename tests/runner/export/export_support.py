@@ -47,3 +47,20 @@ def make_run(out: Path, settings: tuple[str, ...]) -> Path:
 def summary(run_dir: Path) -> dict[str, str]:
     with (run_dir / "summary.csv").open(newline="") as f:
         return next(csv.DictReader(f))
+
+
+def missing_extra_error(module: str, fmt: str, run_dir: Path, out: Path) -> str:
+    """The error of ``lcsim export RUN_DIR --format FMT --out OUT`` in a child process where
+    ``module`` cannot be imported (what a user without the format's extra sees); asserts that
+    it is exit 2 with one line ``lcsim: error: ...`` and that nothing was written."""
+    code = (
+        f"import sys; sys.modules[{module!r}] = None; from runner.cli import main; "
+        f"sys.exit(main(['export', {str(run_dir)!r}, '--format', {fmt!r}, '--out', "
+        f"{str(out)!r}]))"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("lcsim: error: "), lines
+    assert not out.exists()
+    return lines[0]

@@ -8,14 +8,12 @@ from __future__ import annotations
 import csv
 import logging
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from export_support import lcsim, summary
+from export_support import lcsim, missing_extra_error, summary
 
 pytest.importorskip("commonroad")
 pytest.importorskip("commonroad_dc")
@@ -227,14 +225,5 @@ def test_crimes_ttc_equals_lcsims_on_the_same_vehicle_with_the_same_formula(
 
 
 def test_a_missing_extra_is_one_line_naming_it(default_run, tmp_path):
-    code = (
-        "import sys; sys.modules['commonroad'] = None; from runner.cli import main; "
-        f"sys.exit(main(['export', {str(default_run)!r}, '--format', 'commonroad', '--out', "
-        f"{str(tmp_path / 'x')!r}]))"
-    )
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert p.returncode == 2
-    lines = p.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("lcsim: error: ")
-    assert "lcsim[commonroad]" in lines[0]
-    assert not (tmp_path / "x").exists()
+    line = missing_extra_error("commonroad", "commonroad", default_run, tmp_path / "x")
+    assert "lcsim[commonroad]" in line

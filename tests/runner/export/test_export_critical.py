@@ -68,25 +68,18 @@ def check_exported(out_csv: Path, rows: list[dict[str, str]]) -> None:
     assert not (folder.parent / f"{out_csv.stem}_critical_2").exists()  # N = 1
 
 
-def test_a_sweep_exports_its_most_critical_run(tmp_path):
-    sweep = batch_file(tmp_path, SWEEP)
-    out = tmp_path / "sweep.csv"
-    p = lcsim("sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress",
+@pytest.mark.parametrize("command, text", [("sweep", SWEEP), ("search", SEARCH)])
+def test_a_batch_exports_its_most_critical_run(tmp_path, command, text):
+    # two runs either way: the sweep's grid, the search's budget of two points
+    batch = batch_file(tmp_path, text)
+    out = tmp_path / f"{command}.csv"
+    p = lcsim(command, str(batch), "--out", str(out), "--workers", "1", "--no-progress",
               "--export-critical", "1")  # fmt: skip
     assert p.returncode == 0, p.stderr
     assert "exported" in p.stdout
     rows = rows_of(out)
     assert len(rows) == 2
     check_exported(out, rows)
-
-
-def test_a_search_exports_its_most_critical_run(tmp_path):
-    search = batch_file(tmp_path, SEARCH)
-    out = tmp_path / "search.csv"
-    p = lcsim("search", str(search), "--out", str(out), "--workers", "1", "--no-progress",
-              "--export-critical", "1")  # fmt: skip
-    assert p.returncode == 0, p.stderr
-    check_exported(out, rows_of(out))
 
 
 @pytest.mark.parametrize("n", ["-1", "3"])

@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
-from export_support import lcsim, summary
+from export_support import lcsim, missing_extra_error, summary
 
 from runner.sim.network import netconvert_binary
 from sumo_net import NET_FILE
@@ -298,17 +297,8 @@ def test_same_run_folder_same_bytes(default_run, default_files, tmp_path):
 def test_a_missing_extra_is_one_line_naming_it(default_run, tmp_path):
     # scenariogeneration made unimportable in a child process: the error a user without the
     # extra sees
-    code = (
-        "import sys; sys.modules['scenariogeneration'] = None; from runner.cli import main; "
-        f"sys.exit(main(['export', {str(default_run)!r}, '--format', 'openscenario', '--out', "
-        f"{str(tmp_path / 'x')!r}]))"
-    )
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert p.returncode == 2
-    lines = p.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("lcsim: error: ")
-    assert "lcsim[openscenario]" in lines[0]
-    assert not (tmp_path / "x").exists()
+    line = missing_extra_error("scenariogeneration", "openscenario", default_run, tmp_path / "x")
+    assert "lcsim[openscenario]" in line
 
 
 def test_not_a_run_folder_is_exit_2(tmp_path):
