@@ -169,6 +169,14 @@ def _paper_a6_note(s: Setup) -> str:
     )
 
 
+def _two_panels(height: float, sharex: bool = False):
+    """A figure of the paper's width, ``height`` [in] high, with two panels one above the other:
+    ``(figure, top, bottom)``."""
+    fig = new_figure(6.4, height)
+    top, bottom = fig.subplots(2, 1, sharex=sharex)
+    return fig, top, bottom
+
+
 def _a6_family(s: Setup) -> list[tuple[Any, Any, str, str]]:
     """The 6th-order trajectories of the a6 family (with the 5th-order y(t)): per a6 its
     samples, its colour (:func:`_a6_colours`), its line style (dashed where it breaks a limit)
@@ -226,8 +234,7 @@ def fig3(s: Setup):
 
 def fig4(s: Setup):
     """Fig. 4: the same for the 6th-order x(t), as a family of a6."""
-    fig = new_figure(6.4, 5.6)
-    top, bottom = fig.subplots(2, 1, sharex=True)
+    fig, top, bottom = _two_panels(5.6, sharex=True)
     lat = None
     for k, c, ls, label in _a6_family(s):
         top.plot(k.t, k.ax, color=c, ls=ls, label=label)
@@ -313,8 +320,7 @@ def fig5(s: Setup):
 
 def fig6(s: Setup):
     """Fig. 6: the path y(x) of the 6th-order x(t), a family of a6, with a zoom on the middle."""
-    fig = new_figure(6.4, 5.4)
-    top, bottom = fig.subplots(2, 1)
+    fig, top, bottom = _two_panels(5.4)
     end = 0.0
     for k, c, ls, label in _a6_family(s):
         top.plot(k.x, k.y, color=c, ls=ls, lw=1.2)
@@ -386,8 +392,7 @@ def fig7(s: Setup):
 
 def fig8(s: Setup):
     """Fig. 8: longitudinal displacement x(t) of the 6th-order trajectory, and the effect of a6."""
-    fig = new_figure(6.4, 5.2)
-    top, bottom = fig.subplots(2, 1, sharex=True)
+    fig, top, bottom = _two_panels(5.2, sharex=True)
     base = s.trajectory(6, 5).sample(DT)
     family = _a6_family(s)
     for k, c, ls, label in family:
@@ -429,8 +434,7 @@ def fig8(s: Setup):
 
 def fig9(s: Setup):
     """Fig. 9: the path with the 7th-order y(t), against the 5th-order one; y'' and y'''."""
-    fig = new_figure(6.4, 5.4)
-    top, bottom = fig.subplots(2, 1)
+    fig, top, bottom = _two_panels(5.4)
     sept = s.trajectory(6, 7)
     quin = s.trajectory(6, 5)
     k7, k5 = sept.sample(DT), quin.sample(DT)
