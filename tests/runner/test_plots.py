@@ -29,20 +29,20 @@ def sweep_csv(path, keys: dict[str, list[float]], seeds=(1, 2, 3)):
     return path
 
 
-def test_two_keys_heatmaps_and_status(tmp_path):
-    csv = sweep_csv(tmp_path / "grid.csv", {"lead.gap": [20.0, 40.0, 60.0], "ego.speed": [25, 30]})
+@pytest.mark.parametrize(
+    "name, keys, charts",
+    [
+        # two swept keys: heatmaps over them
+        ("grid", {"lead.gap": [20.0, 40.0, 60.0], "ego.speed": [25, 30]}, "heatmaps"),
+        # one: the metrics against it
+        ("line", {"traffic.flow": [0.0, 600.0, 1200.0, 1800.0]}, "metrics"),
+    ],
+)
+def test_the_charts_of_a_sweep_and_its_status(tmp_path, name, keys, charts):
+    csv = sweep_csv(tmp_path / f"{name}.csv", keys)
     out = tmp_path / "out"
     assert main(["plot", str(csv), "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["grid_heatmaps.png", "grid_status.png"]
-    for p in out.iterdir():
-        assert_png(p)
-
-
-def test_one_key_metrics_and_status(tmp_path):
-    csv = sweep_csv(tmp_path / "line.csv", {"traffic.flow": [0.0, 600.0, 1200.0, 1800.0]})
-    out = tmp_path / "out"
-    assert main(["plot", str(csv), "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["line_metrics.png", "line_status.png"]
+    assert sorted(p.name for p in out.iterdir()) == [f"{name}_{charts}.png", f"{name}_status.png"]
     for p in out.iterdir():
         assert_png(p)
 
