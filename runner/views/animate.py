@@ -482,10 +482,10 @@ def progress_off(progress: bool | None) -> bool | None:
     return None if progress is None else not progress
 
 
-def _colours() -> list[tuple[int, int, int]]:
+def _colours() -> list[tuple[int, ...]]:
     """The colours a frame draws (a GIF's palette): the solid ones, the areas over road and
     verge."""
-    solid = [ROAD, VERGE, MARKING, BACKGROUND_CAR, OUTLINE, TEXT, rgb(PLAN)]
+    solid: list[tuple[int, ...]] = [ROAD, VERGE, MARKING, BACKGROUND_CAR, OUTLINE, TEXT, rgb(PLAN)]
     solid += [rgb(c) for c in ROLE_COLOURS.values()] + [rgb(c) for c in PHASE_COLOURS.values()]
     a = AREA_ALPHA / 255.0
     for base in (ROAD, VERGE, MARKING, BACKGROUND_CAR, rgb(PLAN)):

@@ -20,7 +20,7 @@ FORMATS = (".gif", ".mp4")
 Writer = Callable[[Path, Iterable[Any], float, tuple[int, int]], None]
 
 
-def writer(kind: str, colours: Sequence[tuple[int, int, int]]) -> Writer:
+def writer(kind: str, colours: Sequence[tuple[int, ...]]) -> Writer:
     """The writer of the file suffix ``kind`` (``.gif``, ``.mp4``); a GIF's frames share one
     palette of ``colours`` and grey ramps for text edges (so a colour is the same in every
     frame). A one-line ConfigError for another suffix, or for an MP4 without the video extra."""
@@ -43,7 +43,7 @@ def writer(kind: str, colours: Sequence[tuple[int, int, int]]) -> Writer:
 
 
 def _write_gif(
-    out: Path, frames: Iterable[Any], fps: float, colours: Sequence[tuple[int, int, int]]
+    out: Path, frames: Iterable[Any], fps: float, colours: Sequence[tuple[int, ...]]
 ) -> None:
     from PIL import Image
 
@@ -62,7 +62,7 @@ def _write_gif(
         tmp.unlink(missing_ok=True)
 
 
-def _palette(colours: Sequence[tuple[int, int, int]]) -> Any:
+def _palette(colours: Sequence[tuple[int, ...]]) -> Any:
     """One fixed palette: the colours, then grey ramps for text edges (256 at most)."""
     from PIL import Image
 
