@@ -32,7 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from runner.batch.search import is_critical, load_search, run_search
+from runner.batch.search import is_critical, run_search
+from runner.batch.search_file import load_search
 from runner.batch.sweep import load_sweep, run_sweep
 
 FIRST = 10  # critical runs to find

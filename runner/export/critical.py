@@ -38,7 +38,7 @@ def extend(p: argparse.ArgumentParser, command: str) -> None:
             return inner(args)
         most = None
         if command == "search":
-            from ..batch.search import load_search
+            from ..batch.search_file import load_search
 
             most = load_search(args.search_file).settings.top
         check_options(args, most)
@@ -54,7 +54,8 @@ def extend(p: argparse.ArgumentParser, command: str) -> None:
 def critical_files(command: str, args: argparse.Namespace, out: Path) -> list[Path]:
     """The most critical scenario files of a finished batch, most critical first (a sweep's
     are written here, :func:`write_sweep_critical`)."""
-    from ..batch.search import critical_paths, load_search
+    from ..batch.search import critical_paths
+    from ..batch.search_file import load_search
 
     if command == "search":
         top = load_search(args.search_file).settings.top

@@ -19,11 +19,10 @@ from runner.batch.search import (
     batch_size,
     critical_paths,
     is_critical,
-    load_search,
-    parse_search,
     run_search,
     scenario_toml,
 )
+from runner.batch.search_file import load_search, parse_search
 from runner.cli import main as lcsim
 from runner.config import ConfigError, load_scenario
 from runner.results import SUMMARY_COLUMNS
