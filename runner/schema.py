@@ -22,6 +22,8 @@ _SPEED = {"lo": 0.0, "hi": CONTROLLED_MAX_SPEED, "lo_open": True}  # a moving ve
 _HELD_SPEED = {"lo": 0.0, "hi": CONTROLLED_MAX_SPEED}  # held at this speed; 0 = standing
 _GAP = {"lo": 0.0, "hi": 1000.0, "lo_open": True}  # [m] bumper to bumper
 _LATERAL_SPEED = {"lo": 0.0, "hi": 3.0, "lo_open": True}  # [m/s] a scripted lateral move
+_ACCEL = {"lo": -10.0, "hi": 5.0}  # [m/s^2] a scripted acceleration
+_RUN_TIME = {"lo": 0.0, "hi": 3600.0}  # [s] a time in the run (the longest duration)
 #: ``ego.driver``: the planner, the reference drivers of UN R157 (lcplanner.reference), SUMO's
 #: own lane-change models (runner.sim.simulation runs each)
 DRIVERS = ("planner", "cchdm", "fsm", "lc2013", "sl2015")
@@ -38,8 +40,7 @@ class ScenarioSection:
     duration: float = param(
         60.0,
         "[s] simulated time; refused beyond what keeps the run on the road (docs/traffic-start.md)",
-        lo=0.0,
-        hi=3600.0,
+        **_RUN_TIME,
         lo_open=True,
     )
     step_length: float = param(0.05, "[s] SUMO's step", lo=0.001, hi=1.0)
@@ -75,15 +76,13 @@ class LeadSection:
     accel: float = param(
         0.0,
         "[m/s^2] B's acceleration from lead.accel_start on (< 0: brakes, at most to a stop)",
-        lo=-10.0,
-        hi=5.0,
+        **_ACCEL,
     )
     accel_start: float | None = param(
         None,
         "[s] run time at which B's acceleration begins; none: at the ego's first lane change, "
         "like the target-lane pair's",
-        lo=0.0,
-        hi=3600.0,
+        **_RUN_TIME,
     )
 
 
@@ -101,18 +100,16 @@ class TargetSection:
     lead_accel: float = param(
         0.0,
         "[m/s^2] the lead's acceleration from the ego's first lane change on (< 0: brakes)",
-        lo=-10.0,
-        hi=5.0,
+        **_ACCEL,
     )
     lag_accel: float = param(
-        0.0, "[m/s^2] the lag's acceleration from the ego's first lane change on", lo=-10.0, hi=5.0
+        0.0, "[m/s^2] the lag's acceleration from the ego's first lane change on", **_ACCEL
     )
     accel_start: float | None = param(
         None,
         "[s] run time at which the pair's accelerations begin; none: at the ego's first lane "
         "change",
-        lo=0.0,
-        hi=3600.0,
+        **_RUN_TIME,
     )
 
     def __post_init__(self) -> None:
@@ -154,7 +151,7 @@ class CutInSection:
     lateral_speed: float | None = param(
         None, "[m/s] its lateral speed towards the other lane while it changes", **_LATERAL_SPEED
     )
-    start: float = param(0.0, "[s] run time at which its lateral move begins", lo=0.0, hi=3600.0)
+    start: float = param(0.0, "[s] run time at which its lateral move begins", **_RUN_TIME)
 
     def __post_init__(self) -> None:
         _all_or_none("cut_in", self, ("gap", "speed", "lateral_speed"))
@@ -175,7 +172,7 @@ class CutOutSection:
     vehicle (the obstacle) is held at ``obstacle_speed`` in the ego's lane.
     """
 
-    start: float = param(0.0, "[s] run time at which B's lateral move begins", lo=0.0, hi=3600.0)
+    start: float = param(0.0, "[s] run time at which B's lateral move begins", **_RUN_TIME)
     lateral_speed: float | None = param(
         None, "[m/s] B's lateral speed towards the other lane", **_LATERAL_SPEED
     )
