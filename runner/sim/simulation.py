@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import inspect
 import math
 import tempfile
 import time as wallclock
@@ -46,9 +47,10 @@ from lcplanner.observation import (
 from lcplanner.params import PlannerParams
 from runner.config import Scenario
 from runner.results import TRACE_COLUMNS
+from runner.road import LANE_WIDTH, N_LANES
 from runner.sim.actors import EGO_ID, ActorScript, is_scripted, path_ids
 from runner.sim.metrics import judge, start_unavoidable, summary_row, trace_gaps
-from runner.sim.network import LANE_WIDTH, N_LANES, lane_center_y
+from runner.sim.network import lane_center_y
 from runner.sim.safety_monitor import SafetyMonitor
 from runner.sim.setup import (
     DRIVERS,
@@ -191,21 +193,19 @@ def run_scenario(
     )  # fmt: skip
 
 
-def run_variant(
-    sc: Scenario,
-    variant: Variant,
-    *,
-    planner: Planner | None = None,
-    backend: str = "libsumo",
-    gui: bool = False,
-    view: Any = None,
-    fcd_file: str | Path | None = None,
-    keep_seen: bool = False,
-    verdict: bool = True,
-) -> RunResult:
+def run_variant(sc: Scenario, variant: Variant, **options: Any) -> RunResult:
     """:func:`run_scenario` done another way (:class:`Variant`: another start, SUMO's own
     collision check, SUMO alone without the loop): the benchmarks' and the studies' runs. The
-    reference driver's run that judges a collision is done the same way."""
+    reference driver's run that judges a collision is done the same way.
+
+    ``options`` are :func:`run_scenario`'s keywords, checked and completed by its signature.
+    """
+    given = _RUN_SCENARIO.bind(sc, **options)
+    given.apply_defaults()
+    planner, backend, gui, view, fcd_file, keep_seen, verdict = (
+        given.arguments[k]
+        for k in ("planner", "backend", "gui", "view", "fcd_file", "keep_seen", "verdict")
+    )
     driver = sc.ego.driver
     if not variant.measure and driver not in SUMO_DRIVERS:
         raise ValueError("measure=False needs a SUMO driver: the others need observations")
@@ -248,6 +248,9 @@ def run_variant(
         summary, trace, np.asarray(loop.decision_s), loop.actor_paths(), tuple(loop.manoeuvres),
         tuple(loop.manoeuvre_times), loop.t_start, tuple(loop.seen or ()),
     )  # fmt: skip
+
+
+_RUN_SCENARIO = inspect.signature(run_scenario)
 
 
 def run_summary(sc: Scenario) -> dict[str, Any]:
