@@ -36,7 +36,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .kinematics import brake_to_stop, ramp_hold, ramp_hold_at, stop_time
+from .kinematics import brake_to_stop, ramp_hold, ramp_hold_at, stop_time, touches
 from .longitudinal import LonCommand
 from .observation import EgoState, FailSafe, Manoeuvre, Observation, Plan, Road, VehicleState
 from .params import PlannerParams
@@ -65,14 +65,26 @@ def _lateral(y0: float, v0: float, a0: float, y1: float, T: float) -> LateralPat
     return y
 
 
+class _Kept:
+    """The lateral path that keeps y (the ego in its lane); checked without arrays against a
+    neighbour that keeps its y too (the common case, every step)."""
+
+    __slots__ = ("y",)
+
+    def __init__(self, y: float) -> None:
+        self.y = y
+
+    def __call__(self, tau: FloatArray) -> FloatArray:
+        return np.full(np.shape(tau), self.y)
+
+
 def to_lane(ego: EgoState, road: Road, lane: int, params: PlannerParams) -> LateralPath:
     """The continuation's lateral path into ``lane``: where the ego is in it and not moving
     sideways, its y; otherwise the quintic to the lane's centre in ``abort_t_min`` (an
     abort's quickest duration) from its lateral state."""
     goal = road.center(lane)
     if abs(ego.lat_speed) < _LAT_MOVING and abs(ego.y - goal) <= 0.5 * road.lane_width:
-        y = ego.y
-        return lambda tau: np.full(np.shape(tau), y)
+        return _Kept(ego.y)
     return _lateral(ego.y, ego.lat_speed, ego.lat_acc, goal, params.abort_t_min)
 
 
@@ -96,8 +108,10 @@ def fail_safe(
     road: Road,
     params: PlannerParams,
     paths: tuple[tuple[int, LateralPath], ...] = (),
+    ahead: float = 0.0,
 ) -> FailSafe:
-    """Whether a fail-safe continuation exists from ``ego`` among ``neighbours``.
+    """Whether a fail-safe continuation exists from ``ego`` among ``neighbours`` (observed
+    ``ahead`` [s] earlier: each is first moved on by that, as :func:`advanced` does).
 
     ``paths``: the continuation's lateral paths to try, in order, each with the lane it ends
     in (default: :func:`to_lane` of the ego's lane). The answer is the first clear one, or
@@ -112,28 +126,57 @@ def fail_safe(
     d_stop = ramp_hold_at(v0, a0, a_em, EMERGENCY_JERK, t_stop, t_stop)[0]
     # the vehicles that can matter: ahead of or alongside the ego, and not beyond where it
     # stands (no vehicle moves backwards)
-    near = [v for v in neighbours if v.x > ego.rear and v.rear < ego.x + d_stop]
+    near = []
+    for v in neighbours:
+        if ahead > 0.0:  # the neighbour ``ahead`` [s] on, keeping its acceleration (to a stop)
+            te = min(ahead, v.speed / -v.acc) if v.acc < 0.0 else ahead
+            dx = v.speed * te + 0.5 * v.acc * te * te
+            if not (v.x + dx > ego.rear and v.rear + dx < ego.x + d_stop):
+                continue
+            v = dataclasses.replace(
+                v, x=v.x + dx, y=v.y + v.lat_speed * ahead, speed=max(v.speed + v.acc * te, 0.0)
+            )
+        if v.x > ego.rear and v.rear < ego.x + d_stop:
+            near.append(v)
     if not paths:
         paths = ((ego.lane, to_lane(ego, road, ego.lane, params)),)
     out = FailSafe(True, paths[0][0], stop_time=t_stop)
     if not near:
         return out
-    tau = np.append(np.arange(0.0, t_stop, _SAMPLE), t_stop)
-    s = ramp_hold(v0, a0, a_em, EMERGENCY_JERK, tau)[0]
-    front, rear = ego.x + s, ego.rear + s
+    tau: FloatArray | None = None
+    front = rear = np.zeros(0)
     for lane, path in paths:
-        y_e = path(tau)
         binding, least, ok = "", math.inf, True
         for v in near:
+            a_l = min(-params.failsafe_decel, v.acc)
+            v_l = max(v.speed, 0.0)
+            if isinstance(path, _Kept) and abs(v.lat_speed) < _LAT_MOVING:
+                # both keep their y: beside for the whole continuation or never (exact)
+                if abs(path.y - v.y) >= 0.5 * (ego.width + v.width):
+                    continue
+                rear_gap = v.rear - ego.x
+                g = rear_gap + v_l * v_l / (-2.0 * a_l) - d_stop
+                hit = rear_gap < 0.0 or touches(
+                    rear_gap, v0, a0, a_em, EMERGENCY_JERK, v_l, a_l, t_stop
+                )
+                if hit:
+                    ok, binding, least = False, v.id, min(g, rear_gap)
+                    break
+                if g < least:
+                    binding, least = v.id, g
+                continue
+            if tau is None:
+                tau = np.append(np.arange(0.0, t_stop, _SAMPLE), t_stop)
+                s = ramp_hold(v0, a0, a_em, EMERGENCY_JERK, tau)[0]
+                front, rear = ego.x + s, ego.rear + s
+            y_e = path(tau)
             beside = np.abs(y_e - _neighbour_y(v, road, params, tau)) < 0.5 * (ego.width + v.width)
             if not beside.any():
                 continue
-            a_l = min(-params.failsafe_decel, v.acc)
-            v_l = max(v.speed, 0.0)
             moved = brake_to_stop(0.0, v_l, a_l, tau)[0]
-            gap = np.where(beside, v.rear + moved - front, np.inf)
+            gaps = np.where(beside, v.rear + moved - front, np.inf)
             overlap = beside & (front >= v.rear + moved) & (rear <= v.x + moved)
-            g = float(gap.min())
+            g = float(gaps.min())
             if overlap.any():
                 ok, binding, least = False, v.id, g
                 break
@@ -220,7 +263,7 @@ def check(
     continuation from the next step (``check_dt`` on, the neighbours predicted there as they
     move now)."""
     ego, paths = next_state(obs, man, cmd, params)
-    return fail_safe(ego, advanced(obs.neighbours, params.check_dt), obs.road, params, paths)
+    return fail_safe(ego, obs.neighbours, obs.road, params, paths, ahead=params.check_dt)
 
 
 def check_plan(obs: Observation, plan: Plan, params: PlannerParams) -> FailSafe:
