@@ -525,6 +525,18 @@ def _stretched(lat: FloatArray, T: float, T_new: float) -> FloatArray:
     return _pad(row[0])
 
 
+def _on_road(lat: FloatArray, T: float, obs: Observation) -> bool:
+    """Whether the lateral profile ``lat`` (absolute y, ascending powers) keeps the ego's body
+    on the road over [0, T]. A profile stretched in time keeps its lateral speed for longer
+    and can swing far past the lane it heads to (a 2.5-fold abort from 1 m/s sideways
+    reached y = 6.4 m, off the road: bench_adversarial seed 9, draw 392)."""
+    road, half = obs.road, 0.5 * obs.ego.width
+    lo = road.right_center - 0.5 * road.lane_width + half
+    hi = road.center(road.n_lanes - 1) + 0.5 * road.lane_width - half
+    y = np.polyval(lat[::-1], np.linspace(0.0, T, 41))
+    return bool(np.all((y >= lo - EPS) & (y <= hi + EPS)))
+
+
 def respond(
     obs: Observation,
     man: Manoeuvre,
@@ -580,7 +592,9 @@ def respond(
     # (every option's heading is bounded by Limits.max_heading in the one check)
     for base, is_abort, dest, _, lat, T in list(groups):
         for k in STRETCH:
-            groups.append((base, is_abort, dest, None, _stretched(lat, T, k * T), k * T))
+            stretched = _stretched(lat, T, k * T)
+            if _on_road(stretched, k * T, obs):
+                groups.append((base, is_abort, dest, None, stretched, k * T))
 
     def build(a_lim: float, emergency: bool) -> list[Option]:
         out: list[Option] = []

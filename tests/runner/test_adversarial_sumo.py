@@ -142,3 +142,27 @@ def test_a_car_that_starts_cutting_in_while_the_actors_are_placed_is_gone():
     s = run_scenario(load_scenario(None, list(CUT_IN_AT_START))).summary
     assert s["collisions"] == 0 and s["status"] not in ("collision", "error"), s["message"]
     assert s["emergency_brakes"] <= 1  # at most the start's braking for the slow road ahead
+
+
+#: Seed 9, draw 392 (issue 26): the target-lane lead brakes from the ego's first change, which
+#: is given up 1.5 s in, while the ego moves sideways at 1 m/s. Among the abort's slow-downs, its
+#: lateral profile stretched 2.5-fold in time kept that lateral speed for long and swung to
+#: y = 6.4 m: the ego left the road (SUMO: "vehicle 'ego' is not on the road").
+ABORT_MID_CHANGE = (
+    "scenario.seed=125937411", "ego.speed=34.5402", "ego.target_speed=41.8664",
+    "lead.speed=21.286", "lead.gap=54.5297", "lead.accel=0.0", "traffic.flow=2701.6341",
+    "traffic.speed_mean=23.7557", "traffic.speed_dev=0.2312", "target.lead_gap=59.0753",
+    "target.lead_speed=32.6463", "target.lead_accel=-2.7741", "target.lag_gap=54.1658",
+    "target.lag_speed=28.4336", "target.lag_accel=2.5252",
+)  # fmt: skip
+
+
+def test_an_abort_mid_change_keeps_the_ego_on_the_road():
+    sc = load_scenario(None, list(ABORT_MID_CHANGE))
+    r = run_scenario(sc)
+    s = r.summary
+    assert s["status"] not in ("error", "collision"), s["message"]
+    assert s["reversals"] >= 1  # the hazard: the change is still given up under way
+    y = np.asarray(r.trace["y"], float)
+    half_road = 0.5 * 2 * 3.6  # two lanes of 3.6 m, centred on y = 0
+    assert np.all(np.abs(y) + 0.5 * 1.8 <= half_road + 1e-6)
