@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from .geometry import sat_separation
 from .kinematics import brake_to_stop, brake_to_stop_at
-from .observation import EgoState, Manoeuvre, Observation, Road, VehicleState
+from .observation import EgoState, Manoeuvre, Observation, Profile, Road, VehicleState
 from .params import PlannerParams
 
 FloatArray = NDArray[np.float64]
@@ -340,34 +340,6 @@ def clear_text(sep: float) -> str:
 def reach_text(traffic: Traffic, i: int, t: float) -> str:
     """Which neighbour's (index ``i`` in ``traffic``) area is reached ``t`` [s] from now."""
     return f"the safety area of {traffic.ids[i]!r} reached at +{t:.1f} s"
-
-
-@dataclasses.dataclass(frozen=True, slots=True, eq=False)
-class Profile:
-    """A manoeuvre sampled once at ``t0 + k dt`` and at its end (simulation times).
-
-    Derived from ``manoeuvre`` alone: the planner makes it once per manoeuvre and keeps it in
-    ``PlannerState.profile`` for the re-check of every step the manoeuvre is driven. Compared by
-    identity (its fields are arrays).
-    """
-
-    manoeuvre: Manoeuvre  # the manoeuvre sampled
-    dt: float  # [s] the sampling step
-    t: FloatArray
-    x: FloatArray
-    y: FloatArray
-    vx: FloatArray
-    vy: FloatArray
-    # plain floats for the per-step bound (nobody_near): the sample times, and the max and min
-    # of vx [m/s] over samples k.. (suffix extremes)
-    times: tuple[float, ...]
-    vx_max: tuple[float, ...]
-    vx_min: tuple[float, ...]
-    # the state at the end, as plain floats for the per-step checks: x [m], x' [m/s] (the last
-    # samples) and x'' [m/s^2]
-    x_end: float
-    v_end: float
-    a_end: float
 
 
 def profile(man: Manoeuvre, dt: float) -> Profile:

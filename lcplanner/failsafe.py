@@ -36,8 +36,8 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from .command import LonCommand
 from .kinematics import brake_to_stop, ramp_hold, ramp_hold_at, stop_time, touches
-from .longitudinal import LonCommand
 from .observation import EgoState, FailSafe, Manoeuvre, Observation, Plan, Road, VehicleState
 from .params import PlannerParams
 from .tuning import TUNING

@@ -11,19 +11,17 @@ import enum
 import math
 import operator
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
+from numpy.typing import NDArray
 
+from .command import LonCommand
 from .params import COMFORT_LIMITS, Limits
 from .trajectory import LaneChangeTrajectory, TrajectorySamples
 
-if TYPE_CHECKING:  # clearance and longitudinal import this module
-    from .clearance import Profile
-    from .longitudinal import LonCommand
-
-
 _T = TypeVar("_T")
+FloatArray = NDArray[np.float64]
 
 
 def builder(cls: type[_T]) -> Callable[..., _T]:
@@ -311,6 +309,34 @@ class Manoeuvre:
         """World-frame kinematics at simulation time(s) ``time`` (>= t0)."""
         s = self.trajectory.evaluate(np.asarray(time, dtype=float) - self.t0)
         return dataclasses.replace(s, t=s.t + self.t0, x=s.x + self.x0, y=s.y + self.y0)
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class Profile:
+    """A manoeuvre sampled once at ``t0 + k dt`` and at its end (simulation times).
+
+    Derived from ``manoeuvre`` alone: the planner makes it once per manoeuvre and keeps it in
+    ``PlannerState.profile`` for the re-check of every step the manoeuvre is driven. Compared by
+    identity (its fields are arrays).
+    """
+
+    manoeuvre: Manoeuvre  # the manoeuvre sampled
+    dt: float  # [s] the sampling step
+    t: FloatArray
+    x: FloatArray
+    y: FloatArray
+    vx: FloatArray
+    vy: FloatArray
+    # plain floats for the per-step bound (nobody_near): the sample times, and the max and min
+    # of vx [m/s] over samples k.. (suffix extremes)
+    times: tuple[float, ...]
+    vx_max: tuple[float, ...]
+    vx_min: tuple[float, ...]
+    # the state at the end, as plain floats for the per-step checks: x [m], x' [m/s] (the last
+    # samples) and x'' [m/s^2]
+    x_end: float
+    v_end: float
+    a_end: float
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -128,9 +128,8 @@ def cycles(g: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
-def test_no_import_cycle_in_runner():
-    g = graph()
-    assert [c for c in cycles(g) if any(m.startswith("runner") for m in c)] == []
+def test_no_import_cycle_in_lcplanner_or_runner():
+    assert cycles(graph()) == []
 
 
 def test_each_part_imports_only_what_it_may():
