@@ -1,7 +1,7 @@
 """The change search (docs/planner.md, rules 3 to 5): the trajectory of a lane change, or why none.
 
 eq. 9 first (paper mode), else the T grid (x a6) in one batch per end speed: each candidate's end
-gaps (:func:`end_gaps`), its limits (:func:`~lcplanner.trajectory.evaluate_candidates`), its cost
+gaps (:func:`end_gaps`), its limits (:func:`~lcplanner.batches.evaluate_candidates`), its cost
 (optimal mode) and its clearance (:func:`first_clear`). Also the batch helpers the replans share:
 sampled ego paths of coefficient rows (:func:`ego_paths`) and the binding constraint's text.
 """
@@ -734,8 +734,8 @@ def end_gaps(
 def binding_text(excess: FloatArray, T: FloatArray, members: NDArray[np.int_]) -> str:
     """The constraint whose breach is smallest for the least-bad candidate among ``members``.
 
-    ``excess`` is :attr:`~lcplanner.trajectory.CandidateBatch.excess` (one column per
-    :data:`~lcplanner.trajectory.CONSTRAINTS`), ``T`` [s] the candidates' durations.
+    ``excess`` is :attr:`~lcplanner.batches.CandidateBatch.excess` (one column per
+    :data:`~lcplanner.constraints.CONSTRAINTS`), ``T`` [s] the candidates' durations.
     """
     ex = excess[members]
     i = int(np.argmin(ex.max(axis=1)))

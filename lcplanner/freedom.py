@@ -14,7 +14,7 @@ then linear or convex in u:
 
 - ``a_min <= x''``, ``x' > min_speed`` and ``|x'''| <= lon_jerk_max``: linear, a half-line each;
 - ``f_a = sqrt(x''^2 + y''^2) <= a_max`` (as :meth:`LaneChangeTrajectory.check` and
-  :func:`~lcplanner.trajectory.evaluate_candidates` compute it): y'' does not depend on u, so it is
+  :func:`~lcplanner.batches.evaluate_candidates` compute it): y'' does not depend on u, so it is
   ``|x''| <= sqrt(a_max^2 - y''^2)``, an interval (empty where |y''| > a_max); f_a itself, the norm
   of an affine function of u, is convex in u;
 - the lateral limits do not depend on u.
@@ -40,8 +40,8 @@ from .params import Limits
 from .polynomial import derivative_matrix
 
 FloatArray = NDArray[np.float64]
-WIDTH = 8  # padded coefficient count, as lcplanner.trajectory
-_TOL = 1e-9  # the constraint check's slack (lcplanner.trajectory._TOL)
+WIDTH = 8  # padded coefficient count, as lcplanner.batches
+_TOL = 1e-9  # the constraint check's slack (lcplanner.constraints._TOL)
 _FORWARD_EPS = 1e-6  # [m/s] x' must exceed min_speed strictly: the bound is kept this far inside
 _BISECT = 20  # rounds of pruning and three halvings of the minimax bracket, at most
 

@@ -3,6 +3,9 @@
 A trajectory lives in the road frame: x along the road, y to the left, both in metres, time from
 the start of the manoeuvre. Past its duration T it continues straight at the final speed, so it
 can be evaluated (and checked for collisions) beyond the manoeuvre.
+
+The constraints and the report of a check are :mod:`lcplanner.constraints`; many candidates
+checked at once, :mod:`lcplanner.batches` (both re-exported here).
 """
 
 from __future__ import annotations
@@ -10,11 +13,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .batches import WIDTH, CandidateBatch, evaluate_candidates, excess_between_samples
 from .closed_forms import (
     LAT_ORDERS,
     LAT_WIDTH,
@@ -30,19 +33,17 @@ from .closed_forms import (
     lat_terms,
     lon_terms,
 )
+from .constraints import _TOL, CONSTRAINTS, ConstraintReport, Violation, _heading_peak
 from .params import Limits
 from .polynomial import (
     Polynomial,
-    derivative_matrix,
     derivative_stack,
-    pad_coeffs,
     solve_boundary_value,
     vandermonde,
 )
 from .timing import lane_change_distance
 
 FloatArray = NDArray[np.float64]
-WIDTH = 8  # both axes are padded to this many coefficients
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)  # arrays: compared by identity
@@ -84,184 +85,6 @@ class TrajectorySamples:
     def fa(self) -> FloatArray:
         """[m/s^2] combined acceleration, eq. 11 corrected: sqrt(x''^2 + y''^2)."""
         return np.hypot(self.ax, self.ay)
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class Violation:
-    """The worst breach of one constraint over a trajectory."""
-
-    constraint: str  # 'a_min', 'f_a', 'forward', 'lat_acc', 'lat_jerk' or 'lon_jerk'
-    time: float  # [s] where the breach is largest
-    value: float  # the offending value there
-    limit: float  # the bound it breaks
-    excess: float  # how far beyond the bound, >= 0, in the value's unit
-
-    def __str__(self) -> str:
-        op = "<" if self.constraint in ("a_min", "forward") else ">"
-        name = _QUANTITY[self.constraint]
-        return (
-            f"{name} = {self.value:.3g} {op} {self.limit:.3g} at t = {self.time:.2f} s "
-            f"(by {self.excess:.3g})"
-        )
-
-
-_QUANTITY = {
-    "a_min": "x'' [m/s^2]",
-    "f_a": "f_a [m/s^2]",
-    "forward": "x' [m/s]",
-    "lat_acc": "|y''| [m/s^2]",
-    "lat_jerk": "|y'''| [m/s^3]",
-    "lon_jerk": "|x'''| [m/s^3]",
-    "heading": "atan(|y'| / x') [rad]",
-}
-CONSTRAINTS = tuple(_QUANTITY)
-
-
-class ConstraintReport:
-    """Outcome of checking a trajectory against :class:`~lcplanner.params.Limits`.
-
-    ``ok`` is decided by the check itself. ``broken`` (the names of the broken constraints) and
-    ``violations`` (where and by how much each one is broken) are worked out from the check's own
-    samples when first asked for: a planner screening candidates mostly needs only ``ok``.
-    """
-
-    __slots__ = ("_ok", "_broken", "_violations", "_pending")
-
-    def __init__(self, violations: tuple[Violation, ...] = ()) -> None:
-        self._violations: tuple[Violation, ...] | None = tuple(violations)
-        self._broken: tuple[str, ...] | None = tuple(v.constraint for v in violations)
-        self._ok = not self._broken
-        # the check's own samples, until the report's details are worked out from them
-        self._pending: tuple[Any, ...] | None = None
-
-    @classmethod
-    def _deferred(cls, *pending: object) -> ConstraintReport:
-        """A failed check whose details are worked out later from ``pending``: (flags of the
-        constraints other than f_a, the rows, their grid maxima, the end values, f_a on the
-        grid or None if not computed, T, dt, limits)."""
-        report = cls.__new__(cls)
-        report._ok = False
-        report._broken = None
-        report._violations = None
-        report._pending = pending
-        return report
-
-    @property
-    def ok(self) -> bool:
-        """True when no constraint is broken."""
-        return self._ok
-
-    @property
-    def broken(self) -> tuple[str, ...]:
-        """Names of the broken constraints, in the order of ``CONSTRAINTS``."""
-        if self._broken is None:
-            pending = self._pending
-            assert pending is not None  # set by _deferred whenever _broken is None
-            flags, v, _, end, fa, _, _, limits = pending
-            if fa is None:
-                fa = np.hypot(v[1], v[3])
-                self._pending = (*pending[:4], fa, *pending[5:])
-            fa_broken = max(float(fa.max()), math.hypot(end[1], end[3])) > limits.a_max + _TOL
-            hits = (flags[0], fa_broken, *flags[1:])
-            self._broken = tuple(n for n, hit in zip(CONSTRAINTS, hits, strict=True) if hit)
-        return self._broken
-
-    @property
-    def violations(self) -> tuple[Violation, ...]:
-        """The worst breach of each broken constraint: where, and by how much."""
-        if self._violations is None:
-            names = list(self.broken)
-            pending = self._pending
-            assert pending is not None  # set by _deferred whenever _violations is None
-            _, v, peak, end, fa, T, dt, limits = pending
-            rows = _Rows(v, peak.tolist(), end.tolist(), fa)
-            self._violations = _violations(rows, T, dt, limits, names)
-            self._pending = None
-        return self._violations
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, ConstraintReport):
-            return NotImplemented
-        return self.violations == other.violations
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def __repr__(self) -> str:
-        return f"ConstraintReport({self.violations!r})"
-
-    def __str__(self) -> str:
-        if self.ok:
-            return "all constraints met"
-        return "; ".join(str(v) for v in self.violations)
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class _Rows:
-    """What :meth:`LaneChangeTrajectory.check` has computed: the rows of ``_CHECK_COLS`` at the
-    grid times k dt, their maxima over the grid, the same quantities at T, and f_a on the grid
-    where it was needed."""
-
-    v: FloatArray
-    peak: list[float]
-    end: list[float]
-    fa: FloatArray | None
-
-
-def _violations(
-    rows: _Rows, T: float, dt: float, limits: Limits, names: list[str]
-) -> tuple[Violation, ...]:
-    """Worst excess of each constraint in ``names``, from the rows :meth:`check` computed:
-    one row-wise argmax locates every peak; f_a, not a row, from the screen's samples."""
-    v, peak, end = rows.v, rows.peak, rows.end
-    where = v.argmax(axis=1).tolist()
-
-    def worst_of(*rs: int) -> tuple[float, float]:
-        """(largest value, its time) over the given rows, the end sample last."""
-        value, time = max((peak[r], where[r] * dt) for r in rs)
-        e = max(end[r] for r in rs)
-        return (e, T) if e > value else (value, time)
-
-    out = []
-    bound: float | None
-    for name in names:
-        if name == "f_a":
-            fa = rows.fa if rows.fa is not None else np.hypot(v[1], v[3])
-            i = int(fa.argmax())
-            value, time = float(fa[i]), i * dt
-            e = math.hypot(end[1], end[3])
-            if e > value:
-                value, time = e, T
-            bound, excess = limits.a_max, value - limits.a_max
-        elif name == "a_min":  # the peak of -x''
-            neg, time = worst_of(2)
-            value, bound = -neg, limits.a_min
-            excess = bound - value
-        elif name == "forward":  # the peak of -x'
-            neg, time = worst_of(0)
-            value, bound = -neg, limits.min_speed
-            excess = bound - value
-        elif name == "heading":
-            value, i = _heading_peak(v, np.asarray(end))
-            time = T if i >= v.shape[1] else i * dt
-            bound = limits.max_heading
-            assert bound is not None  # only a limit that is set can be broken
-            excess = value - bound
-        else:
-            rs, bound = {
-                "lat_acc": ((3, 4), limits.lat_acc_max),
-                "lat_jerk": ((7, 8), limits.lat_jerk_max),
-                "lon_jerk": ((5, 6), limits.lon_jerk_max),
-            }[name]
-            assert bound is not None  # only a limit that is set can be broken
-            value, time = worst_of(*rs)
-            excess = value - bound
-        # motion must be strictly forward, so x' equal to its bound is a breach as well
-        if (excess >= 0) if name == "forward" else (excess > _TOL):
-            out.append(Violation(name, time, value, bound, max(excess, 0.0)))
-    return tuple(out)
-
-
-_TOL = 1e-9  # numerical slack on bounds met with equality at a boundary condition
 
 
 class LaneChangeTrajectory:
@@ -473,15 +296,6 @@ def _heading_over(
     return _heading_peak(v, end)[0] > bound + _TOL
 
 
-def _heading_peak(v: FloatArray, end: FloatArray) -> tuple[float, int]:
-    """The largest heading [rad] over the check's samples and T, and its sample's index (the
-    number of grid samples for T)."""
-    h = np.arctan2(np.maximum(v[9], v[10]), -v[0])
-    i = int(h.argmax())
-    h_end = math.atan2(max(float(end[9]), float(end[10])), -float(end[0]))
-    return (h_end, h.size) if h_end > h[i] else (float(h[i]), i)
-
-
 def _samples(t: FloatArray, v: FloatArray) -> TrajectorySamples:
     return TrajectorySamples(
         t, v[:, 0], v[:, 1], v[:, 2], v[:, 3], v[:, 4], v[:, 5], v[:, 6], v[:, 7]
@@ -632,211 +446,6 @@ def replan(
     else:
         lat = solve_boundary_value(7, T, [y, vy, ay, jy], [y_target, 0.0, 0.0, 0.0])
     return LaneChangeTrajectory(lon, lat, T)
-
-
-# --- batches ----------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass(frozen=True, slots=True, eq=False)  # arrays: compared by identity
-class CandidateBatch:
-    """Constraint checks and peak values of n candidate trajectories (arrays of shape (n,))."""
-
-    T: FloatArray  # [s]
-    feasible: NDArray[np.bool_]
-    excess: FloatArray  # (n, len(CONSTRAINTS)) worst excess per constraint; <= 0 where met
-    max_lon_acc: FloatArray  # [m/s^2]
-    min_lon_acc: FloatArray  # [m/s^2]
-    max_lat_acc: FloatArray  # [m/s^2] of |y''|
-    max_lon_jerk: FloatArray  # [m/s^3] of |x'''|
-    max_lat_jerk: FloatArray  # [m/s^3] of |y'''|
-    max_fa: FloatArray  # [m/s^2]
-    min_speed: FloatArray  # [m/s] smallest x'
-    distance: FloatArray  # [m] x(T)
-
-    def failed(self, i: int) -> tuple[str, ...]:
-        """Names of the constraints candidate ``i`` breaks."""
-        return tuple(c for c, e in zip(CONSTRAINTS, self.excess[i], strict=True) if e > _TOL)
-
-
-def evaluate_candidates(
-    lon: ArrayLike,
-    lat: ArrayLike,
-    T: ArrayLike,
-    limits: Limits,
-    dt: float = 0.05,
-    chunk: int = 256,
-) -> CandidateBatch:
-    """Sample and check many candidates at once.
-
-    Parameters
-    ----------
-    lon, lat
-        Coefficient arrays ``(n, <= 8)`` in ascending powers (zero-padded), for example from
-        :func:`~lcplanner.closed_forms.longitudinal_coeffs` and
-        :func:`~lcplanner.closed_forms.lateral_coeffs`, so that orders can be mixed.
-    T
-        [s] durations, shape ``(n,)``.
-    limits
-        The constraints to check.
-    dt
-        [s] sampling step; every candidate is sampled at k dt <= T and at T.
-    """
-    check_positive("dt", dt, "s")
-    lon_c = pad_coeffs(np.atleast_2d(np.asarray(lon, float)), WIDTH)
-    lat_c = pad_coeffs(np.atleast_2d(np.asarray(lat, float)), WIDTH)
-    T_ = np.atleast_1d(np.asarray(T, float))
-    if not (lon_c.shape[0] == lat_c.shape[0] == T_.size):
-        raise ValueError("lon, lat and T must describe the same number of candidates")
-    check_positive("T", T_, "s")
-    # A chunk is sampled up to its longest T: chunks of similar durations waste no samples, so
-    # the candidates are taken in order of T and the results put back in the callers' order.
-    order = np.argsort(T_, kind="stable")
-    lon_s, lat_s, T_s = lon_c[order], lat_c[order], T_[order]
-    parts = [
-        _evaluate_chunk(lon_s[i : i + chunk], lat_s[i : i + chunk], T_s[i : i + chunk], limits, dt)
-        for i in range(0, T_.size, chunk)
-    ]
-    back = np.empty_like(order)
-    back[order] = np.arange(order.size)
-    fields = {
-        f.name: np.concatenate([getattr(p, f.name) for p in parts])[back]
-        for f in dataclasses.fields(CandidateBatch)
-    }
-    return CandidateBatch(**fields)
-
-
-def excess_between_samples(
-    batch: CandidateBatch,
-    lon: ArrayLike,
-    lat: ArrayLike,
-    limits: Limits,
-    dt: float = 0.05,
-) -> FloatArray:
-    """``batch.excess`` (k, 7) made to hold between the samples too, not at them alone (the
-    heading's column as sampled).
-
-    A function g sampled every dt (and at T) exceeds its largest sample by at most
-    dt^2 / 8 max |g''| (the error of linear interpolation), so each constrained quantity's
-    excess is raised by dt^2 / 8 times a bound on its second derivative: the third derivative
-    of x for x', the fourth and fifth of x and y for x'', y'', x''' and y''', and for f_a that of
-    f_a^2, 2 (x'''^2 + x'' x'''' + y'''^2 + y'' y''''). Each bound is the largest sampled value
-    with a quarter to spare (as :func:`lcplanner.freedom.feasible_interval` does). A candidate
-    whose row is <= 0 everywhere meets the limits at any finer step, such as the simulation's.
-
-    Parameters
-    ----------
-    batch
-        :func:`evaluate_candidates` of ``lon``, ``lat`` (with its T) at step ``dt``.
-    lon, lat
-        The same coefficient rows.
-    limits
-        The limits ``batch`` was checked against.
-    dt
-        [s] the step ``batch`` was sampled at.
-    """
-    lon_c = pad_coeffs(np.atleast_2d(np.asarray(lon, float)), WIDTH)
-    lat_c = pad_coeffs(np.atleast_2d(np.asarray(lat, float)), WIDTH)
-    T = batch.T
-    n = max(int(math.floor(float(T.max()) / dt + 1e-9)) + 1, 1)
-    tau = np.arange(n, dtype=np.float64) * dt
-    valid = np.concatenate((tau[None, :] < T[:, None] - 1e-9, np.ones((T.size, 1), bool)), axis=1)
-    grid = vandermonde(tau, WIDTH)  # (n, W)
-    end = vandermonde(T, WIDTH)  # (k, W)
-
-    def peak(c: FloatArray, k: int) -> FloatArray:
-        ck = c @ derivative_matrix(WIDTH, k).T  # (k, W)
-        vals = np.concatenate((ck @ grid.T, (ck * end).sum(axis=1)[:, None]), axis=1)
-        return 1.25 * np.where(valid, np.abs(vals), 0.0).max(axis=1)
-
-    x2, x3, x4, x5 = (peak(lon_c, k) for k in (2, 3, 4, 5))
-    y2, y3, y4, y5 = (peak(lat_c, k) for k in (2, 3, 4, 5))
-    c = dt * dt / 8.0
-    excess = batch.excess.copy()
-    excess[:, 0] += c * x4  # a_min <= x''
-    a = limits.a_max
-    m_fa2 = c * 2.0 * (x3 * x3 + x2 * x4 + y3 * y3 + y2 * y4)
-    excess[:, 1] += a - np.sqrt(np.maximum(a * a - m_fa2, 0.0))  # f_a^2 <= a_max^2 - margin
-    v_min = batch.min_speed - c * x3
-    excess[:, 2] = np.where(
-        v_min <= limits.min_speed, limits.min_speed - v_min + 2 * _TOL, excess[:, 2]
-    )
-    excess[:, 3] += c * y4
-    excess[:, 4] += c * y5
-    excess[:, 5] += c * x5
-    return excess
-
-
-@lru_cache(maxsize=16)
-def _grid_matrix(n_steps: int, dt: float) -> FloatArray:
-    """(4, n_steps, WIDTH): value and first three derivatives' rows of the Vandermonde matrix."""
-    t = np.arange(n_steps, dtype=np.float64) * dt
-    v = vandermonde(t, WIDTH)
-    out = np.einsum("mi,kij->kmj", v, derivative_stack(WIDTH))
-    out.setflags(write=False)
-    return out
-
-
-def _evaluate_chunk(
-    lon: FloatArray, lat: FloatArray, T: FloatArray, limits: Limits, dt: float
-) -> CandidateBatch:
-    # one step past the longest T, so that every candidate has a sample beyond its T, which takes
-    # its end value: without it the longest candidate's x'(T) etc. would never be sampled
-    n_steps = int(math.floor(T.max() / dt + 1e-9)) + 2
-    g = _grid_matrix(n_steps, dt)  # (4, m, W)
-    # the end point T itself, which the grid may miss; rows: value and derivatives 1..3 at T
-    tv = vandermonde(T, WIDTH)  # (n, W)
-    d = derivative_stack(WIDTH)
-    m_end = tv @ d  # (4, n, W): row k dotted with c gives the k-th derivative at T
-    x_end = (m_end * lon).sum(axis=-1)  # (4, n)
-    y_end = (m_end * lat).sum(axis=-1)
-    t_grid = np.arange(n_steps) * dt
-    beyond = t_grid[:, None] > T[None, :] + 1e-9  # (m, n) samples past a candidate's T
-
-    def rows(g_k: FloatArray, c: FloatArray, end: FloatArray) -> FloatArray:
-        # past T a candidate takes its end value, which is sampled anyway: peaks are unchanged
-        a = g_k @ c.T
-        np.copyto(a, np.broadcast_to(end, a.shape), where=beyond)
-        return a
-
-    vx = rows(g[1], lon, x_end[1])
-    ax = rows(g[2], lon, x_end[2])
-    jx = rows(g[3], lon, x_end[3])
-    ay = rows(g[2], lat, y_end[2])
-    jy = rows(g[3], lat, y_end[3])
-    vy = rows(g[1], lat, y_end[1])
-    max_ax, min_ax = ax.max(axis=0), ax.min(axis=0)
-    max_ay = np.maximum(ay.max(axis=0), -ay.min(axis=0))
-    max_jx = np.maximum(jx.max(axis=0), -jx.min(axis=0))
-    max_jy = np.maximum(jy.max(axis=0), -jy.min(axis=0))
-    max_fa = np.sqrt((ax * ax + ay * ay).max(axis=0))
-    min_vx = vx.min(axis=0)
-    max_heading = np.arctan2(np.abs(vy), vx).max(axis=0)
-    off = np.full_like(T, -np.inf)
-    excess = np.stack(
-        [
-            limits.a_min - min_ax,
-            max_fa - limits.a_max,
-            np.where(min_vx <= limits.min_speed, limits.min_speed - min_vx + 2 * _TOL, -1.0),
-            max_ay - limits.lat_acc_max if limits.lat_acc_max is not None else off,
-            max_jy - limits.lat_jerk_max if limits.lat_jerk_max is not None else off,
-            max_jx - limits.lon_jerk_max if limits.lon_jerk_max is not None else off,
-            max_heading - limits.max_heading if limits.max_heading is not None else off,
-        ],
-        axis=1,
-    )
-    return CandidateBatch(
-        T=T,
-        feasible=np.all(excess <= _TOL, axis=1),
-        excess=excess,
-        max_lon_acc=max_ax,
-        min_lon_acc=min_ax,
-        max_lat_acc=max_ay,
-        max_lon_jerk=max_jx,
-        max_lat_jerk=max_jy,
-        max_fa=max_fa,
-        min_speed=min_vx,
-        distance=x_end[0],
-    )
 
 
 __all__ = [
