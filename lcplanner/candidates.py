@@ -1,9 +1,12 @@
 """The change search (docs/planner.md, rules 3 to 5): the trajectory of a lane change, or why none.
 
 eq. 9 first (paper mode), else the T grid (x a6) in one batch per end speed: each candidate's end
-gaps (:func:`end_gaps`), its limits (:func:`~lcplanner.batches.evaluate_candidates`), its cost
-(optimal mode) and its clearance (:func:`first_clear`). Also the batch helpers the replans share:
-sampled ego paths of coefficient rows (:func:`ego_paths`) and the binding constraint's text.
+gaps (:func:`~lcplanner.change_ends.end_gaps`), its limits
+(:func:`~lcplanner.batches.evaluate_candidates`), its free parameter
+(:mod:`lcplanner.free_parameter`), its cost (optimal mode, :mod:`lcplanner.change_cost`) and its
+clearance (:func:`~lcplanner.candidate_paths.first_clear`). The batch helpers the replans share
+(sampled ego paths of coefficient rows, the scene, the binding constraint's text) are
+:mod:`lcplanner.candidate_paths`; they and the end gaps are re-exported here.
 """
 
 from __future__ import annotations
@@ -15,26 +18,26 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from . import freedom
-from .clearance import EPS, EgoPath, Traffic, clear_text, min_clearance, reach_text
+from .candidate_paths import Scene, binding_text, ego_paths, first_clear
+from .change_cost import _cost
+from .change_ends import end_gaps, eq10_distance
+from .clearance import EPS, Traffic, clear_text, reach_text
 from .closed_forms import lat_terms, lon_terms
 from .errors import InfeasibleManeuver
+from .free_parameter import _free_choice, _FreeChoice, _paper_a6
 from .neighbours import follower, leader
 from .observation import (
     Decision,
     DecisionKind,
-    EgoState,
     Eq9Failure,
-    Freedom,
     Manoeuvre,
     Observation,
     VehicleState,
 )
 from .params import Limits, PlannerParams
-from .polynomial import Polynomial, derivative_matrix, pad_coeffs, values_at, vandermonde
-from .safety import end_lead_gap, required_gap
+from .polynomial import Polynomial, pad_coeffs, values_at
 from .timing import lane_change_duration
-from .trajectory import CONSTRAINTS, WIDTH, LaneChangeTrajectory, evaluate_candidates
+from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
 from .tuning import TUNING
 
 FloatArray = NDArray[np.float64]
@@ -67,59 +70,6 @@ class Choice:
     contact: float = math.inf  # [s] first predicted body contact
     # other manoeuvres worth weighing beside it (an abort: the quickest one back)
     others: tuple[Manoeuvre, ...] = ()
-
-
-_D1 = derivative_matrix(WIDTH, 1)
-_D2 = derivative_matrix(WIDTH, 2)
-_D3 = derivative_matrix(WIDTH, 3)
-
-
-def ego_paths(
-    lon: FloatArray, lat: FloatArray, T: FloatArray, x0: float, y0: float, dt: float
-) -> EgoPath:
-    """Sampled ego paths of candidates with coefficient rows ``lon``, ``lat`` (k, W).
-
-    Parameters
-    ----------
-    lon, lat
-        Coefficient rows of x(t) and y(t), ascending powers, padded to ``WIDTH``.
-    T
-        [s] ``(k,)`` durations; samples beyond a candidate's T are marked invalid.
-    x0, y0
-        [m] added to x(t) and y(t) (the start of displacement polynomials).
-    dt
-        [s] sampling step, from 0 to the longest T.
-    """
-    tau = np.arange(0.0, float(T.max()) + 0.5 * dt, dt)
-    p = vandermonde(tau, WIDTH).T  # (W, m)
-    return EgoPath(
-        tau,
-        x0 + lon @ p,
-        y0 + lat @ p,
-        (lon @ _D1.T) @ p,
-        (lat @ _D1.T) @ p,
-        tau[None, :] <= T[:, None] + EPS,
-    )
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class Scene:
-    """What candidate paths are checked against: the predicted traffic, the ego now, the lane
-    the candidates drive to and the planner's parameters (:func:`min_clearance`'s)."""
-
-    traffic: Traffic
-    ego: EgoState
-    to_lane: int
-    params: PlannerParams
-
-    def clearance(
-        self, lon: FloatArray, lat: FloatArray, T: FloatArray
-    ) -> tuple[FloatArray, NDArray[np.int_], NDArray[np.int_], EgoPath]:
-        """:func:`min_clearance` of the candidate rows (displacements from the ego's position
-        now, :func:`ego_paths`): ``(sep, who, when, path)``."""
-        path = ego_paths(lon, lat, T, self.ego.x, self.ego.y, self.params.check_dt)
-        sep, who, when = min_clearance(path, self.traffic, self.ego, self.to_lane, self.params)
-        return sep, who, when, path
 
 
 def _closed_form_batch(
@@ -376,187 +326,6 @@ _CLEAR_SAMPLES = 5  # values of the free parameter tried across its interval for
 _CLEAR_T = 6  # feasible durations (shortest first) tried for clearance
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
-class _FreeChoice:
-    """The free parameter of each candidate of one end speed (lcplanner.freedom's family):
-    x = x4 + u b; u is a6 (sextic) or d - d10 (quintic), in [lo, hi] (every limit and, for the
-    quintic, the end gaps), ``pref`` the value the mode prefers, ``how`` the mode's rule."""
-
-    x4: FloatArray
-    b: FloatArray
-    u: FloatArray
-    lo: FloatArray
-    hi: FloatArray
-    pref: FloatArray
-    how: Freedom
-    lon: FloatArray  # (k, W) x4 + u b
-    d: FloatArray  # [m] x(T)
-    d10: FloatArray  # [m] eq. 10's distance
-    lo0: FloatArray  # the interval exact for the samples ([lo, hi] keeps the limits between too)
-    hi0: FloatArray
-
-    def fields(self, i: int, u: float | None = None) -> dict:
-        """The :class:`Decision` fields saying how candidate ``i``'s free parameter was chosen
-        (none for the quartic); ``u`` given: it was moved there for clearance."""
-        if not self.b[i].any():
-            return {}
-        sextic = bool(self.b[i, 6])
-        off = 0.0 if sextic else float(self.d10[i])
-        feasible = None  # reported: the interval meeting every limit at the check's samples
-        if self.lo0[i] <= self.hi0[i]:
-            feasible = (float(self.lo0[i]) + off, float(self.hi0[i]) + off)
-        how = self.how
-        if u is not None:
-            how = Freedom.MAX_CLEARANCE
-        elif how is not Freedom.AS_GIVEN and not self.lo[i] <= self.hi[i]:
-            how = Freedom.AS_GIVEN  # met only at the samples: the mode's rule had nothing to pick
-        elif how is Freedom.AS_GIVEN and abs(self.u[i] - self.pref[i]) > 1e-12 * max(
-            abs(self.pref[i]), 1e-9
-        ):
-            how = Freedom.NEAREST_GIVEN
-        return {"freedom": how, "given": float(self.pref[i]) + off, "feasible": feasible}
-
-
-def _free_choice(
-    params: PlannerParams,
-    ego: EgoState,
-    vt: float,
-    T: FloatArray,
-    w: float,
-    lead: VehicleState | None,
-    lag: VehicleState | None,
-    limits: Limits,
-) -> _FreeChoice:
-    """The free parameter of each candidate at end speed ``vt`` chosen as ``params.mode`` says,
-    within the interval meeting every limit (and, for the quintic's d, the end gaps).
-
-    'paper': the sextic's a6 nearest ``params.a6`` at the durations where the given a6 or
-    a6 = 0 meets the limits (the paper's method finds T; a6 does not shorten it), the quintic's
-    d nearest eq. 10's within the limits and the end gaps;
-    'optimal': the minimiser of J (a quadratic in the parameter, exact), clipped to the
-    interval (and, for a6, to ``a6_span``); 'min_time': the f_a minimax at the shortest T with a
-    non-empty interval (the mid-interval value at the others, which serve only if it collides).
-    The quartic (only in min_time mode) has b = 0: its "interval" is everything or nothing.
-    """
-    order = params.lon_order
-    vi = ego.speed
-    x4, b, y = freedom.family(6 if order == 4 else order, vi, vt, T, w, params.lat_order)
-    if order == 4:
-        b = np.zeros_like(b)
-    feasible = freedom.feasible_interval(x4, b, y, T, limits, params.check_dt)
-    (lo0, hi0), (lo, hi) = feasible, feasible.between()
-    d10 = eq10_distance(T, vi, vt)
-    if order == 5:  # the end gaps bound d: lead.rear + v T - (x + d) >= need, and the lag's
-        g_lo, g_hi = _end_gap_bounds(ego, lead, lag, vt, T, params)
-        lo, hi = np.maximum(lo, g_lo - d10), np.minimum(hi, g_hi - d10)
-        lo0, hi0 = np.maximum(lo0, g_lo - d10), np.minimum(hi0, g_hi - d10)
-    has = lo <= hi
-    if params.mode == "optimal":
-        pref = _cost_argmin(x4, b, y, T, params)
-        if order == 6:
-            lo, hi = np.maximum(lo, -params.a6_span), np.minimum(hi, params.a6_span)
-            lo0, hi0 = np.maximum(lo0, -params.a6_span), np.minimum(hi0, params.a6_span)
-            has = lo <= hi
-        how = Freedom.MIN_COST
-    elif params.mode == "min_time":
-        with np.errstate(invalid="ignore"):  # inf + -inf where the interval is empty
-            mid = 0.5 * (lo + hi)
-        pref = np.where(has & np.isfinite(mid), mid, 0.0)
-        first = np.flatnonzero(has)[:1]
-        how = Freedom.MINIMAX_FA
-        if first.size and order != 4:
-            i = first
-            lo_o, hi_o = freedom.feasible_interval(
-                x4[i], b[i], y[i], T[i], limits, params.check_dt, fa=False
-            ).between()
-            u_mm, _ = freedom.minimax_fa(x4[i], b[i], y[i], T[i], np.maximum(lo_o, lo[i]),
-                                         np.minimum(hi_o, hi[i]), params.check_dt)  # fmt: skip
-            pref = pref.copy()
-            pref[i] = u_mm
-    else:
-        pref = np.full(T.shape, params.a6 if order == 6 else 0.0)
-        how = Freedom.AS_GIVEN
-    # the preferred value where the check accepts it, else the nearest value that keeps every
-    # limit between the samples too (at the interval's end)
-    inside = (lo0 <= pref) & (pref <= hi0)
-    near = np.clip(pref, lo, np.maximum(lo, hi))
-    u = np.where(inside, pref, np.where(has, near, pref))
-    if params.mode == "paper" and order == 6:
-        # T as the paper's method finds it: a duration counts where the given a6 or a6 = 0 (the
-        # quartic) meets the limits, as before; a6 then shapes the path at that T, nearest the
-        # given one (shortening T is min_time's). a6 = 0 stays where it is nearer than the
-        # interval kept between the samples
-        zero_ok = (lo0 <= 0.0) & (0.0 <= hi0)
-        nearer = has & (np.abs(near - pref) < np.abs(pref))
-        u = np.where(inside, pref, np.where(zero_ok, np.where(nearer, near, 0.0), pref))
-    lon = x4 + u[:, None] * b
-    d = d10 + (u if order == 5 else 0.0)
-    return _FreeChoice(x4, b, u, lo, hi, pref, how, lon, d, d10, lo0, hi0)
-
-
-def eq10_distance(T: FloatArray, vi: float, vt: float) -> FloatArray:
-    """[m] eq. 10's distance x(T) of a change from ``vi`` to ``vt`` [m/s] in ``T`` [s]: the
-    quartic's and the sextic's (whatever a6), the quintic's at d = d10."""
-    return T * (vi + vt) / 2
-
-
-def _end_gap_bounds(
-    ego: EgoState,
-    lead: VehicleState | None,
-    lag: VehicleState | None,
-    v_end: float,
-    T: FloatArray,
-    params: PlannerParams,
-) -> tuple[FloatArray, FloatArray]:
-    """[m] the distances d (k,) at which :func:`end_gaps` holds: lo <= d <= hi."""
-    hi = np.full(T.shape, np.inf)
-    lo = np.full(T.shape, -np.inf)
-    ahead, behind = _at_the_end(lead, lag, v_end, T, params)
-    if ahead is not None:
-        hi = ahead[0] - ego.x - ahead[1]
-    if behind is not None:
-        lo = behind[0] - ego.rear + behind[1]
-    return lo, hi
-
-
-def _at_the_end(
-    lead: VehicleState | None,
-    lag: VehicleState | None,
-    v_end: float,
-    T: FloatArray,
-    params: PlannerParams,
-) -> tuple[tuple[FloatArray, float, str] | None, tuple[FloatArray, float, str] | None]:
-    """The destination lane's lead and lag when each candidate ends, predicted at constant
-    speed: ``(lead's rear [m] (k,), the gap it needs [m], the rule)`` (the gap from
-    :func:`~lcplanner.safety.end_lead_gap`), and the same with the lag's front (the gap from
-    :func:`~lcplanner.safety.required_gap` at the end speeds); ``None`` where there is none."""
-    ahead = behind = None
-    if lead is not None:
-        need, rule = end_lead_gap(v_end, lead.speed, params)
-        ahead = (lead.rear + lead.speed * T, need, rule)
-    if lag is not None:
-        need, rule = required_gap(lag.speed, v_end, params, lag=True, v_ego=v_end)
-        behind = (lag.x + lag.speed * T, need, rule)
-    return ahead, behind
-
-
-def _cost_argmin(
-    x4: FloatArray, b: FloatArray, y: FloatArray, T: FloatArray, params: PlannerParams
-) -> FloatArray:
-    """The u minimising J(x4 + u b) of each candidate: J is quadratic in u, so exactly
-    -<b, x4> / <b, b> in J's bilinear form (0 where b = 0)."""
-    j = np.arange(WIDTH)
-    e = j[:, None] + j[None, :] + 1
-    h = np.power(T[:, None, None], e) / e
-    m = np.einsum("ia,kab,jb->kij", _D3, h, _D3) + params.cost_w_acc * np.einsum(
-        "ia,kab,jb->kij", _D2, h, _D2
-    )
-    bb = np.einsum("ki,kij,kj->k", b, m, b)
-    bx = np.einsum("ki,kij,kj->k", b, m, x4)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(bb > 0, -bx / bb, 0.0)
-
-
 def _clearest(
     free: _FreeChoice,
     ok: NDArray[np.int_],
@@ -660,138 +429,16 @@ def _shorter(
             np.append(d, f.d))  # fmt: skip
 
 
-def _paper_a6(
-    params: PlannerParams, vi: float, vt: float, T: float, w: float, limits: Limits
-) -> tuple[float, Freedom | None, tuple[float, float] | None]:
-    """The a6 of eq. 9's trajectory, how it was chosen and the feasible interval: the given one
-    if it meets every limit, else the feasible a6 nearest it (the given one where none is: the
-    check then names the breach)."""
-    if params.lon_order != 6:
-        return params.a6, None, None
-    x4, b, y = freedom.family(6, vi, vt, np.array([T]), w, params.lat_order)
-    at_t = freedom.feasible_interval(x4, b, y, np.array([T]), limits, params.check_dt)
-    (lo0, hi0), (lo, hi) = at_t, at_t.between()
-    if not lo[0] <= hi[0]:
-        return params.a6, Freedom.AS_GIVEN, None
-    feasible = (float(lo[0]), float(hi[0]))
-    if lo0[0] <= params.a6 <= hi0[0]:
-        return params.a6, Freedom.AS_GIVEN, feasible
-    return float(np.clip(params.a6, lo[0], hi[0])), Freedom.NEAREST_GIVEN, feasible
-
-
-def end_gaps(
-    ego: EgoState,
-    lead: VehicleState | None,
-    lag: VehicleState | None,
-    v_end: float,
-    T: FloatArray,
-    d: FloatArray,
-    params: PlannerParams,
-) -> tuple[NDArray[np.bool_], str]:
-    """Do the destination lane's gaps still hold when each candidate ends? ``(k,)`` and a note.
-
-    The neighbours are predicted at constant speed; the ego is at ``x + d`` at ``v_end``. The lead
-    gap must meet :func:`~lcplanner.safety.end_lead_gap`, the lag gap
-    :func:`~lcplanner.safety.required_gap` at the end speeds.
-
-    Parameters
-    ----------
-    ego
-        The ego now.
-    lead, lag
-        The destination lane's lead and lag (``None``: no such vehicle).
-    v_end
-        [m/s] the candidates' end speed.
-    T, d
-        [s] and [m], ``(k,)``: each candidate's duration and distance x(T).
-    params
-        The ``[planner]`` table.
-
-    Returns
-    -------
-    tuple
-        ``(k,)`` booleans (both gaps hold) and, when none holds, why, in words.
-    """
-    ok = np.ones(T.shape, bool)
-    note = ""
-    ahead, behind = _at_the_end(lead, lag, v_end, T, params)
-    if lead is not None and ahead is not None:
-        rear, need, rule = ahead
-        gap = rear - (ego.x + d)
-        ok &= gap >= need
-        if not ok.any():
-            note = f"ends {gap.max():.1f} m behind {lead.id!r}, {need:.1f} m required ({rule})"
-    if lag is not None and behind is not None:
-        front, need, rule = behind
-        gap = ego.rear + d - front
-        lag_ok = gap >= need
-        if not (ok & lag_ok).any() and not note:
-            note = f"ends {gap.max():.1f} m ahead of {lag.id!r}, {need:.1f} m required ({rule})"
-        ok &= lag_ok
-    return ok, note
-
-
-def binding_text(excess: FloatArray, T: FloatArray, members: NDArray[np.int_]) -> str:
-    """The constraint whose breach is smallest for the least-bad candidate among ``members``.
-
-    ``excess`` is :attr:`~lcplanner.batches.CandidateBatch.excess` (one column per
-    :data:`~lcplanner.constraints.CONSTRAINTS`), ``T`` [s] the candidates' durations.
-    """
-    ex = excess[members]
-    i = int(np.argmin(ex.max(axis=1)))
-    j = int(np.argmax(ex[i]))
-    return f"{CONSTRAINTS[j]} by {ex[i, j]:.3g} at best (T = {T[members[i]]:.2f} s)"
-
-
-def first_clear(
-    order: NDArray[np.int_],
-    lon: FloatArray,
-    lat: FloatArray,
-    T: FloatArray,
-    scene: Scene,
-    chunk: int = 8,
-) -> tuple[int | None, float, str]:
-    """The first candidate in ``order`` that enters no safety-critical area (chunks of 8).
-
-    Parameters
-    ----------
-    order
-        Indices into ``lon``, ``lat`` and ``T``, best first.
-    lon, lat, T
-        The candidates' coefficient rows (displacements from the ego's position now) and
-        durations [s].
-    scene
-        What the paths are checked against.
-    chunk
-        Candidates sampled at a time.
-
-    Returns
-    -------
-    tuple
-        ``(index, clearance [m], "")`` of the first clear candidate, or ``(None, -inf, text)``
-        naming the area the first candidate reached.
-    """
-    blocker = ""
-    for start in range(0, order.size, chunk):
-        ids = order[start : start + chunk]
-        sep, who, when, path = scene.clearance(lon[ids], lat[ids], T[ids])
-        good = np.flatnonzero(sep > scene.params.clearance_buffer)
-        if good.size:
-            return int(ids[good[0]]), float(sep[good[0]]), ""
-        if not blocker:
-            blocker = reach_text(scene.traffic, int(who[0]), float(path.tau[when[0]]))
-    return None, -math.inf, blocker
-
-
-def _cost(lon: FloatArray, lat: FloatArray, T: FloatArray, params: PlannerParams) -> FloatArray:
-    """J of the optimal mode: exact integrals of jerk^2 and acceleration^2 plus weighted T."""
-    j = np.arange(WIDTH)
-    e = j[:, None] + j[None, :] + 1  # exponents of T in int_0^T t^i t^j dt
-    h = np.power(T[:, None, None], e) / e  # (k, W, W)
-
-    def quad(c: FloatArray) -> FloatArray:
-        return np.einsum("ki,kij,kj->k", c, h, c)
-
-    jerk = quad(lon @ _D3.T) + quad(lat @ _D3.T)
-    acc = quad(lon @ _D2.T) + quad(lat @ _D2.T)
-    return jerk + params.cost_w_acc * acc + params.cost_w_time * T
+__all__ = [
+    "MIN_CHANGE_SPEED",
+    "MIN_SPEED",
+    "Choice",
+    "Scene",
+    "binding_text",
+    "change_limits",
+    "choose_change",
+    "ego_paths",
+    "end_gaps",
+    "eq10_distance",
+    "first_clear",
+]
