@@ -3,7 +3,9 @@
 ``plan(observation, state, params) -> Plan`` is called every simulation step and keeps no memory
 of its own. The phases, the decision rules and their reasons are specified in docs/planner.md;
 the change search is :mod:`lcplanner.candidates`, the clearance machinery
-:mod:`lcplanner.clearance`, the replans while acting :mod:`lcplanner.replans`.
+:mod:`lcplanner.clearance`, the replans while acting :mod:`lcplanner.replans`, whether and how fast
+to pass :mod:`lcplanner.passing`, the longitudinal command in the lane :mod:`lcplanner.in_lane`,
+and a finished run's status and message :mod:`lcplanner.outcome` (re-exported here).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import math
 from typing import Any
 
 from .braking import handover_need, respond, resume
-from .candidates import MIN_CHANGE_SPEED, MIN_SPEED, Choice, choose_change
+from .candidates import MIN_SPEED, Choice, choose_change
 from .clearance import (
     EPS,
     Traffic,
@@ -24,7 +26,7 @@ from .clearance import (
     remaining_clearance,
 )
 from .failsafe import EMERGENCY_JERK, FailSafe, check, check_plan
-from .kinematics import time_to_gap
+from .in_lane import _ACTING, _lon_plan, _with_longitudinal
 from .longitudinal import (
     PULL_OUT_GAP,
     LonCommand,
@@ -40,18 +42,25 @@ from .observation import (
     Phase,
     Plan,
     PlannerState,
-    Road,
-    VehicleState,
     builder,
     replacer,
 )
-from .params import Limits, PlannerParams
+from .outcome import manoeuvre_limits, run_message, run_status
+from .params import PlannerParams
+from .passing import (
+    RETURN_SPEED_STEP,
+    _by_id,
+    _return_speeds,
+    _slower_lane,
+    _wants_overtake,
+    _worth_passing,
+    lane_speed,
+    passing_lane,
+)
 from .replans import abort_candidate, give_up, slow_end
 from .safety import check_lane, required_gap
 from .tuning import TUNING
 
-_ACTING = (Phase.CHANGE, Phase.CHANGE_BACK, Phase.ABORT)
-RETURN_SPEED_STEP = 2.5  # [m/s] between the end speeds a return from the passing lane tries
 _ACC_ZERO = 1e-6  # [m/s^2] x'' this close to 0 lets a change (x''(0) = 0) start without a jump
 # the constants of rules 8 and 9, from the one validated table (lcplanner.tuning)
 PULL_OUT_SPEED = TUNING.pull_out_speed
@@ -150,66 +159,6 @@ def _keep_invariant(
     return out  # unreachable: the last of ``harder`` is always taken
 
 
-def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Plan:
-    """The plan with the ego's longitudinal command where no manoeuvre drives it (rule 8)."""
-    if out.longitudinal is not None or (
-        out.state.phase in _ACTING and out.state.manoeuvre is not None
-    ):
-        return out
-    # giving up a pass (rule 7): where the ego can get ahead of B (it is faster, or B is
-    # behind it already) it drives on behind its lane's lead and returns ahead of B; a B that
-    # does not pass on the right (SUMO's, and European drivers) slows down with an ego braking
-    # alongside it, so an ego that brakes to fall in behind a slower B never gets behind it.
-    # Where it cannot, it falls in behind B (the home lane's vehicles ahead, as if it were
-    # there already) and stops with room to pull out where its lane comes to a stand
-    b = _by_id(obs.neighbours, out.state.overtaken) if out.state.phase is Phase.PASS else None
-    giving_up = out.state.phase is Phase.PASS and _slower_lane(obs, b, params) is not None
-    b_beside = (
-        b is not None and b.lane == obs.home_lane and b.x > obs.ego.rear
-    )  # B ahead of or alongside the ego
-    behind = giving_up and b_beside and b is not None and b.speed >= obs.ego.speed
-    v_des = obs.target_speed
-    if out.state.phase is Phase.PASS and not giving_up and b is not None and not b_beside:
-        v_des = _merge_speed(obs, b, params)
-    cmd = longitudinal_command(
-        obs, params, v_des, a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
-        stop_short=giving_up and (behind or not b_beside),
-    )  # fmt: skip
-    if behind:
-        there = dataclasses.replace(obs.ego, y=obs.road.center(obs.home_lane))
-        behind_b = longitudinal_command(
-            dataclasses.replace(obs, ego=there), params, obs.target_speed,
-            a_emergency=params.a_emergency, standing_gap=PULL_OUT_GAP,
-        )  # fmt: skip
-        if not cmd.emergency and not behind_b.emergency and behind_b.a_target < cmd.a_target:
-            cmd = behind_b
-    return _lon_plan(out, cmd)
-
-
-def _merge_speed(obs: Observation, b: VehicleState, params: PlannerParams) -> float:
-    """Rule 7, returning: [m/s] the desired speed of an ego past B whose return waits for the
-    home lane's lead gap. The gap a lead needs grows with the ego's speed (the time gap), so
-    an ego passing the home lane's vehicles at v_t finds few gaps long enough; it drives at
-    the speed of the home lane's vehicle ahead of it (not below B's, which then keeps its
-    distance behind), and the gap it waits for comes to it at the speed difference. Where the
-    lag gap or nobody binds, v_t."""
-    gaps = check_lane(obs, obs.home_lane, params)
-    if gaps.ok or gaps.alongside or not gaps.lag.ok or gaps.lead.ok:
-        return obs.target_speed
-    lead = leader(obs, obs.home_lane, params)
-    if lead is None:
-        return obs.target_speed
-    return min(obs.target_speed, max(lead.speed, b.speed))
-
-
-def _lon_plan(out: Plan, cmd: LonCommand) -> Plan:
-    """``out`` with the longitudinal command ``cmd`` (Plan's fields by position: every step)."""
-    if cmd.emergency:  # named in the reason (the trace) and flagged as data
-        reason = f"{out.reason}; emergency brake: {cmd.text()}"
-        return _new_plan(out.state, reason, True, cmd)
-    return _new_plan(out.state, out.reason, out.emergency, cmd)
-
-
 def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str) -> Plan | None:
     """Rule 8: a change starts at x'' = 0; before it, x'' is brought there at the jerk limit.
 
@@ -225,90 +174,6 @@ def _ease(obs: Observation, state: PlannerState, params: PlannerParams, why: str
     )  # fmt: skip
     what = "easing x'' to 0 before the change" if cmd.mode is LonMode.EASE else "braking first"
     return _lon_plan(Plan(state, f"{why}; {what} ({cmd.text()})"), cmd)
-
-
-def _changing_across(state: PlannerState, lane: int | None) -> bool | None:
-    """For a first change still being driven at the end: whether the ego's centre has crossed
-    into its target lane (``lane``: the ego's lane by its centre then; None: unknown, taken as
-    crossed). None when no first change is being driven."""
-    man = state.manoeuvre
-    if state.phase is not Phase.CHANGE or state.completed > 0 or man is None:
-        return None
-    return lane is None or lane == man.to_lane
-
-
-def run_status(state: PlannerState, behaviour: str = "overtake", lane: int | None = None) -> str:
-    """The run status of shared/CONTRACT.md implied by the planner's final state.
-
-    ``completed``: overtook and returned (DONE in overtake mode); ``changed``: a change out was
-    completed, or is still being driven with the ego's centre already in the target lane
-    (``lane``, the ego's lane by its centre at the end; None: not known, taken as crossed),
-    without the return; ``aborted``: changes were started and all abandoned, or the last
-    overtake was given up and the ego is back behind B (rule 7); ``infeasible``: none started
-    and the latest search found no trajectory meeting the limits; ``no_change``: none started,
-    or the one begun had not brought the ego's centre across when the run ended.
-    ``collision`` and ``error`` are the runner's.
-    """
-    if state.phase is Phase.DONE:
-        return "completed" if behaviour == "overtake" else "changed"
-    if state.phase is Phase.KEEP_LANE and state.given_up > 0:
-        return "aborted"  # the last overtake was given up, back behind B (rule 7)
-    crossed = _changing_across(state, lane)
-    if state.completed > 0 or crossed:
-        return "changed"
-    if state.aborts > 0:
-        return "aborted"
-    if crossed is False:
-        return "no_change"
-    return "infeasible" if state.infeasible else "no_change"
-
-
-def run_message(state: PlannerState, behaviour: str = "overtake", lane: int | None = None) -> str:
-    """Why the run ended in :func:`run_status`: the abort's or the latest refusal's reason, or
-    how far a change had got."""
-    status = run_status(state, behaviour, lane)
-    crossed = _changing_across(state, lane)
-    man = state.manoeuvre
-    if crossed is not None and man is not None and status in ("changed", "no_change"):
-        where = "already in it" if crossed else f"still in lane {man.from_lane}"
-        return (
-            f"the change to lane {man.to_lane} (T = {man.trajectory.duration:.2f} s) was under way "
-            f"when the run ended, the ego's centre {where}"
-        )
-    if status == "aborted":
-        return state.last_abort
-    if status in ("no_change", "infeasible"):
-        return state.last_refusal
-    if status == "changed" and behaviour != "overtake":
-        return f"changed lane (planner.behaviour = {behaviour!r}: one change, no return planned)"
-    if status == "changed" and state.phase is Phase.PASS:
-        return state.last_refusal or "changed lane; no return within the duration"
-    return ""
-
-
-def manoeuvre_limits(manoeuvre: Manoeuvre, params: PlannerParams) -> Limits:
-    """The limits ``manoeuvre`` was planned to meet.
-
-    ``params.limits`` without the limits the decision relaxed (``manoeuvre.decision.relaxed``;
-    an abort may relax the comfort limits, rule 6: it meets only the dynamic limits a_min,
-    f_a <= a_max and forward motion).
-    """
-    if manoeuvre.decision.limits is not None:  # a slow-down or emergency braking
-        return manoeuvre.decision.limits
-    relaxed = manoeuvre.decision.relaxed
-    if not relaxed:
-        return params.limits
-    off: dict[str, Any] = dict.fromkeys(relaxed)
-    return dataclasses.replace(params.limits, **off)
-
-
-def passing_lane(road: Road, home: int) -> int | None:
-    """The lane an overtake uses: the one to the left of ``home``, else to the right."""
-    if home + 1 < road.n_lanes:
-        return home + 1
-    if home - 1 >= 0:
-        return home - 1
-    return None
 
 
 def _refuse(state: PlannerState, reason: str, **changes: Any) -> Plan:
@@ -453,47 +318,6 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
         infeasible=False,
     )
     return Plan(new, f"change back to lane {home}: {where}; {gaps.describe()}; {choice.reason}")
-
-
-def _return_speeds(v_now: float, v_home: float, v_pass: float) -> tuple[float, ...]:
-    """End speeds of a return from the passing lane (rule 7), highest first: the home lane's,
-    every ``RETURN_SPEED_STEP`` from there down to the present speed, the present speed, and
-    the passing lane's (at least ``MIN_CHANGE_SPEED + 0.5``). An ego braking behind a slow
-    passing-lane lead often has a return only at an end speed between its own and the home
-    lane's: ahead of a B that closes in from behind, or clear of a lead standing ahead."""
-    floor = max(v_pass, MIN_CHANGE_SPEED + 0.5)
-    steps = max(0, math.ceil((v_home - v_now) / RETURN_SPEED_STEP))
-    between = [v_home - k * RETURN_SPEED_STEP for k in range(1, steps)]
-    out = [v_home, *(v for v in between if v > v_now), v_now, floor]
-    return tuple(dict.fromkeys(v for v in out if v >= floor))
-
-
-def _slower_lane(obs: Observation, b: VehicleState | None, params: PlannerParams) -> str | None:
-    """Rule 7, giving up: why the ego, not yet past B, returns to the home lane (behind B or
-    into any acceptable gap), or ``None`` where it goes on passing. It returns where the
-    passing lane lets it drive slower, by ``speed_gain_min``, than the home lane would
-    (:func:`lane_speed` over ``t_max``; in the home lane B and its lead bind): a passing-lane
-    lead slower than B, or one braking or standing, blocks the pass."""
-    home = obs.home_lane
-    v_pass, by = lane_speed(obs, obs.ego.lane, params.t_max, params)
-    v_home, _ = lane_speed(obs, home, params.t_max, params)
-    if b is not None and b.lane == home and b.x > obs.ego.rear:
-        # B ahead of or alongside the ego: the ego would return behind it
-        v_home = min(v_home, b.speed)
-    if v_pass > v_home - params.speed_gain_min:
-        return None
-    who = f"its lead {by.id!r}" if by is not None else "v_t"
-    return (
-        f"lane {obs.ego.lane} allows {v_pass:.1f} m/s (set by {who}), lane {home} {v_home:.1f} m/s"
-    )
-
-
-def _by_id(vehicles: tuple[VehicleState, ...], vid: str) -> VehicleState | None:
-    """The first of ``vehicles`` with id ``vid``, or ``None``."""
-    for v in vehicles:
-        if v.id == vid:
-            return v
-    return None
 
 
 def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Plan:
@@ -697,83 +521,8 @@ def _finish(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
     return Plan(new, reason)
 
 
-def lane_speed(
-    obs: Observation, lane: int, horizon: float, params: PlannerParams
-) -> tuple[float, VehicleState | None]:
-    """[m/s] the speed the ego can drive in ``lane`` over the next ``horizon`` [s], and the
-    vehicle that sets it (``None``: v_t, nobody binds).
-
-    The lane's lead (within sensing range) binds where the ego, driving at v_t, would reach
-    the gap it must keep behind it (:func:`~lcplanner.safety.required_gap`) within
-    ``horizon``; its speed is then its present speed. Its present deceleration is not held:
-    SUMO's cars brake for a step or two (dawdling, following) all the time in dense traffic,
-    and a lane judged by that braking held to a stop looked slower than it was, so that passes
-    were given up and started again every few seconds (issue 26). A lead that brakes for long
-    shows it in its speed.
-    """
-    vt = obs.target_speed
-    lead = leader(obs, lane, params)
-    if lead is None or lead.speed >= vt:
-        return vt, None
-    need = required_gap(vt, lead.speed, params, lag=False)[0]
-    t_reach = time_to_gap(lead.rear - obs.ego.x - need, vt - lead.speed)
-    if t_reach > horizon:
-        return vt, None
-    return lead.speed, lead
-
-
-def _pass_time(obs: Observation, b: VehicleState, speed: float, params: PlannerParams) -> float:
-    """[s] how long the ego at ``speed`` needs until its rear is ahead of B's front by the
-    lag gap the change back requires (rule 7); inf where ``speed`` does not exceed B's."""
-    if speed <= b.speed:
-        return math.inf
-    need = required_gap(b.speed, speed, params, lag=True, v_ego=speed)[0]
-    return time_to_gap(b.x - obs.ego.rear + need, speed - b.speed)
-
-
-def _worth_passing(
-    obs: Observation, b: VehicleState, target: int, why: str, params: PlannerParams
-) -> tuple[bool, str]:
-    """Rule 1, the passing lane: B is overtaken only if it is slower than the ego would be in
-    the passing lane while passing it (:func:`lane_speed` over the time the pass takes at v_t):
-    not a B that drives as fast as the passing lane's lead or faster. (The pass is given up
-    where the passing lane is slower than the home lane by ``speed_gain_min``, rule 7: the
-    margin between the two rules keeps them from alternating.)"""
-    horizon = _pass_time(obs, b, obs.target_speed, params)
-    v_lane, by = lane_speed(obs, target, horizon, params)
-    if b.speed < v_lane:
-        return True, why
-    who = f"its lead {by.id!r}" if by is not None else "v_t"
-    return False, (
-        f"{why}, but not slower than the ego in lane {target} ({v_lane:.1f} m/s, set by {who}): "
-        "not worth passing"
-    )
-
-
-def _wants_overtake(
-    obs: Observation, lead: VehicleState | None, params: PlannerParams
-) -> tuple[bool, str]:
-    """Rule 1: a slower B within the time headway or within the eq. 9 horizon."""
-    if lead is None:
-        return False, "no vehicle ahead within sensing range"
-    vt, vi = obs.target_speed, obs.ego.speed
-    gap = lead.rear - obs.ego.x
-    desc = f"B {lead.id!r} {gap:.1f} m ahead at {lead.speed:.1f} m/s"
-    if lead.speed > vt - params.speed_gain_min:
-        return False, f"{desc}, not slower than v_t = {vt:.1f} m/s by {params.speed_gain_min:g}"
-    headway = gap / max(vi, MIN_SPEED)
-    if headway <= params.desire_headway:
-        return True, f"{desc} < v_t = {vt:.1f} m/s, headway {headway:.1f} s"
-    closing = vt + vi - 2 * lead.speed
-    if closing > 0 and 2 * (gap - params.safety_distance) / closing <= params.t_max:
-        return True, f"{desc} < v_t = {vt:.1f} m/s, within the eq. 9 horizon"
-    return False, (
-        f"{desc}: headway {headway:.1f} s > {params.desire_headway:g} s and beyond the eq. 9 "
-        "horizon"
-    )
-
-
 __all__ = [
+    "RETURN_SPEED_STEP",
     "lane_speed",
     "manoeuvre_limits",
     "passing_lane",
