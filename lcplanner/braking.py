@@ -52,6 +52,9 @@ The manoeuvre of a slow-down or of an emergency carries the limits it was planne
 (``Decision.limits``) and its kind (``DecisionKind.SLOW_DOWN`` or ``EMERGENCY``); the planner's
 :class:`~lcplanner.observation.Plan` reports ``emergency`` while an emergency braking is
 driven.
+
+The slow-down candidates are built in :mod:`lcplanner.slowdowns`, the options ranked in
+:mod:`lcplanner.options` (their public names re-exported here).
 """
 
 from __future__ import annotations
@@ -63,341 +66,34 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .clearance import (
-    EPS,
-    EgoPath,
-    Profile,
-    Traffic,
-    body_gap,
-    first_contact,
-    min_clearance,
-    profile,
-)
-from .kinematics import brake_to_speed, brake_to_stop_at
+from .batches import WIDTH, evaluate_candidates
+from .clearance import EPS, Profile, Traffic, first_contact, min_clearance, profile
+from .kinematics import brake_to_stop_at
 from .longitudinal import brakes_in_time
-from .neighbours import leader
 from .observation import Decision, DecisionKind, Manoeuvre, Observation
+from .options import BRAKING_STEP, SPEED_STEP, Option, _best, _best_of_kinds, _clear_ahead
 from .params import Limits, PlannerParams
-from .polynomial import (
-    Polynomial,
-    derivative_matrix,
-    pad_coeffs,
-    solve_boundary_values,
-    vandermonde,
+from .polynomial import Polynomial, solve_boundary_values
+from .safety import braking_to_avoid, end_lead_gap
+from .slowdowns import (
+    _D1,
+    HORIZON,
+    _braking_limits,
+    _end_gap_ok,
+    _floor_speed,
+    _group,
+    _lat_rest,
+    _lon_rest,
+    _pad,
+    _paths,
+    _quartics,
+    _speed_at,
+    _subset,
+    shifted,
 )
-from .safety import braking_to_avoid, end_lead_gap, required_gap
-from .trajectory import WIDTH, LaneChangeTrajectory, evaluate_candidates
+from .trajectory import LaneChangeTrajectory
 
 FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-
-HORIZON = 6.0  # [s] candidates are compared over at least this long from now
-BRAKING_STEP = 0.5  # [m/s^2] safe candidates whose braking differs by less than this tie
-SPEED_STEP = 0.5  # [m/s] safe slow-downs whose end speeds differ by less than this tie
-_CLEAR_STEP = 0.05  # [m] clearances within this tie (the current plan wins ties)
-_D1 = derivative_matrix(WIDTH, 1)
-_D2 = derivative_matrix(WIDTH, 2)
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class Option:
-    """One alternative of the re-check, with its ranking keys."""
-
-    manoeuvre: Manoeuvre | None  # None: the current manoeuvre, unchanged
-    abort: bool  # heads back to the lane being left
-    slowed: bool  # a slow-down replaced the planned speed profile
-    emergency: bool
-    contact: float  # [s] first predicted body contact with a vehicle ahead now (inf: none)
-    clearance: float  # [m] to the safety-critical areas
-    braking: float  # [m/s^2] >= 0, the hardest deceleration it commands (its tail included)
-    rear_contact: float = math.inf  # [s] ... with a vehicle behind now (it drives into the ego)
-    end_gap_ok: bool = True  # it ends at least the required gap behind the destination's lead
-    brake_gap: float = math.inf  # [m] least body separation from the braking vehicles ahead
-    end_speed: float = math.nan  # [m/s] x' where the manoeuvre ends (its tail not counted)
-
-    @property
-    def key(self) -> tuple[float, float, float]:
-        """Ranking where nothing is safe (larger is better): the ego running into a vehicle
-        ahead is worse than one behind (predicted at its speed, as if it never braked) reaching
-        the ego, which is worse than entering an area."""
-        c = self.clearance
-        binned = c if math.isinf(c) else math.floor(c / _CLEAR_STEP)
-        return (self.contact, self.rear_contact, binned)
-
-    @property
-    def safe(self) -> bool:
-        """No predicted body contact and outside every safety-critical area."""
-        return (
-            math.isinf(self.contact)
-            and math.isinf(self.rear_contact)
-            and self.clearance > 0.0
-            and self.end_gap_ok
-        )
-
-    def describe(self) -> str:
-        """A few words for the reason: what it does and how it was rated."""
-        what = "abort" if self.abort else "continue"
-        how = (
-            f"emergency braking (down to {-self.braking:.1f} m/s^2)"
-            if self.emergency
-            else f"a slow-down (braking {self.braking:.1f} m/s^2)"
-            if self.slowed
-            else "the planned speed"
-        )
-        contact = ""
-        if not math.isinf(self.contact):
-            contact = f", body contact predicted at +{self.contact:.1f} s"
-        if not math.isinf(self.rear_contact):
-            contact += f", reached from behind at +{self.rear_contact:.1f} s"
-        clear = "nobody near" if math.isinf(self.clearance) else f"{self.clearance:.1f} m"
-        return f"{what} with {how} (clearance {clear}{contact})"
-
-
-def shifted(coeffs: FloatArray, s: float) -> FloatArray:
-    """Coefficients of p(t + s) given those of p(t) (ascending powers, any length)."""
-    c = np.asarray(coeffs, float)
-    n = c.size
-    out = np.zeros(n)
-    for j in range(n):
-        i = np.arange(j, n)
-        out[j] = float(np.sum(c[i] * np.array([math.comb(int(k), j) for k in i]) * s ** (i - j)))
-    return out
-
-
-def _speed_at(lon: FloatArray, t: float) -> float:
-    """x'(t) of one coefficient row."""
-    j = np.arange(1, lon.size)
-    return float(np.sum(j * lon[1:] * t ** (j - 1)))
-
-
-def _pad(c: FloatArray) -> FloatArray:
-    """One coefficient row padded to WIDTH, as a new (writable) array."""
-    return pad_coeffs(c[None, :], WIDTH)[0].copy()
-
-
-def _paths(
-    lon: FloatArray,
-    lat: FloatArray,
-    T: float,
-    x0: float,
-    y0: float,
-    dt: float,
-    v_floor: float,
-) -> tuple[EgoPath, FloatArray]:
-    """Sampled paths ``(k, m)`` of candidates sharing the duration T, with their tails: beyond T
-    x'' is held at its end value until the speed is down to ``v_floor`` (then constant), y at its
-    end; over max(T, HORIZON).
-
-    Returns the :class:`~lcplanner.clearance.EgoPath` (every sample valid) and each
-    candidate's end acceleration [m/s^2] (0 where it is > 0: the tail does not accelerate).
-    """
-    tau = np.arange(0.0, max(T, HORIZON) + 0.5 * dt, dt)
-    tc = np.minimum(tau, T)
-    p = vandermonde(tc, WIDTH).T  # (W, m)
-    pT = T ** np.arange(WIDTH, dtype=float)
-    x = lon @ p
-    vx = (lon @ _D1.T) @ p
-    xT, vT, aT = lon @ pT, (lon @ _D1.T) @ pT, (lon @ _D2.T) @ pT  # (k,)
-    beyond = np.maximum(tau - T, 0.0)[None, :]
-    x_tail, v_tail = brake_to_speed(xT[:, None], vT[:, None], aT[:, None], v_floor, beyond)
-    x = np.where(beyond > 0.0, x_tail, x)
-    vx = np.where(beyond > 0.0, v_tail, vx)
-    y = np.broadcast_to(lat @ p, x.shape)
-    vy = np.broadcast_to(np.where(tau <= T, (lat @ _D1.T) @ p, 0.0), x.shape)
-    path = EgoPath(tau, x0 + x, y0 + y, vx, vy, np.ones(x.shape, bool))
-    return path, np.minimum(aT, 0.0)
-
-
-def _slow_lon(vx: float, ax: float, T: float, a_lim: float) -> FloatArray:
-    """Coefficient rows ``(k, W)`` of the slow-downs over [0, T] from x'(0) = vx, x''(0) = ax.
-
-    Two families: x''(t) = ax + (a_end - ax) (1 - (1 - t/T)^n) for n = 1, 2, 3, 5 (x of degree
-    n + 2; the braking level a_end is reached the sooner the larger n, and the jerk is zero at T
-    for n > 1), a_end = a_lim / 4, a_lim / 2, 3 a_lim / 4, a_lim; and quartics ending at
-    x''(T) = 0 at end speeds down to about the lowest the limit allows.
-    """
-    rows = []
-    for n in (1, 2, 3, 5):
-        m = n + 2
-        k = np.arange(1, m + 1)
-        binom = np.array([math.comb(m, int(j)) for j in k], float)
-        for f in (0.25, 0.5, 0.75, 1.0):
-            da = f * a_lim - ax
-            c = np.zeros(WIDTH)
-            c[1], c[2] = vx, 0.5 * ax
-            # da [t^2/2 - T t/(n+1) + T^2/((n+1)(n+2)) (1 - (1 - t/T)^(n+2))], expanded
-            c[2] += 0.5 * da
-            c[1] -= da * T / (n + 1)
-            c[k] -= da * T * T / ((n + 1) * (n + 2)) * binom * (-1.0 / T) ** k
-            rows.append(c)
-    reach = max(-a_lim * T, 0.5)  # the speed drop at the limit, roughly
-    ends = [max(vx - f * 0.66 * reach, 0.1) for f in (0.25, 0.5, 0.75, 1.0)]
-    return np.vstack((np.array(rows), _quartics(vx, ax, T, np.array(ends))))
-
-
-def _quartics(vx: float, ax: float, T: float, v_end: FloatArray) -> FloatArray:
-    """Coefficient rows ``(k, W)`` of the quartics over [0, T] from x'(0) = vx, x''(0) = ax to
-    x'(T) = ``v_end`` with x''(T) = 0 (x(0) = 0, x(T) free)."""
-    dv = np.asarray(v_end, float) - vx - ax * T
-    c4 = (-0.5 * T * ax - dv) / (2.0 * T**3)
-    c3 = (-ax - 12.0 * c4 * T * T) / (6.0 * T)
-    rows = np.zeros((dv.size, WIDTH))
-    rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4] = vx, 0.5 * ax, c3, c4
-    return rows
-
-
-def _braking_limits(params: PlannerParams, a_lim: float, emergency: bool) -> Limits:
-    """The limits a slow-down (or, ``emergency``, an emergency braking) down to ``a_lim`` is
-    planned to meet: the dynamic ones with x'' >= a_lim, the jerk limit except in an emergency,
-    no comfort limits on the lateral profile it keeps."""
-    return Limits(
-        a_max=max(math.hypot(a_lim, params.lat_acc_max), params.a_max),
-        a_min=a_lim,
-        lat_acc_max=None,
-        lat_jerk_max=None,
-        lon_jerk_max=None if emergency else params.lon_jerk_max,
-        max_heading=params.max_heading,
-    )
-
-
-def _group(
-    obs: Observation,
-    lon_planned: FloatArray | None,
-    lat: FloatArray,
-    T: float,
-    x0: float,
-    dest: int,
-    traffic: Traffic,
-    params: PlannerParams,
-    a_lim: float,
-    emergency: bool,
-) -> tuple[
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    BoolArray,
-    BoolArray,
-    FloatArray,
-    FloatArray,
-]:
-    """Candidates of one lateral profile: the planned speed (if given) and the slow-downs that
-    meet the limits. Returns lon rows, front contact [s], clearance [m], braking [m/s^2], rear
-    contact [s], slowed, end gap kept, least body separation from the braking vehicles
-    ahead [m], speed at T [m/s]."""
-    ego = obs.ego
-    now_vx, now_ax = ego.speed, ego.acc
-    lon = _slow_lon(now_vx, now_ax, T, a_lim)
-    lat_rows = np.broadcast_to(lat, lon.shape)
-    limits = _braking_limits(params, a_lim, emergency)
-    batch = evaluate_candidates(lon, lat_rows, np.full(lon.shape[0], T), limits, params.check_dt)
-    lon = lon[batch.feasible]
-    min_acc = batch.min_lon_acc[batch.feasible]
-    slowed = np.ones(lon.shape[0], bool)
-    if lon_planned is not None:
-        lon = np.vstack((lon_planned[None], lon))
-        planned_min = float(
-            evaluate_candidates(
-                lon_planned[None], lat, np.array([T]), limits, params.check_dt
-            ).min_lon_acc[0]
-        )
-        min_acc = np.concatenate(([planned_min], min_acc))
-        slowed = np.concatenate(([False], slowed))
-    if lon.shape[0] == 0:
-        empty = np.zeros(0)
-        return lon, empty, empty, empty, empty, slowed, np.zeros(0, bool), empty, empty
-    v_floor = _floor_speed(obs, traffic, dest, params)
-    path, a_end = _paths(lon, np.broadcast_to(lat, lon.shape), T, x0, 0.0, params.check_dt, v_floor)
-    # vehicles ahead are checked over the whole horizon; those behind only while the manoeuvre
-    # lasts (afterwards the ego is in its lane, where their car following sees it)
-    ahead = traffic.x > ego.x
-    front, behind = _subset(traffic, ahead), _subset(traffic, ~ahead)
-    during = dataclasses.replace(path, valid=np.broadcast_to(path.tau <= T + EPS, path.x.shape))
-    sep_front = min_clearance(path, front, ego, dest, params)[0]
-    sep = np.minimum(sep_front, min_clearance(during, behind, ego, dest, params)[0])
-    # braking harder than the follower's comfortable deceleration (not a background car's
-    # dawdling)
-    braking_ahead = ahead & (traffic.a < -params.follow_decel)
-    gap_brake = (
-        body_gap(path, _subset(traffic, braking_ahead), ego, dest, params)
-        if braking_ahead.any()
-        else np.full(lon.shape[0], np.inf)
-    )
-    contact = first_contact(path, front, ego, dest, params)
-    rear = first_contact(during, behind, ego, dest, params)
-    braking = np.maximum(np.maximum(-min_acc, -a_end), 0.0)
-    pT = T ** np.arange(WIDTH, dtype=float)
-    x_end, v_end = obs.ego.x + lon @ pT, (lon @ _D1.T) @ pT
-    if emergency:
-        # an emergency braking hands over while still braking: its end gap counts where its
-        # tail (the braking held on to the floor speed) has done the braking
-        gap_ok = _end_gap_ok(
-            obs, float(path.tau[-1]), path.x[:, -1], path.vx[:, -1], dest, traffic, params
-        )
-    else:
-        gap_ok = _end_gap_ok(obs, T, x_end, v_end, dest, traffic, params)
-    return lon, contact, sep, braking, rear, slowed, gap_ok, gap_brake, v_end
-
-
-def _end_gap_ok(
-    obs: Observation,
-    t_end: float,
-    x_end: FloatArray,
-    v_end: FloatArray,
-    dest: int,
-    traffic: Traffic,
-    params: PlannerParams,
-    rule: Callable[..., tuple[float, str]] | None = None,
-) -> NDArray[np.bool_]:
-    """Whether each candidate, at ``x_end`` [m] with ``v_end`` [m/s] ``t_end`` [s] from now, is
-    at least :func:`~lcplanner.safety.required_gap` (or ``rule(v_end, v_lead, params)``) behind
-    the destination lane's lead (predicted as the re-check predicts it), at those speeds."""
-    lead = leader(obs, dest, params)
-    ok = np.ones(x_end.shape[0], bool)
-    if lead is None or lead.id not in traffic.ids:
-        return ok
-    i = traffic.ids.index(lead.id)
-    xf, vf = traffic.predict(np.array([t_end]), params.prediction)
-    gap = xf[i, 0] - lead.length - x_end
-    if rule is None:
-        needs = [required_gap(float(v), float(vf[i, 0]), params, lag=False)[0] for v in v_end]
-    else:
-        needs = [rule(float(v), float(vf[i, 0]), params)[0] for v in v_end]
-    need = np.array(needs)
-    return gap >= need
-
-
-def _subset(traffic: Traffic, mask: NDArray[np.bool_]) -> Traffic:
-    """The neighbours of ``traffic`` selected by ``mask``."""
-    return Traffic(
-        tuple(i for i, keep in zip(traffic.ids, mask, strict=True) if keep),
-        *(getattr(traffic, f.name)[mask] for f in dataclasses.fields(Traffic)[1:]),
-    )
-
-
-def _floor_speed(obs: Observation, traffic: Traffic, dest: int, params: PlannerParams) -> float:
-    """[m/s] the speed down to which a candidate's tail keeps braking: the lowest speed predicted
-    at ``HORIZON`` of the vehicles ahead in the ego's lane or the destination lane (none: the
-    ego's speed, no braking in the tail)."""
-    ahead = (traffic.x > obs.ego.x) & ((traffic.lane == dest) | (traffic.lane == obs.ego.lane))
-    if not ahead.any():
-        return obs.ego.speed
-    _, v = traffic.predict(np.array([HORIZON]), params.prediction)
-    return float(v[ahead, 0].min())
-
-
-def _lat_rest(man: Manoeuvre, s: float) -> FloatArray:
-    """The rest of ``man``'s lateral polynomial from ``s`` [s] into it, as absolute y."""
-    c = shifted(_pad(man.trajectory.lat.coeffs), s)
-    c[0] += man.y0
-    return c
-
-
-def _lon_rest(man: Manoeuvre, s: float) -> FloatArray:
-    c = shifted(_pad(man.trajectory.lon.coeffs), s)
-    c[0] = 0.0  # displacement from now
-    return c
 
 
 def handover_need(
@@ -676,58 +372,6 @@ def respond(
     if pick is None:  # nothing at all can be driven: keep the plan
         pick = Option(None, False, False, False, -math.inf, -math.inf, 0.0)
     return pick, shown
-
-
-def _clear_ahead(o: Option, params: PlannerParams) -> bool:
-    """No body contact with the vehicles ahead, and at least ``lateral_margin`` between the
-    bodies of those that brake and the ego's."""
-    return math.isinf(o.contact) and o.brake_gap > params.lateral_margin
-
-
-def _best(
-    options: list[Option], comfortable: float, passes: Callable[[Option], bool] | None = None
-) -> Option | None:
-    """The option to drive: among the safe ones the mildest braking, where every braking up to
-    ``comfortable`` [m/s^2] (follow_decel) ties (so a safe change that goes on with a gentle
-    slow-down is not given up for an abort that needs none), then continue before abort, the
-    planned speed before a slow-down, among slow-downs the one that keeps the most speed at
-    its end (in steps of ``SPEED_STEP``), then the larger clearance. Every safe option keeps
-    clear of every safety-critical area; ranking the slow-downs by clearance instead took the
-    hardest one within ``comfortable``: 1.5 m/s^2 held to the change's end, 27.8 -> 21 m/s for
-    a B braking for a moment, in 30 of 200 runs at flow 1500, most of which then never got
-    ahead of B. With ``passes`` (the fail-safe invariant), the first safe option in that order
-    that passes it, else the first safe one."""
-    if not options:
-        return None
-    safe = [o for o in options if o.safe]
-    if safe:
-
-        def level(o: Option) -> int:
-            if o.braking <= comfortable + 1e-9:
-                return 0
-            return math.floor(o.braking / BRAKING_STEP + 1e-9)
-
-        def kept(o: Option) -> float:
-            return -math.floor(o.end_speed / SPEED_STEP) if o.slowed else 0.0
-
-        ranked = sorted(safe, key=lambda o: (level(o), o.abort, o.slowed, kept(o), -o.clearance))
-        if passes is not None:
-            for o in ranked:
-                if passes(o):
-                    return o
-        return ranked[0]
-    # none safe: by Option.key; the current plan (listed first) wins ties
-    return max(options, key=lambda o: o.key)
-
-
-def _best_of_kinds(options: list[Option]) -> list[Option]:
-    kinds: dict[tuple[bool, bool, bool], Option] = {}
-    for o in options:
-        k = (o.abort, o.slowed, o.emergency)
-        cur = kinds.get(k)
-        if cur is None or o.key > cur.key:
-            kinds[k] = o
-    return list(kinds.values())
 
 
 __all__ = [
