@@ -208,7 +208,7 @@ def abort_candidate(
     # peak from the start
     batch = evaluate_candidates(lon, lat, grid, params.limits, dt=params.check_dt)
     excess = batch.excess.copy()
-    comfort_cols = slice(3, 6)  # lat_acc, lat_jerk, lon_jerk (trajectory.CONSTRAINTS)
+    comfort_cols = slice(3, 6)  # lat_acc, lat_jerk, lon_jerk (constraints.CONSTRAINTS)
     between = excess_between_samples(batch, lon, lat, params.limits, params.check_dt)
     excess[:, comfort_cols] = between[:, comfort_cols]
     feasible = np.all(excess <= EPS, axis=1)
@@ -280,7 +280,7 @@ def give_up(
     not let it ease off. So the return starts from x' and x'' as they are: quartics to each end
     speed of ``speeds`` (in order; x''(T) = 0), y(t) of ``lat_order`` to the lane centre, T on
     the grid from ``t_min``; every limit met with x' above ``MIN_CHANGE_SPEED``, the
-    destination lane's end gaps kept (:func:`~lcplanner.candidates.end_gaps`), and clear of
+    destination lane's end gaps kept (:func:`~lcplanner.change_ends.end_gaps`), and clear of
     every safety-critical area by ``clearance_buffer``; the shortest T of the first end speed
     that has one.
     """

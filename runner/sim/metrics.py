@@ -174,7 +174,7 @@ def run_outcome(loop: Any) -> tuple[str, str]:
 
 def planner_status(state: PlannerState, params: PlannerParams, lane: int | None) -> tuple[str, str]:
     """The planner's run status from its final state and the ego's lane (by its centre) at the
-    end: the decisions are data (:func:`lcplanner.behaviour.run_status`)."""
+    end: the decisions are data (:func:`lcplanner.outcome.run_status`)."""
     behaviour = params.behaviour
     status = run_status(state, behaviour, lane)
     return status, run_message(state, behaviour, lane) or _STATUS_TEXT[status]
