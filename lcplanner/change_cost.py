@@ -1,4 +1,4 @@
-"""The optimal mode's cost J of candidate changes (docs/planner.md, rule 3): exact integrals of
+"""The optimal mode's cost J of candidate changes (docs/planner.md, rule 4): exact integrals of
 jerk^2 and acceleration^2 plus weighted T, and the free parameter that minimises it.
 """
 

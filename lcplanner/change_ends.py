@@ -1,5 +1,5 @@
 """Where a lane change ends: eq. 10's distance, and whether the destination lane's gaps still hold
-then (docs/planner.md, rule 4), for a batch of candidates.
+then (docs/planner.md, rule 3), for a batch of candidates.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The free parameter of a candidate change (the quintic's d, the sextic's a6), chosen as the mode
 says within the interval that meets every limit (:mod:`lcplanner.freedom`), and for eq. 9's
-trajectory (docs/planner.md, rule 3).
+trajectory (docs/planner.md, rules 3 and 4).
 """
 
 from __future__ import annotations
