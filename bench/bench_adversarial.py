@@ -55,7 +55,7 @@ KEYS = (
 )
 OUT_COLUMNS = (
     "index", *KEYS, "status", "collision_with", "collision_kind", "start_unavoidable",
-    "preventable", "emergency_brakes", "aborts", "lc_start_s", "time_to_pass_s",
+    "preventable", "emergency_brakes", "aborts", "reversals", "lc_start_s", "time_to_pass_s",
     "min_ttc_s", "min_lon_acc", "max_lon_jerk", "wall_s", "message",
 )  # fmt: skip
 
@@ -147,6 +147,15 @@ def _true(v) -> bool:
     return str(v) == "True"
 
 
+def reversal_lines(rows: list[dict]) -> list[tuple[str, str, str, str]]:
+    """The report's line of manoeuvre reversals (issue 26), where the rows have the column."""
+    if not rows or "reversals" not in rows[0]:
+        return []
+    total = sum(int(float(r.get("reversals") or 0)) for r in rows)
+    runs = sum(int(float(r.get("reversals") or 0)) > 0 for r in rows)
+    return [("reversals (aborts, aborts of aborts included)", f"{total} in {runs} runs", "", "")]
+
+
 def report(rows: list[dict], out=sys.stdout) -> None:
     """Print the figures of a finished benchmark (rows from the run or from its CSV)."""
     n = len(rows)
@@ -183,6 +192,7 @@ def report(rows: list[dict], out=sys.stdout) -> None:
         ("runs that passed B (time_to_pass_s set)", f"{passed} ({passed / n:.1%})", "", ""),
         ("runs with emergency braking", f"{sum(e > 0 for e in emerg)}", "", ""),
         ("emergency-braking episodes", f"{sum(emerg)}", "", ""),
+        *reversal_lines(rows),
         ("errors", f"{status.get('error', 0)}", "0", "PASS" if not status.get("error") else "FAIL"),
     ]  # fmt: skip
     for a, b, c, d in lines:

@@ -115,6 +115,7 @@ def _one(args: tuple[int, list[str], str, float]) -> dict:
         "min_lon_acc": float(lon[t >= 1.0].min(initial=0.0)),
         "first_second_hard": first < p.a_min - LON_TOL,
         "aborts": int(s["aborts"]),
+        "reversals": int(s.get("reversals") or 0),
         "jerk_jumps": jumps,
         "emergency_brakes": int(s.get("emergency_brakes", 0)),
         "decision": np.asarray(r.decision_times, float),
@@ -204,6 +205,8 @@ def main() -> None:
         ("runs braking < a_min off-manoeuvre", f"{len(hard)}", "", ""),
         ("  ... in the first 1 s (actors' insertion)", f"{n_first}", "", ""),
         ("runs with emergency braking", f"{n_emergency}", "", ""),
+        ("reversals (aborts, aborts of aborts included)",
+         f"{sum(o.get('reversals', 0) for o in out)}", "", ""),
         ("runs without it, x'' step > lon_jerk_max dt", f"{n_jumps}", "0", verdict(not n_jumps)),
     ]  # fmt: skip
     for r in rows:
