@@ -106,8 +106,8 @@ def _keep_invariant(
     command driven, only if from its next step the ego can still brake to a stop clear of
     everyone ahead under the prediction's bounds. A change that cannot is not started (and
     not tried again before ``retry_interval``); a command that cannot is replaced by the
-    mildest braking that can, or, where none can, by braking at ``a_emergency`` (the least
-    impact speed)."""
+    mildest braking that can; where none can, the command stands (the rules' own contact
+    check chose it)."""
     if out.state.phase in _ACTING and out.longitudinal is None:
         if out.state.manoeuvre is None:
             return out
@@ -137,17 +137,20 @@ def _keep_invariant(
         (params.a_emergency, EMERGENCY_JERK, LonMode.EMERGENCY),
     )
     for a_target, jerk, mode in harder:
-        if a_target > cmd.a_target and a_target != params.a_emergency:
+        if a_target > cmd.a_target:
             continue  # no milder than the command itself
         braking = LonCommand(
             obs.time, ego.x, ego.speed, ego.acc, a_target, jerk, mode, fs.binding, cmd.a_wanted
         )
         kept = check(obs, None, braking, params)
-        if kept.ok or a_target == params.a_emergency:
+        if kept.ok:
             reason = f"{out.reason}; keeping a fail-safe continuation ({fs.text()})"
             plan = _lon_plan(_new_plan(out.state, reason, out.emergency), braking)
             return dataclasses.replace(plan, fail_safe=kept)
-    return out  # unreachable: the last of ``harder`` is always taken
+    # no braking keeps it (the state had none, or lost it to a move outside the bounds): the
+    # command the rules chose stands (its own contact check: a cut-in the ego passes clear at
+    # its speed is run into by braking)
+    return dataclasses.replace(out, fail_safe=fs)
 
 
 def _with_longitudinal(obs: Observation, out: Plan, params: PlannerParams) -> Plan:

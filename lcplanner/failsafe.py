@@ -117,8 +117,10 @@ def fail_safe(
     in (default: :func:`to_lane` of the ego's lane). The answer is the first clear one, or
     the last tried. The ego brakes at ``a_emergency`` (x'' ramping there at
     :data:`EMERGENCY_JERK`) to a stop; a vehicle ahead of or alongside it (its front beyond
-    the ego's rear) brakes at ``failsafe_decel`` (or harder where it does) to a stop; where
-    their bodies overlap sideways (sampled every 0.05 s) they must not overlap along the road.
+    the ego's rear) may brake at up to ``failsafe_decel`` (or harder where it does) to a stop,
+    or keep its speed (its acceleration, where it accelerates); where their bodies overlap
+    sideways (sampled every 0.05 s) the ego's body must be clear of every position in between
+    along the road (a cut-in the braking ego would pass only if it braked too is no way out).
     """
     a_em = params.a_emergency
     v0, a0 = max(ego.speed, 0.0), ego.acc
@@ -173,9 +175,12 @@ def fail_safe(
             beside = np.abs(y_e - _neighbour_y(v, road, params, tau)) < 0.5 * (ego.width + v.width)
             if not beside.any():
                 continue
+            # where it may be: between braking at the bound and keeping its speed (or its
+            # acceleration): the ego must be clear of every position in between
             moved = brake_to_stop(0.0, v_l, a_l, tau)[0]
+            farthest = v_l * tau + 0.5 * max(v.acc, 0.0) * tau * tau
             gaps = np.where(beside, v.rear + moved - front, np.inf)
-            overlap = beside & (front >= v.rear + moved) & (rear <= v.x + moved)
+            overlap = beside & (front >= v.rear + moved) & (rear <= v.x + farthest)
             g = float(gaps.min())
             if overlap.any():
                 ok, binding, least = False, v.id, g
