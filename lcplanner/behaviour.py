@@ -210,23 +210,44 @@ def _keep_lane(obs: Observation, state: PlannerState, params: PlannerParams) -> 
     if easing is not None:
         return easing
     choice = choose_change(obs, params, home, target, obs.target_speed, lead, back=False)
+    return _start(
+        obs, state, params, choice, Phase.CHANGE,
+        f"keep lane: {why}; {gaps.describe()}",
+        f"change to lane {target}: {why}; {gaps.describe()}",
+        overtaken=lead.id if lead is not None else "",
+    )  # fmt: skip
+
+
+def _start(
+    obs: Observation,
+    state: PlannerState,
+    params: PlannerParams,
+    choice: Choice,
+    phase: Phase,
+    refused: str,
+    started: str,
+    **changes: Any,
+) -> Plan:
+    """A change out or back begins with ``choice``'s manoeuvre (the reason ``started``), or,
+    where the search found none, is refused (the reason ``refused``) and not searched again
+    before ``retry_interval``; ``changes``: more fields of the new state."""
     if choice.manoeuvre is None:
         return _refuse(
             state,
-            f"keep lane: {why}; {gaps.describe()}; {choice.reason}",
+            f"{refused}; {choice.reason}",
             hold_until=obs.time + params.retry_interval,
             infeasible=choice.infeasible,
         )
     new = dataclasses.replace(
         state,
-        phase=Phase.CHANGE,
+        phase=phase,
         manoeuvre=choice.manoeuvre,
         profile=profile(choice.manoeuvre, params.check_dt),
         changes=state.changes + 1,
-        overtaken=lead.id if lead is not None else "",
         infeasible=False,
+        **changes,
     )
-    return Plan(new, f"change to lane {target}: {why}; {gaps.describe()}; {choice.reason}")
+    return Plan(new, f"{started}; {choice.reason}")
 
 
 def _pull_away(
@@ -305,22 +326,10 @@ def _passing(obs: Observation, state: PlannerState, params: PlannerParams) -> Pl
         if easing is not None:
             return easing
         choice = choose_change(obs, params, ego.lane, home, ego.speed, lead_home, back=True)
-    if choice.manoeuvre is None:
-        return _refuse(
-            state,
-            f"pass: {gaps.describe()}; {choice.reason}",
-            hold_until=obs.time + params.retry_interval,
-            infeasible=choice.infeasible,
-        )
-    new = dataclasses.replace(
-        state,
-        phase=Phase.CHANGE_BACK,
-        manoeuvre=choice.manoeuvre,
-        profile=profile(choice.manoeuvre, params.check_dt),
-        changes=state.changes + 1,
-        infeasible=False,
-    )
-    return Plan(new, f"change back to lane {home}: {where}; {gaps.describe()}; {choice.reason}")
+    return _start(
+        obs, state, params, choice, Phase.CHANGE_BACK, f"pass: {gaps.describe()}",
+        f"change back to lane {home}: {where}; {gaps.describe()}",
+    )  # fmt: skip
 
 
 def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Plan:
