@@ -358,7 +358,9 @@ def _acting(obs: Observation, state: PlannerState, params: PlannerParams) -> Pla
             new = dataclasses.replace(
                 state, manoeuvre=adj.manoeuvre, profile=profile(adj.manoeuvre, params.check_dt)
             )
-            return Plan(new, adj.reason)
+            replanned = _checked(obs, Plan(new, adj.reason), params)
+            if _kept(replanned):  # the invariant, as for every plan adopted
+                return replanned
         if adj is not None:  # no better end from here: not again before retry_interval
             state = dataclasses.replace(state, hold_until=obs.time + params.retry_interval)
     hands_over_badly = handover is not None and not handover[2]

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .command import LonCommand
-from .kinematics import brake_to_stop, ramp_hold, ramp_hold_at, stop_time, touches
+from .kinematics import brake_to_stop, brake_to_stop_at, ramp_hold, ramp_hold_at, stop_time, touches
 from .observation import EgoState, FailSafe, Manoeuvre, Observation, Plan, Road, VehicleState
 from .params import PlannerParams
 from .tuning import TUNING
@@ -45,6 +45,7 @@ from .tuning import TUNING
 EMERGENCY_JERK = TUNING.emergency_jerk  # [m/s^3] how fast the continuation's braking builds up
 _LAT_MOVING = 0.05  # [m/s] a neighbour moving sideways slower than this keeps its y
 _SAMPLE = 0.05  # [s] the continuation is sampled this often
+_AT_CENTRE = 0.05  # [m] a neighbour this close to its lane's centre moves on to the next
 
 FloatArray = NDArray[np.float64]
 #: y(tau) [m] of the ego on a continuation, tau [s] from its start
@@ -88,17 +89,24 @@ def to_lane(ego: EgoState, road: Road, lane: int, params: PlannerParams) -> Late
     return _lateral(ego.y, ego.lat_speed, ego.lat_acc, goal, params.abort_t_min)
 
 
-def _neighbour_y(v: VehicleState, road: Road, params: PlannerParams, tau: FloatArray) -> FloatArray:
+def _neighbour_y(
+    v: VehicleState, road: Road, params: PlannerParams, tau: FloatArray, ego_y: float
+) -> FloatArray:
     """y(tau) of a neighbour: a vehicle moving sideways (a lane change under way, a cut-in)
-    keeps moving so, at least at ``failsafe_lat_speed``, until it reaches the centre of the
-    lane it moves into; every other keeps its y."""
+    keeps moving so until it reaches the centre of the next lane in its direction, towards the
+    ego at least at ``failsafe_lat_speed`` (away from it at its own lateral speed); every other
+    keeps its y."""
     if abs(v.lat_speed) < _LAT_MOVING:
         return np.full(tau.shape, v.y)
     sign = math.copysign(1.0, v.lat_speed)
-    goal = road.center(road.lane_at(v.y + sign * 0.5 * road.lane_width))
-    if (goal - v.y) * sign <= 0.0:  # already at (or past) the centre it moves to
+    lane = road.lane_at(v.y)
+    goal = road.center(lane)
+    if (goal - v.y) * sign <= _AT_CENTRE:  # at or past its lane's centre: on to the next one
+        goal = road.center(min(max(lane + int(sign), 0), road.n_lanes - 1))
+    if (goal - v.y) * sign <= 0.0:  # at the road's edge lane: nowhere further to go
         return np.full(tau.shape, v.y)
-    speed = max(abs(v.lat_speed), params.failsafe_lat_speed)
+    towards = (ego_y - v.y) * sign > 0.0
+    speed = max(abs(v.lat_speed), params.failsafe_lat_speed) if towards else abs(v.lat_speed)
     return v.y + sign * np.minimum(speed * tau, abs(goal - v.y))
 
 
@@ -110,8 +118,9 @@ def fail_safe(
     paths: tuple[tuple[int, LateralPath], ...] = (),
     ahead: float = 0.0,
 ) -> FailSafe:
-    """Whether a fail-safe continuation exists from ``ego`` among ``neighbours`` (observed
-    ``ahead`` [s] earlier: each is first moved on by that, as :func:`advanced` does).
+    """Whether a fail-safe continuation exists from ``ego`` among ``neighbours``, observed
+    ``ahead`` [s] before the ego's state (the bounds hold for them from the observation on: a
+    leader may brake at the bound during that time already).
 
     ``paths``: the continuation's lateral paths to try, in order, each with the lane it ends
     in (default: :func:`to_lane` of the ego's lane). The answer is the first clear one, or
@@ -128,17 +137,15 @@ def fail_safe(
     d_stop = ramp_hold_at(v0, a0, a_em, EMERGENCY_JERK, t_stop, t_stop)[0]
     # the vehicles that can matter: ahead of or alongside the ego, and not beyond where it
     # stands (no vehicle moves backwards)
+    # the vehicles that can matter: ahead of or alongside the ego at its next state (each
+    # moved on by ``ahead`` at its acceleration), and not beyond where the ego stands; their
+    # motion is taken from the observation on, so that the bound holds from the instant they
+    # were seen (a leader may start braking at the bound right away)
     near = []
     for v in neighbours:
-        if ahead > 0.0:  # the neighbour ``ahead`` [s] on, keeping its acceleration (to a stop)
-            te = min(ahead, v.speed / -v.acc) if v.acc < 0.0 else ahead
-            dx = v.speed * te + 0.5 * v.acc * te * te
-            if not (v.x + dx > ego.rear and v.rear + dx < ego.x + d_stop):
-                continue
-            v = dataclasses.replace(
-                v, x=v.x + dx, y=v.y + v.lat_speed * ahead, speed=max(v.speed + v.acc * te, 0.0)
-            )
-        if v.x > ego.rear and v.rear < ego.x + d_stop:
+        te = min(ahead, v.speed / -v.acc) if v.acc < 0.0 else ahead
+        dx = v.speed * te + 0.5 * v.acc * te * te
+        if v.x + dx > ego.rear and v.rear + dx < ego.x + d_stop:
             near.append(v)
     if not paths:
         paths = ((ego.lane, to_lane(ego, road, ego.lane, params)),)
@@ -153,13 +160,16 @@ def fail_safe(
             a_l = min(-params.failsafe_decel, v.acc)
             v_l = max(v.speed, 0.0)
             if isinstance(path, _Kept) and abs(v.lat_speed) < _LAT_MOVING:
-                # both keep their y: beside for the whole continuation or never (exact)
+                # both keep their y: beside for the whole continuation or never (exact); the
+                # leader braking at the bound from the observation, ``ahead`` before the ego's
+                # continuation starts
                 if abs(path.y - v.y) >= 0.5 * (ego.width + v.width):
                     continue
-                rear_gap = v.rear - ego.x
-                g = rear_gap + v_l * v_l / (-2.0 * a_l) - d_stop
+                dx_b, v_b, _ = brake_to_stop_at(v_l, a_l, ahead)
+                rear_gap = v.rear + dx_b - ego.x
+                g = rear_gap + v_b * v_b / (-2.0 * a_l) - d_stop
                 hit = rear_gap < 0.0 or touches(
-                    rear_gap, v0, a0, a_em, EMERGENCY_JERK, v_l, a_l, t_stop
+                    rear_gap, v0, a0, a_em, EMERGENCY_JERK, v_b, a_l, t_stop
                 )
                 if hit:
                     ok, binding, least = False, v.id, min(g, rear_gap)
@@ -171,14 +181,16 @@ def fail_safe(
                 tau = np.append(np.arange(0.0, t_stop, _SAMPLE), t_stop)
                 s = ramp_hold(v0, a0, a_em, EMERGENCY_JERK, tau)[0]
                 front, rear = ego.x + s, ego.rear + s
+            seen = tau + ahead  # the neighbour's time since it was observed
             y_e = path(tau)
-            beside = np.abs(y_e - _neighbour_y(v, road, params, tau)) < 0.5 * (ego.width + v.width)
+            y_v = _neighbour_y(v, road, params, seen, ego.y)
+            beside = np.abs(y_e - y_v) < 0.5 * (ego.width + v.width)
             if not beside.any():
                 continue
             # where it may be: between braking at the bound and keeping its speed (or its
             # acceleration): the ego must be clear of every position in between
-            moved = brake_to_stop(0.0, v_l, a_l, tau)[0]
-            farthest = v_l * tau + 0.5 * max(v.acc, 0.0) * tau * tau
+            moved = brake_to_stop(0.0, v_l, a_l, seen)[0]
+            farthest = v_l * seen + 0.5 * max(v.acc, 0.0) * seen * seen
             gaps = np.where(beside, v.rear + moved - front, np.inf)
             overlap = beside & (front >= v.rear + moved) & (rear <= v.x + farthest)
             g = float(gaps.min())
@@ -222,9 +234,10 @@ def on_manoeuvre(
     lane it leaves."""
     traj, T = man.trajectory, man.trajectory.duration
     s = min(max(time - man.t0, 0.0), T)
+    beyond = max(time - man.t0 - T, 0.0)  # past its end the ego drives on at its end speed
     ego = dataclasses.replace(
         obs.ego,
-        x=man.x0 + float(traj.lon(s)),
+        x=man.x0 + float(traj.lon(s)) + beyond * float(traj.lon(T, deriv=1)),
         y=man.y0 + float(traj.lat(s)),
         speed=float(traj.lon(s, deriv=1)),
         acc=float(traj.lon(s, deriv=2)),
