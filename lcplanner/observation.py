@@ -371,7 +371,7 @@ class FailSafe:
     ok: bool
     lane: int  # the end lane of the clear continuation (or of the last one tried)
     binding: str = ""  # id of the vehicle that voids it, or binds it most ('' none)
-    stop_gap: float = math.inf  # [m] to ``binding`` when both stand (negative: contact)
+    stop_gap: float = math.inf  # [m] least gap to ``binding`` along the road (negative: contact)
     stop_time: float = 0.0  # [s] until the ego stands on the continuation
 
     def text(self) -> str:
