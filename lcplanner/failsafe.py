@@ -8,19 +8,22 @@ vehicles", ITSC 2016): braking to a stop, x'' ramping to ``a_emergency`` at
 vehicle ahead of or alongside the ego in the lanes its body occupies on the way, under the
 prediction's bounds on how the others may behave:
 
-- a vehicle ahead may brake as hard as ``failsafe_decel`` (or harder, where it already does),
-  to a stop;
-- a vehicle moving sideways towards the ego's lanes (a cut-in) keeps moving so, at least at
-  ``failsafe_lat_speed``, and counts from the instant its body can reach them;
-- vehicles behind keep their own duty of a safe distance (bounded by the lag rule the gap
-  acceptance applies, UN R79), so a follower closing in does not void the invariant.
+- a vehicle ahead of or alongside the ego may be anywhere between braking at
+  ``failsafe_decel`` (or harder, where it already does) to a stop and keeping its speed (its
+  acceleration, where it accelerates), from the instant it was seen;
+- a vehicle moving sideways keeps moving so until the centre of the next lane in its
+  direction, towards the ego at least at ``failsafe_lat_speed``;
+- vehicles behind (their front not beyond the ego's rear) are not checked: they keep their
+  own duty of a safe distance, and the gap acceptance gave them UN R79's lag gap when the ego
+  moved in front of them (the continuation's braking asks more of them than R79's 3 m/s^2).
 
 *In a lane it can reach*: the continuation's lateral part is a path y(t) into one lane: for a
 lane change under way its own y(t) on to the lane it heads to, or the quickest way back
 (a quintic to the centre of the lane it leaves in ``abort_t_min``, from its lateral state);
 in a lane, that lane (its y kept). A vehicle matters while its body overlaps the ego's
-sideways (a neighbour moving sideways keeps moving so, at least at ``failsafe_lat_speed``,
-until the centre of the lane it moves into). The continuation exists where one path is clear.
+sideways. The continuation exists where one path is clear. (Neither path is bounded in
+heading as the planner's options are, and the re-check's options do not include the
+continuation itself: mid-change, the invariant can be lost; docs/planner.md.)
 
 The continuation is sampled every 0.05 s (bodies 10 m long together cannot pass through each
 other between two samples below 200 m/s); the kinematics are :mod:`lcplanner.kinematics`'s.
