@@ -156,9 +156,10 @@ def fail_safe(
     if not near:
         return out
     tau: FloatArray | None = None
-    front = rear = np.zeros(0)
+    front = rear = seen = np.zeros(0)
     for lane, path in paths:
         binding, least, ok = "", math.inf, True
+        y_e: FloatArray | None = None  # the path's y at tau, once a neighbour needs it
         for v in near:
             a_l = min(-params.failsafe_decel, v.acc)
             v_l = max(v.speed, 0.0)
@@ -184,8 +185,9 @@ def fail_safe(
                 tau = np.append(np.arange(0.0, t_stop, _SAMPLE), t_stop)
                 s = ramp_hold(v0, a0, a_em, EMERGENCY_JERK, tau)[0]
                 front, rear = ego.x + s, ego.rear + s
-            seen = tau + ahead  # the neighbour's time since it was observed
-            y_e = path(tau)
+                seen = tau + ahead  # the neighbours' time since they were observed
+            if y_e is None:
+                y_e = path(tau)
             y_v = _neighbour_y(v, road, params, seen, ego.y)
             beside = np.abs(y_e - y_v) < 0.5 * (ego.width + v.width)
             if not beside.any():
@@ -265,18 +267,6 @@ def holds(obs: Observation, man: Manoeuvre | None, params: PlannerParams) -> Fai
     return fail_safe(ego, obs.neighbours, obs.road, params, paths)
 
 
-def advanced(vehicles: tuple[VehicleState, ...], dt: float) -> tuple[VehicleState, ...]:
-    """The neighbours ``dt`` later, each keeping its acceleration (to a stop) and lateral
-    speed."""
-    out = []
-    for v in vehicles:
-        te = min(dt, v.speed / -v.acc) if v.acc < 0.0 else dt
-        dx = v.speed * te + 0.5 * v.acc * te * te
-        speed = max(v.speed + v.acc * te, 0.0)
-        out.append(dataclasses.replace(v, x=v.x + dx, y=v.y + v.lat_speed * dt, speed=speed))
-    return tuple(out)
-
-
 def check(
     obs: Observation, man: Manoeuvre | None, cmd: LonCommand | None, params: PlannerParams
 ) -> FailSafe:
@@ -297,7 +287,6 @@ def check_plan(obs: Observation, plan: Plan, params: PlannerParams) -> FailSafe:
 __all__ = [
     "EMERGENCY_JERK",
     "FailSafe",
-    "advanced",
     "check",
     "check_plan",
     "fail_safe",
